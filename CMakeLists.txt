@@ -13,7 +13,8 @@ endif()
 option(DPEMS_BUILD_TESTS "Build the dpems tests" ${DPEMS_TOP_LEVEL})
 option(DPEMS_BUILD_EXAMPLES "Build the dpems examples" ${DPEMS_TOP_LEVEL})
 option(DPEMS_BUILD_BENCHMARKS "Build the dpems benchmarks (needs Google Benchmark)" OFF)
-option(DPEMS_NATIVE "Compile the project's own targets with -march=native" OFF)
+option(DPEMS_NATIVE
+  "Compile the project's own targets with -march=native -mprefer-vector-width=512" OFF)
 option(DPEMS_SANITIZE "Build the project's own targets with ASan+UBSan" OFF)
 option(DPEMS_TSAN "Build the project's own targets with ThreadSanitizer" OFF)
 option(DPEMS_FUZZ "Build the libFuzzer targets of the file parsers (clang)" OFF)
@@ -57,7 +58,7 @@ if(DPEMS_BUILD_TESTS OR DPEMS_BUILD_EXAMPLES OR DPEMS_BUILD_BENCHMARKS OR DPEMS_
   target_link_libraries(dpems_dev INTERFACE dpems::dpems dpems::fast)
   target_compile_options(dpems_dev INTERFACE -Wall -Wextra -Wpedantic
     $<$<BOOL:${DPEMS_WERROR}>:-Werror>
-    $<$<BOOL:${DPEMS_NATIVE}>:-march=native>)
+    $<$<BOOL:${DPEMS_NATIVE}>:-march=native -mprefer-vector-width=512>)
   if(DPEMS_SANITIZE)
     target_compile_options(dpems_dev INTERFACE -fsanitize=address,undefined
       -fno-sanitize-recover=all -fno-omit-frame-pointer)

@@ -25,6 +25,10 @@ void report(benchmark::State& state, const dpems::Diagnostics& d, std::size_t ev
   state.counters["threads"] = d.threads;
   state.counters["control_map_bytes"] = static_cast<double>(d.control_map_bytes);
   state.counters["peak_bytes_estimate"] = static_cast<double>(d.memory.total());
+  // AVX-512 kernel: share of 8-point blocks served by contiguous windows instead of gathers
+  if (d.window_blocks + d.gather_blocks > 0)
+    state.counters["window_share"] = static_cast<double>(d.window_blocks) /
+                                     static_cast<double>(d.window_blocks + d.gather_blocks);
 }
 
 // Times backward() on p and reports the counters.

@@ -14,6 +14,7 @@ set(DPEMS_TESTS
   test_hev_studies
   test_properties
   test_final_state
+  test_kernels
 )
 foreach(t IN LISTS DPEMS_TESTS)
   add_executable(${t} ${t}.cpp)

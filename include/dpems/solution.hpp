@@ -60,9 +60,14 @@ struct Diagnostics {
   double forward_s = 0.0;                          ///< wall time of the forward simulation
   unsigned threads = 1;                            ///< threads used by the backward pass
   ForwardMode forward_mode = ForwardMode::policy;  ///< forward mode that ran
-  std::size_t control_map_bytes = 0;               ///< bytes of the stored control maps
-  std::size_t index_bytes = 0;                     ///< bytes per stored control index (1, 2 or 4)
-  MemoryEstimate memory{};                         ///< estimate made before allocating
+  /// The interpolation kernel of the backward pass: "avx512" (built for AVX-512, one or two
+  /// uniform axes) or "portable".
+  std::string kernel = "portable";
+  /// AVX-512 kernel: blocks of 8 points whose corners came from contiguous windows / gathers.
+  std::size_t window_blocks = 0, gather_blocks = 0;
+  std::size_t control_map_bytes = 0;  ///< bytes of the stored control maps
+  std::size_t index_bytes = 0;        ///< bytes per stored control index (1, 2 or 4)
+  MemoryEstimate memory{};            ///< estimate made before allocating
   std::vector<double>
       reachable_share;  ///< per stage 0..N: share of grid points that reach the target
   /// Per stage 0..N: the smallest / largest axis-0 coordinate of a reachable grid point (NaN

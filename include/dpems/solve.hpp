@@ -22,6 +22,7 @@
 #endif
 
 #include "dpems/concepts.hpp"
+#include "dpems/detail/pass2_avx512.hpp"
 #include "dpems/detail/thread_pool.hpp"
 #include "dpems/error.hpp"
 #include "dpems/grid.hpp"
@@ -179,7 +180,7 @@ template <class M, class D, class P>
 [[gnu::noinline]] void pass1_point(const M& m, const double* __restrict x0, State<M::state_dim> x,
                                    const D* __restrict pd, const P prep, const Stage st,
                                    std::size_t len, double* __restrict nx, double* __restrict cost,
-                                   double* __restrict feas, const unsigned char* __restrict inb) {
+                                   double* __restrict feas, const double* __restrict inb) {
   constexpr std::size_t N = M::state_dim;
   constexpr std::size_t L = segment_length;
   for (std::size_t t = 0; t < len; ++t) {
@@ -189,7 +190,7 @@ template <class M, class D, class P>
     [&]<std::size_t... I>(std::index_sequence<I...>) { ((nx[I * L + t] = res.next[I]), ...); }
     (std::make_index_sequence<N>{});
     cost[t] = res.cost;
-    feas[t] = (res.feasible & (inb[t] != 0)) ? 1.0 : 0.0;
+    feas[t] = (res.feasible & (inb[t] != 0.0)) ? 1.0 : 0.0;
   }
 }
 
@@ -602,9 +603,10 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
     alignas(64) double nx[N][L];
     alignas(64) double cost[L];
     alignas(64) double feas[L], okv[L], nfv[L];
-    unsigned char inb[L];
+    alignas(64) double inb[L];  // 1.0 inside the stage's bounds (a double: see pass2)
     PointData pd[L];
     std::size_t evals = 0, infeasible = 0;
+    std::size_t window_blocks = 0, gather_blocks = 0;
     Bad bad;
   };
   std::vector<std::unique_ptr<Scratch>> scratch(threads);
@@ -614,6 +616,26 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
   const detail::FastGrid<N> fg(g);
   bool uniform = true;
   for (std::size_t d = 0; d < N; ++d) uniform = uniform && g.axis(d).is_uniform();
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+  // one- and two-state grids with uniform axes take the AVX-512 pass 2
+  constexpr bool avx_dims = N <= 2;
+  const bool avx = avx_dims && uniform;
+  detail::Avx512Axes<(avx_dims ? N : 1)> avx_axes{};
+  if constexpr (avx_dims) {
+    for (std::size_t d = 0; d < N; ++d) {
+      avx_axes.lo[d] = fg.lo[d];
+      avx_axes.inv_step[d] = fg.inv_step[d];
+      avx_axes.max_cell[d] = fg.max_cell[d];
+      avx_axes.clamp_lo[d] = clamp ? g.axis(d).lo() : -std::numeric_limits<double>::infinity();
+      avx_axes.clamp_hi[d] = clamp ? g.axis(d).hi() : std::numeric_limits<double>::infinity();
+    }
+    avx_axes.stride1 = N == 2 ? static_cast<std::int64_t>(g.stride(N - 1)) : 0;
+    avx_axes.table_size = static_cast<std::int64_t>(P);
+  }
+  r.diagnostics.kernel = avx ? "avx512" : "portable";
+#else
+  r.diagnostics.kernel = "portable";
+#endif
 
   for (std::size_t kk = K; kk-- > 0;) {
     const std::size_t k = kk;
@@ -640,6 +662,13 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
       nlo[d] = nxt.lo[d] - slack[d];
       nhi[d] = nxt.hi[d] + slack[d];
     }
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+    if constexpr (avx_dims)
+      for (std::size_t d = 0; d < N; ++d) {
+        avx_axes.next_lo[d] = nlo[d];
+        avx_axes.next_hi[d] = nhi[d];
+      }
+#endif
 
     // Mode 0: monolithic step; 1: split (prepare + step_prepared); 2: split with point data.
     auto run_task = [&]<int Mode>(std::size_t task, unsigned worker) {
@@ -653,8 +682,8 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
       std::size_t active = 0;
       for (std::size_t t = 0; t < len; ++t) {
         x[0] = ax0[i0 + t];
-        s.inb[t] = detail::inside(x, cur, slack) ? 1 : 0;
-        active += s.inb[t];
+        s.inb[t] = detail::inside(x, cur, slack) ? 1.0 : 0.0;
+        active += s.inb[t] != 0.0 ? 1 : 0;
         s.bJ[t] = s.bJt[t] = s.bL[t] = std::numeric_limits<double>::infinity();
         s.jL[t] = inf_cost;
         s.aJ[t] = s.aJt[t] = s.aL[t] = -1.0;
@@ -678,15 +707,43 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
               res = p.model.step(x, cvals[c], w, st);
             for (std::size_t d = 0; d < N; ++d) s.nx[d][t] = res.next[d];
             s.cost[t] = res.cost;
-            s.feas[t] = (res.feasible & (s.inb[t] != 0)) ? 1.0 : 0.0;
+            s.feas[t] = (res.feasible & (s.inb[t] != 0.0)) ? 1.0 : 0.0;
           }
-        // Pass 2: bounds, interpolation of the next stage's tables, running minimum.
+        // Pass 2: bounds, interpolation of the next stage's tables, running minimum. The
+        // AVX-512 pass counts reachable and non-finite points itself (no flag arrays to sum).
+        std::size_t reachable = 0;
+        bool counted = false;
+        double bad_here = 0;
         const auto call = [&]<bool Lv, bool U>() {
           detail::pass2<N, Lv, U>(fg, nlo, nhi, clamp, &s.nx[0][0], s.cost, s.feas, len, jn, ln,
                                   ltol, static_cast<double>(c), s.bJ, s.aJ, s.bJt, s.aJt, s.bL,
                                   s.aL, s.jL, s.okv, s.nfv);
         };
-        if (bline) {
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+        const auto call_avx = [&]<bool Lv, bool Cl>() {
+          if constexpr (avx_dims) {
+            detail::Avx512PathCounts paths;
+            detail::pass2_avx512<N, Lv, Cl, L>(
+                avx_axes, &s.nx[0][0], s.cost, s.feas, len, jn, ln, ltol, static_cast<double>(c),
+                detail::Avx512Minima{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL}, nullptr, nullptr,
+                paths);
+            s.window_blocks += paths.window;
+            s.gather_blocks += paths.gather;
+            reachable = paths.reachable;
+            counted = true;
+            bad_here = static_cast<double>(paths.nonfinite);
+          }
+        };
+        if (avx && !bline) {
+          if (level)
+            clamp ? call_avx.template operator()<true, true>()
+                  : call_avx.template operator()<true, false>();
+          else
+            clamp ? call_avx.template operator()<false, true>()
+                  : call_avx.template operator()<false, false>();
+        } else
+#endif
+            if (bline) {
           if constexpr (N == 1)
             detail::boundary_pass2(g.axis(0), r.boundary[k + 1], nlo[0], nhi[0], slack[0],
                                    &s.nx[0][0], s.cost, s.feas, len, jn, static_cast<double>(c),
@@ -698,12 +755,16 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
           uniform ? call.template operator()<false, true>()
                   : call.template operator()<false, false>();
         }
-        double bad_here = 0, infeasible = 0;
-        for (std::size_t t = 0; t < len; ++t) {
-          infeasible += (s.inb[t] ? 1.0 : 0.0) - s.okv[t];
-          bad_here += s.nfv[t];
+        if (counted) {
+          s.infeasible += active - reachable;
+        } else {
+          double infeasible = 0;
+          for (std::size_t t = 0; t < len; ++t) {
+            infeasible += s.inb[t] - s.okv[t];
+            bad_here += s.nfv[t];
+          }
+          s.infeasible += static_cast<std::size_t>(infeasible);
         }
-        s.infeasible += static_cast<std::size_t>(infeasible);
         if (bad_here != 0.0) {
           // rare: find the first feasible point with a non-finite result for the message
           for (std::size_t t = 0; t < len; ++t) {
@@ -724,7 +785,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
         const std::size_t q = base + i0 + t;
         double arg = 0;
         double J = inf_cost, Lv = inf_cost;
-        if (s.inb[t]) {
+        if (s.inb[t] != 0.0) {
           if (level) {
             if (s.aJ[t] >= 0) {
               J = s.bJ[t];
@@ -799,6 +860,8 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
   for (const auto& sp : scratch) {
     r.diagnostics.evaluations += sp->evals;
     r.diagnostics.infeasible_arcs += sp->infeasible;
+    r.diagnostics.window_blocks += sp->window_blocks;
+    r.diagnostics.gather_blocks += sp->gather_blocks;
   }
   r.diagnostics.infeasible_share = r.diagnostics.evaluations
                                        ? static_cast<double>(r.diagnostics.infeasible_arcs) /

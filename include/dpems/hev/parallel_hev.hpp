@@ -187,30 +187,51 @@ PreparedPowertrain prepare_powertrain(const ParallelHev& hev, const Control<C>& 
   return {p.feasible, p.motor_power_W, p.fuel_rate_kg_s * s.dt_s};
 }
 /// Per-state-point battery data of the reference pack, reused for every control of a stage.
+/// Laid out as two halves of 4 doubles, one per current direction, so that a control (whose motor
+/// power has one sign at every point) reads fixed offsets from a loop-invariant half: a select
+/// between two loaded values per point would stop GCC from vectorising the engine's point loop.
 struct BatteryPointData {
-  double open_circuit_V, r_discharge_ohm, r_charge_ohm;
-  double half_inv_r_discharge, half_inv_r_charge;  ///< 1 / (2 R)
-  double heat_removed_W;                           ///< cooling at the point's temperature
-  double pad_[2];  // 8 doubles: GCC vectorises interleaved groups of power-of-2 size only
+  struct Side {
+    double open_circuit_V;
+    double resistance_ohm;  ///< R of this current direction
+    double half_inv_r;      ///< 1 / (2 R)
+    double heat_removed_W;  ///< cooling at the point's temperature
+  };
+  std::array<Side, 2> side;  ///< [0] discharging (P > 0), [1] charging
 };
 
 inline BatteryPointData battery_point_data(const ParallelHev& h, double soc,
                                            double heat_removed_W) noexcept {
+  const double V = h.battery.open_circuit_V(soc);
   const double rd = h.battery.r_discharge_ohm(soc), rc = h.battery.r_charge_ohm(soc);
-  return {h.battery.open_circuit_V(soc), rd, rc, 0.5 / rd, 0.5 / rc, heat_removed_W, {}};
+  return {{{{V, rd, 0.5 / rd, heat_removed_W}, {V, rc, 0.5 / rc, heat_removed_W}}}};
 }
 
-/// The battery at a point for the motor power of a prepared control (no table look-up, no
-/// division).
-inline BatteryPoint battery_at(const ParallelHev& h, const BatteryPointData& d,
-                               double P_W) noexcept {
-  BatteryPoint b;
-  b.open_circuit_V = d.open_circuit_V;
+/// What the DP step needs of the battery at a point for the motor power of a prepared control.
+struct BatteryFlow {
+  double soc_current_A;   ///< coulombic-efficiency-weighted current that changes the SOC
+  double heat_W;          ///< R I^2
+  double heat_removed_W;  ///< cooling at the point's temperature
+  bool feasible;
+};
+
+/// The battery at a point for the motor power of a prepared control: the same formulas as
+/// `ParallelHev::finish`, written flat (no table look-up, no division, no struct copies) so that
+/// the engine's per-point loop vectorises.
+inline BatteryFlow battery_at(const ParallelHev& h, const BatteryPointData& d,
+                              double P_W) noexcept {
   const bool dis = P_W > 0;
-  b.resistance_ohm = dis ? d.r_discharge_ohm : d.r_charge_ohm;
-  return ParallelHev::finish(b, P_W, dis ? d.half_inv_r_discharge : d.half_inv_r_charge,
-                             h.battery.charge_efficiency, h.battery.max_discharge_A,
-                             h.battery.max_charge_A);
+  const BatteryPointData::Side& sd = d.side[dis ? 0 : 1];
+  const double R = sd.resistance_ohm, half_inv_r = sd.half_inv_r, V = sd.open_circuit_V;
+  const double disc = V * V - 4.0 * R * P_W;
+  const bool deliverable = disc >= 0;
+  const double current = (V - std::sqrt(deliverable ? disc : 0.0)) * half_inv_r;
+  const BatteryElectric& e = h.battery;  // (loaded unconditionally: no masked loads)
+  const double efficiency = e.charge_efficiency, max_dis = e.max_discharge_A,
+               max_chg = e.max_charge_A;
+  const double soc_current = (dis ? 1.0 : efficiency) * current;
+  const bool ok = deliverable & (soc_current <= max_dis) & (soc_current >= -max_chg);
+  return {soc_current, R * current * current, sd.heat_removed_W, ok};
 }
 }  // namespace hev_detail
 
@@ -236,7 +257,7 @@ struct SocModel {
   }
   StepResult<1> step_point(const State<1>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
-    const BatteryPoint b = hev_detail::battery_at(hev, d, p.motor_power_W);
+    const hev_detail::BatteryFlow b = hev_detail::battery_at(hev, d, p.motor_power_W);
     StepResult<1> r;
     r.feasible = p.feasible & b.feasible;
     // (dt / capacity is loop-invariant: no division per evaluation)
@@ -280,12 +301,12 @@ struct SocTempModel {
   }
   StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
-    const BatteryPoint b = hev_detail::battery_at(hev, d, p.motor_power_W);
+    const hev_detail::BatteryFlow b = hev_detail::battery_at(hev, d, p.motor_power_W);
     StepResult<2> r;
     r.feasible = p.feasible & b.feasible;
     r.next[0] = x[0] - b.soc_current_A * (s.dt_s / hev.battery.capacity_As);
     r.next[1] =
-        x[1] + (b.heat_W - d.heat_removed_W) * (s.dt_s / hev.thermal.heat_capacity_J_per_K());
+        x[1] + (b.heat_W - b.heat_removed_W) * (s.dt_s / hev.thermal.heat_capacity_J_per_K());
     r.cost = p.fuel_kg;
     return r;
   }

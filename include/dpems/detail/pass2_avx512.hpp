@@ -1,0 +1,231 @@
+#pragma once
+/// \file detail/pass2_avx512.hpp
+/// Pass 2 of the backward kernel written with AVX-512 intrinsics, for one- and two-state grids
+/// with uniform axes: bounds check, bi/linear interpolation of the next cost-to-go (and level
+/// set), running minima, eight points at a time.
+///
+/// The corners of neighbouring points are neighbouring cells (physical dynamics move every
+/// point of a row by about the same amount), so instead of gathering each corner the kernel
+/// loads the 16 table entries starting at the smallest cell of the eight points with two
+/// contiguous loads per table row and picks the corners with `vpermt2pd`. Where the eight
+/// points do not fit such a window (cells more than 14 apart, different rows of the second
+/// axis, the end of the table) it gathers, with the same arithmetic, so the result does not
+/// depend on which path a block took.
+///
+/// Compiled only when the translation unit targets AVX-512F and AVX-512DQ (for example
+/// `-march=native` on a machine that has them) and `DPEMS_NO_AVX512` is not defined; otherwise
+/// the engine uses its portable pass 2.
+
+#if defined(__AVX512F__) && defined(__AVX512DQ__) && !defined(DPEMS_NO_AVX512)
+#define DPEMS_HAVE_AVX512_PASS2 1
+
+#include <immintrin.h>
+
+#include <cstddef>
+#include <cstdint>
+
+// GCC 12's AVX-512 headers start min/max/... from `_mm512_undefined_pd()`, which -Wall reports
+// as maybe-uninitialized once inlined (GCC bug 105593, fixed in GCC 13): silenced for this file.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
+namespace dpems::detail {
+
+/// Loop constants of the AVX-512 pass 2 (N = 1 or 2 uniform axes).
+template <std::size_t N>
+struct Avx512Axes {
+  double lo[N], inv_step[N], max_cell[N];  ///< uniform cell look-up
+  double clamp_lo[N], clamp_hi[N];         ///< -inf / +inf unless out-of-grid clamps
+  double next_lo[N], next_hi[N];           ///< the next stage's bounds (with slack)
+  std::int64_t stride1 = 0;                ///< points per row of axis 1 (N = 2)
+  std::int64_t table_size = 0;             ///< points of the grid
+};
+
+/// Running minima of one segment (see the engine's Scratch): best cost strictly inside the
+/// level set (bJ), within the tolerance (bJt), smallest level (bL, its cost jL); argmins as
+/// control indices held in doubles.
+struct Avx512Minima {
+  double *bJ, *aJ, *bJt, *aJt, *bL, *aL, *jL;
+};
+
+/// Corner values of the table rows `row` (and `row + stride1` when N = 2) for the eight cells
+/// `cell0` of axis 0, as the two x-corners of each row.
+struct Avx512Corners {
+  __m512d a0, a1, b0, b1;
+};
+
+/// The corners of eight points from a window of 16 entries per row (see the file comment).
+template <std::size_t N>
+inline Avx512Corners avx512_window(const double* __restrict tb, std::int64_t start,
+                                   std::int64_t stride1, __m512i rel) noexcept {
+  const __m512i rel1 = _mm512_add_epi64(rel, _mm512_set1_epi64(1));
+  Avx512Corners k;
+  const double* p = tb + start;
+  const __m512d lo = _mm512_loadu_pd(p), hi = _mm512_loadu_pd(p + 8);
+  k.a0 = _mm512_permutex2var_pd(lo, rel, hi);
+  k.a1 = _mm512_permutex2var_pd(lo, rel1, hi);
+  if constexpr (N == 2) {
+    const __m512d lo2 = _mm512_loadu_pd(p + stride1), hi2 = _mm512_loadu_pd(p + stride1 + 8);
+    k.b0 = _mm512_permutex2var_pd(lo2, rel, hi2);
+    k.b1 = _mm512_permutex2var_pd(lo2, rel1, hi2);
+  } else {
+    (void)stride1;
+    k.b0 = k.b1 = k.a0;
+  }
+  return k;
+}
+
+/// The corners of eight points by gathers (any cells), for the lanes in `m`.
+template <std::size_t N>
+inline Avx512Corners avx512_gather(const double* __restrict tb, __mmask8 m, __m512i base,
+                                   std::int64_t stride1) noexcept {
+  const __m512d z = _mm512_setzero_pd();
+  const __m512i one = _mm512_set1_epi64(1);
+  Avx512Corners k;
+  k.a0 = _mm512_mask_i64gather_pd(z, m, base, tb, 8);
+  k.a1 = _mm512_mask_i64gather_pd(z, m, _mm512_add_epi64(base, one), tb, 8);
+  if constexpr (N == 2) {
+    const __m512i b = _mm512_add_epi64(base, _mm512_set1_epi64(stride1));
+    k.b0 = _mm512_mask_i64gather_pd(z, m, b, tb, 8);
+    k.b1 = _mm512_mask_i64gather_pd(z, m, _mm512_add_epi64(b, one), tb, 8);
+  } else {
+    k.b0 = k.b1 = k.a0;
+  }
+  return k;
+}
+
+/// Bi/linear blend of the corners with the weights of axis 0 and 1.
+template <std::size_t N>
+inline __m512d avx512_blend(const Avx512Corners& k, __m512d w0, __m512d w1) noexcept {
+  const __m512d a = _mm512_fmadd_pd(w0, _mm512_sub_pd(k.a1, k.a0), k.a0);
+  if constexpr (N == 1) {
+    (void)w1;
+    return a;
+  } else {
+    const __m512d b = _mm512_fmadd_pd(w0, _mm512_sub_pd(k.b1, k.b0), k.b0);
+    return _mm512_fmadd_pd(w1, _mm512_sub_pd(b, a), a);
+  }
+}
+
+/// What one call counted: blocks that took the window and the gather path (for benchmarks and
+/// tests), points that reached the next grid, feasible points with a non-finite result.
+struct Avx512PathCounts {
+  std::size_t window = 0, gather = 0;
+  std::size_t reachable = 0, nonfinite = 0;
+};
+
+/// Pass 2 over one segment of `len` points for control `c` (see the engine's portable pass 2
+/// for the meaning of every array; `L` is the stride of the next-state rows in `nx`). The
+/// per-point flags `okv` / `nfv` are written only when given (tests); their counts always.
+template <std::size_t N, bool Level, bool Clamp, std::size_t L>
+[[gnu::noinline]] void pass2_avx512(const Avx512Axes<N>& ax, const double* __restrict nx,
+                                    const double* __restrict cost, const double* __restrict feas,
+                                    std::size_t len, const double* __restrict jn,
+                                    const double* __restrict ln, double ltol, double c,
+                                    const Avx512Minima& mins, double* __restrict okv,
+                                    double* __restrict nfv, Avx512PathCounts& paths) noexcept {
+  static_assert(N == 1 || N == 2, "pass2_avx512: one or two states");
+  static_assert(L % 8 == 0, "pass2_avx512: segments are whole vectors");
+  constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;  // QNaN, +inf, -inf, SNaN
+  const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
+  const __m512d cv = _mm512_set1_pd(c), tol = _mm512_set1_pd(ltol);
+  for (std::size_t t = 0; t < len; t += 8) {
+    const std::size_t rem = len - t;
+    const auto live = static_cast<__mmask8>(rem >= 8 ? 0xFFU : (1U << rem) - 1U);
+    const __mmask8 f =
+        _mm512_mask_cmp_pd_mask(live, _mm512_maskz_loadu_pd(live, feas + t), zero, _CMP_NEQ_OQ);
+    const __m512d ct = _mm512_maskz_loadu_pd(live, cost + t);
+    __mmask8 nf = _mm512_mask_fpclass_pd_mask(f, ct, nonfinite);
+    __mmask8 ok = static_cast<__mmask8>(f & ~nf);
+    __m512d v[N];
+    for (std::size_t d = 0; d < N; ++d) {
+      v[d] = _mm512_maskz_loadu_pd(live, nx + d * L + t);
+      nf = static_cast<__mmask8>(nf | _mm512_mask_fpclass_pd_mask(f, v[d], nonfinite));
+      // as std::min(std::max(v, lo), hi): NaN stays NaN and fails both bounds
+      if constexpr (Clamp)
+        v[d] = _mm512_min_pd(_mm512_set1_pd(ax.clamp_hi[d]),
+                             _mm512_max_pd(_mm512_set1_pd(ax.clamp_lo[d]), v[d]));
+      ok = _mm512_mask_cmp_pd_mask(ok, v[d], _mm512_set1_pd(ax.next_lo[d]), _CMP_GE_OQ);
+      ok = _mm512_mask_cmp_pd_mask(ok, v[d], _mm512_set1_pd(ax.next_hi[d]), _CMP_LE_OQ);
+    }
+    if (okv) {
+      _mm512_mask_storeu_pd(okv + t, live, _mm512_maskz_mov_pd(ok, one));
+      _mm512_mask_storeu_pd(nfv + t, live, _mm512_maskz_mov_pd(nf, one));
+    }
+    paths.reachable += static_cast<std::size_t>(__builtin_popcount(ok));
+    paths.nonfinite += static_cast<std::size_t>(__builtin_popcount(nf));
+    if (ok == 0) continue;  // no point of the block reaches the next grid: nothing changes
+
+    // cells and weights (those of masked points are never used: the window ignores them and
+    // the gathers skip them)
+    __m512i cell[N];
+    __m512d w[N];
+    for (std::size_t d = 0; d < N; ++d) {
+      const __m512d tt = _mm512_mul_pd(_mm512_sub_pd(v[d], _mm512_set1_pd(ax.lo[d])),
+                                       _mm512_set1_pd(ax.inv_step[d]));
+      const __m512d tc = _mm512_min_pd(_mm512_set1_pd(ax.max_cell[d]), _mm512_max_pd(zero, tt));
+      cell[d] = _mm512_cvttpd_epi64(tc);
+      w[d] =
+          _mm512_min_pd(one, _mm512_max_pd(zero, _mm512_sub_pd(tt, _mm512_cvtepi64_pd(cell[d]))));
+    }
+    // The window starts at the cell of the first reachable point; every reachable point must
+    // lie at most 14 cells above it (unsigned compare: below it fails) and, with two states, in
+    // its row of axis 1. One broadcast-permute per axis instead of horizontal reductions.
+    const __m512i first = _mm512_set1_epi64(__builtin_ctz(static_cast<unsigned>(ok)));
+    const __m512i f0 = _mm512_permutexvar_epi64(first, cell[0]);
+    const __m512i rel = _mm512_maskz_sub_epi64(ok, cell[0], f0);
+    bool window = _mm512_mask_cmp_epu64_mask(ok, rel, _mm512_set1_epi64(14), _MM_CMPINT_LE) == ok;
+    const std::int64_t c0 = _mm_cvtsi128_si64(_mm512_castsi512_si128(f0));
+    std::int64_t row = 0;
+    if constexpr (N == 2) {
+      const __m512i f1 = _mm512_permutexvar_epi64(first, cell[1]);
+      window = window && _mm512_mask_cmpeq_epi64_mask(ok, cell[1], f1) == ok;
+      row = _mm_cvtsi128_si64(_mm512_castsi512_si128(f1)) * ax.stride1;
+    }
+    window = window && row + (N == 2 ? ax.stride1 : 0) + c0 + 16 <= ax.table_size;
+    Avx512Corners kj, kl;
+    if (window) {
+      ++paths.window;
+      kj = avx512_window<N>(jn, row + c0, ax.stride1, rel);
+      if constexpr (Level) kl = avx512_window<N>(ln, row + c0, ax.stride1, rel);
+    } else {
+      ++paths.gather;
+      __m512i base = cell[0];
+      if constexpr (N == 2)
+        base = _mm512_add_epi64(base, _mm512_mullo_epi64(cell[1], _mm512_set1_epi64(ax.stride1)));
+      kj = avx512_gather<N>(jn, ok, base, ax.stride1);
+      if constexpr (Level) kl = avx512_gather<N>(ln, ok, base, ax.stride1);
+    }
+    const __m512d j = _mm512_add_pd(ct, avx512_blend<N>(kj, w[0], w[N - 1]));
+    // updates where a control is strictly better (the first minimum wins, as in the portable
+    // pass); only reachable points (ok) take part
+    const auto update = [&](double* best, double* arg, __mmask8 take, __m512d val) {
+      const __m512d o = _mm512_load_pd(best + t);
+      const __mmask8 m = _mm512_mask_cmp_pd_mask(take, val, o, _CMP_LT_OQ);
+      _mm512_store_pd(best + t, _mm512_mask_mov_pd(o, m, val));
+      _mm512_store_pd(arg + t, _mm512_mask_mov_pd(_mm512_load_pd(arg + t), m, cv));
+      return m;
+    };
+    if constexpr (Level) {
+      const __m512d l = avx512_blend<N>(kl, w[0], w[N - 1]);
+      update(mins.bJ, mins.aJ, _mm512_mask_cmp_pd_mask(ok, l, zero, _CMP_LE_OQ), j);
+      update(mins.bJt, mins.aJt, _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ), j);
+      const __mmask8 lower = update(mins.bL, mins.aL, ok, l);
+      _mm512_store_pd(mins.jL + t, _mm512_mask_mov_pd(_mm512_load_pd(mins.jL + t), lower, j));
+    } else {
+      (void)ln;
+      (void)tol;
+      update(mins.bJ, mins.aJ, ok, j);
+    }
+  }
+}
+
+}  // namespace dpems::detail
+
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+
+#endif

@@ -1,0 +1,175 @@
+// The AVX-512 pass 2 against the portable pass 2 on the same inputs (window and gather paths,
+// masked points, non-finite model results, clamping, partial vectors), and its use by the engine.
+// Built for AVX-512 only when the compiler targets it (-DDPEMS_NATIVE=ON on such a machine);
+// CI's native stage sets DPEMS_EXPECT_AVX512=1 so that a build without the kernel fails here
+// instead of passing vacuously.
+
+#include <catch2/catch.hpp>
+
+#include <cstdlib>
+#include <dpems/hev/studies.hpp>
+#include <random>
+
+using dpems::Axis;
+
+namespace {
+[[maybe_unused]] bool avx512_expected() {
+  const char* e = std::getenv("DPEMS_EXPECT_AVX512");
+  return e && std::string(e) == "1";
+}
+
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+constexpr std::size_t L = dpems::detail::segment_length;
+
+struct Minima {
+  alignas(64) double bJ[L], bJt[L], bL[L], jL[L], aJ[L], aJt[L], aL[L], okv[L], nfv[L];
+  Minima() {
+    for (std::size_t t = 0; t < L; ++t) {
+      bJ[t] = bJt[t] = bL[t] = std::numeric_limits<double>::infinity();
+      jL[t] = 1e10;
+      aJ[t] = aJt[t] = aL[t] = -1;
+      okv[t] = nfv[t] = -7;  // overwritten for every point of the segment
+    }
+  }
+};
+
+/// Runs both kernels over `controls` random controls of one segment and compares every output.
+template <std::size_t N, bool Level>
+dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std::size_t len,
+                                        double spread, std::mt19937& rng) {
+  const std::size_t P = g.size();
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  std::vector<double> jn(P), ln(P);
+  for (std::size_t q = 0; q < P; ++q) {
+    jn[q] = 10 * U(rng);
+    ln[q] = U(rng) - 0.4;  // about 40 % of the grid inside the level set
+  }
+  const dpems::detail::FastGrid<N> fg(g);
+  dpems::State<N> nlo, nhi;
+  dpems::detail::Avx512Axes<N> ax{};
+  for (std::size_t d = 0; d < N; ++d) {
+    const Axis& a = g.axis(d);
+    // next-stage bounds cut off a little of each axis
+    nlo[d] = a.lo() + 0.05 * (a.hi() - a.lo());
+    nhi[d] = a.hi() - 0.05 * (a.hi() - a.lo());
+    ax.lo[d] = fg.lo[d];
+    ax.inv_step[d] = fg.inv_step[d];
+    ax.max_cell[d] = fg.max_cell[d];
+    ax.clamp_lo[d] = clamp ? a.lo() : -std::numeric_limits<double>::infinity();
+    ax.clamp_hi[d] = clamp ? a.hi() : std::numeric_limits<double>::infinity();
+    ax.next_lo[d] = nlo[d];
+    ax.next_hi[d] = nhi[d];
+  }
+  ax.stride1 = N == 2 ? static_cast<std::int64_t>(g.stride(N - 1)) : 0;
+  ax.table_size = static_cast<std::int64_t>(P);
+
+  Minima a, b;
+  dpems::detail::Avx512PathCounts paths;
+  alignas(64) double nx[N][L], cost[L], feas[L];
+  const double row_start = U(rng);
+  for (std::size_t c = 0; c < 6; ++c) {
+    for (std::size_t t = 0; t < len; ++t) {
+      for (std::size_t d = 0; d < N; ++d) {
+        const Axis& ad = g.axis(d);
+        const double span = ad.hi() - ad.lo();
+        // neighbouring points move to neighbouring places (the window path), plus noise of
+        // `spread` cells (the gather path when large); a little outside the grid on both sides
+        const double base = d == 0 ? static_cast<double>(t) / static_cast<double>(L) : row_start;
+        const double noise = spread * (U(rng) - 0.5) * span / static_cast<double>(ad.size());
+        nx[d][t] = ad.lo() - 0.1 * span + 1.2 * span * base + noise;
+      }
+      cost[t] = U(rng);
+      feas[t] = U(rng) < 0.85 ? 1.0 : 0.0;
+      const double r = U(rng);
+      if (r < 0.02) cost[t] = std::numeric_limits<double>::quiet_NaN();
+      if (r > 0.98) nx[0][t] = std::numeric_limits<double>::infinity();
+    }
+    const double cd = static_cast<double>(c);
+    dpems::detail::pass2<N, Level, true>(fg, nlo, nhi, clamp, &nx[0][0], cost, feas, len, jn.data(),
+                                         ln.data(), 1e-3, cd, a.bJ, a.aJ, a.bJt, a.aJt, a.bL, a.aL,
+                                         a.jL, a.okv, a.nfv);
+    dpems::detail::Avx512PathCounts counts;
+    const auto avx = [&]<bool Clamp>() {
+      dpems::detail::pass2_avx512<N, Level, Clamp, L>(
+          ax, &nx[0][0], cost, feas, len, jn.data(), ln.data(), 1e-3, cd,
+          dpems::detail::Avx512Minima{b.bJ, b.aJ, b.bJt, b.aJt, b.bL, b.aL, b.jL}, b.okv, b.nfv,
+          counts);
+    };
+    clamp ? avx.template operator()<true>() : avx.template operator()<false>();
+    paths.window += counts.window;
+    paths.gather += counts.gather;
+    double reachable = 0, nonfinite = 0;
+    for (std::size_t t = 0; t < len; ++t) {
+      reachable += a.okv[t];
+      nonfinite += a.nfv[t];
+    }
+    REQUIRE(static_cast<double>(counts.reachable) == reachable);
+    REQUIRE(static_cast<double>(counts.nonfinite) == nonfinite);
+    for (std::size_t t = 0; t < len; ++t) {
+      INFO("control " << c << ", point " << t << " of " << len);
+      REQUIRE(a.okv[t] == b.okv[t]);
+      REQUIRE(a.nfv[t] == b.nfv[t]);
+      REQUIRE(a.aJ[t] == b.aJ[t]);
+      REQUIRE(a.bJ[t] == Approx(b.bJ[t]).epsilon(1e-13));
+      if (Level) {
+        REQUIRE(a.aJt[t] == b.aJt[t]);
+        REQUIRE(a.bJt[t] == Approx(b.bJt[t]).epsilon(1e-13));
+        REQUIRE(a.aL[t] == b.aL[t]);
+        REQUIRE(a.bL[t] == Approx(b.bL[t]).margin(1e-13));
+        REQUIRE(a.jL[t] == Approx(b.jL[t]).epsilon(1e-13));
+      }
+    }
+  }
+  return paths;
+}
+#endif
+}  // namespace
+
+TEST_CASE("AVX-512 pass 2 equals the portable pass 2", "[kernel]") {
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+  std::mt19937 rng(20261213);
+  dpems::detail::Avx512PathCounts total;
+  const auto add = [&](dpems::detail::Avx512PathCounts p) {
+    total.window += p.window;
+    total.gather += p.gather;
+  };
+  const dpems::Grid<1> g1(Axis::uniform(0.3, 0.8, 301));
+  const dpems::Grid<2> g2(Axis::uniform(0.3, 0.8, 301), Axis::uniform(20, 60, 41));
+  for (std::size_t len : {std::size_t{256}, std::size_t{61}, std::size_t{3}})
+    for (double spread : {0.5, 40.0})
+      for (bool clamp : {false, true}) {
+        add(compare<1, false>(g1, clamp, len, spread, rng));
+        add(compare<1, true>(g1, clamp, len, spread, rng));
+        add(compare<2, false>(g2, clamp, len, spread, rng));
+        add(compare<2, true>(g2, clamp, len, spread, rng));
+      }
+  // both paths ran
+  CHECK(total.window > 100);
+  CHECK(total.gather > 100);
+#else
+  REQUIRE_FALSE(avx512_expected());  // CI's native stage: the kernel must be built in
+  WARN("not built for AVX-512: only the portable pass 2 exists in this build");
+#endif
+}
+
+TEST_CASE("the engine reports its kernel and takes the window path on the HEV", "[kernel]") {
+  dpems::hev::StudySettings s;
+  s.soc_points = 61;
+  s.temp_points = 21;
+  s.control_points = 21;
+  const auto hev = dpems::hev::ParallelHev::load(DPEMS_DATA_DIR);
+  const auto cyc =
+      dpems::hev::load_cycle(std::string(DPEMS_DATA_DIR) + "/cycles/jn1015_with_gears.csv");
+  const auto r = dpems::hev::run_study_c(hev, cyc, s);
+  REQUIRE(r.status == dpems::Status::optimal);
+  const auto& d = r.diagnostics;
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+  REQUIRE(d.kernel == "avx512");
+  // the window path carries most blocks on physical dynamics
+  CHECK(d.window_blocks > 4 * d.gather_blocks);
+#else
+  REQUIRE_FALSE(avx512_expected());
+  REQUIRE(d.kernel == "portable");
+  REQUIRE(d.window_blocks + d.gather_blocks == 0);
+#endif
+}
