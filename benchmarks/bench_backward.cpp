@@ -15,14 +15,22 @@ using dpems::hev::SocModel;
 using dpems::hev::SocTempModel;
 namespace sd = dpems::hev::study_detail;
 
+// Rates count the evaluations the engine made (Diagnostics::evaluations: vetoed controls and
+// points outside a stage's bounds excluded); `nominal_evals_per_s` counts points x controls x
+// stages. The hand-written baselines evaluate every point and control (d.evaluations = 0).
 void report(benchmark::State& state, const dpems::Diagnostics& d, std::size_t evals) {
-  const double e = static_cast<double>(evals) * static_cast<double>(state.iterations());
+  const double it = static_cast<double>(state.iterations());
+  const double nominal = static_cast<double>(evals) * it;
+  const double e = d.evaluations > 0 ? static_cast<double>(d.evaluations) * it : nominal;
   state.counters["evals_per_s"] = benchmark::Counter(e, benchmark::Counter::kIsRate);
   state.counters["evals_per_s_per_thread"] =
       benchmark::Counter(e / d.threads, benchmark::Counter::kIsRate);
   state.counters["ns_per_eval_thread"] =
       benchmark::Counter(e / d.threads, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["nominal_evals_per_s"] = benchmark::Counter(nominal, benchmark::Counter::kIsRate);
   state.counters["threads"] = d.threads;
+  // share of the nominal points x controls x stages that the engine evaluated
+  state.counters["evaluated_share"] = e / nominal;
   state.counters["control_map_bytes"] = static_cast<double>(d.control_map_bytes);
   state.counters["peak_bytes_estimate"] = static_cast<double>(d.memory.total());
   // AVX-512 kernel: share of 8-point blocks served by contiguous windows instead of gathers

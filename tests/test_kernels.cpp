@@ -33,7 +33,24 @@ struct Minima {
   }
 };
 
-/// Runs both kernels over `controls` random controls of one segment and compares every output.
+/// The running minima and argmins of two kernels agree.
+template <bool Level>
+void require_same(const Minima& a, const Minima& b, std::size_t len) {
+  for (std::size_t t = 0; t < len; ++t) {
+    INFO("point " << t << " of " << len);
+    REQUIRE(a.aJ[t] == b.aJ[t]);
+    REQUIRE(a.bJ[t] == Approx(b.bJ[t]).epsilon(1e-13));
+    if (Level) {
+      REQUIRE(a.aJt[t] == b.aJt[t]);
+      REQUIRE(a.bJt[t] == Approx(b.bJt[t]).epsilon(1e-13));
+      REQUIRE(a.aL[t] == b.aL[t]);
+      REQUIRE(a.bL[t] == Approx(b.bL[t]).margin(1e-13));
+      REQUIRE(a.jL[t] == Approx(b.jL[t]).epsilon(1e-13));
+    }
+  }
+}
+
+/// Runs the kernels over six random controls of one segment and compares every output.
 template <std::size_t N, bool Level>
 dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std::size_t len,
                                         double spread, std::mt19937& rng) {
@@ -63,11 +80,20 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
   ax.stride1 = N == 2 ? static_cast<std::int64_t>(g.stride(N - 1)) : 0;
   ax.table_size = static_cast<std::int64_t>(P);
 
-  Minima a, b;
-  dpems::detail::Avx512PathCounts paths;
-  alignas(64) double nx[N][L], cost[L], feas[L];
+  // a: portable pass, one control at a time; b: AVX-512, one control per call; m: AVX-512,
+  // all controls in one batch (minima in registers across controls)
+  constexpr std::size_t nc = 6, slot_size = (N + 2) * L;
+  Minima a, b, m;
+  dpems::detail::Avx512PathCounts paths, batch_counts;
+  std::vector<double> batch(nc * slot_size);  // (the kernel needs no alignment of it)
+  double* const batch0 = batch.data();
+  double controls[nc];
+  double reachable_all = 0, nonfinite_all = 0;
   const double row_start = U(rng);
-  for (std::size_t c = 0; c < 6; ++c) {
+  for (std::size_t c = 0; c < nc; ++c) {
+    double* const nx = batch0 + c * slot_size;  // N rows of next states, L apart
+    double* const cost = nx + N * L;
+    double* const feas = nx + (N + 1) * L;
     for (std::size_t t = 0; t < len; ++t) {
       for (std::size_t d = 0; d < N; ++d) {
         const Axis& ad = g.axis(d);
@@ -76,22 +102,23 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
         // `spread` cells (the gather path when large); a little outside the grid on both sides
         const double base = d == 0 ? static_cast<double>(t) / static_cast<double>(L) : row_start;
         const double noise = spread * (U(rng) - 0.5) * span / static_cast<double>(ad.size());
-        nx[d][t] = ad.lo() - 0.1 * span + 1.2 * span * base + noise;
+        nx[d * L + t] = ad.lo() - 0.1 * span + 1.2 * span * base + noise;
       }
       cost[t] = U(rng);
       feas[t] = U(rng) < 0.85 ? 1.0 : 0.0;
       const double r = U(rng);
       if (r < 0.02) cost[t] = std::numeric_limits<double>::quiet_NaN();
-      if (r > 0.98) nx[0][t] = std::numeric_limits<double>::infinity();
+      if (r > 0.98) nx[t] = std::numeric_limits<double>::infinity();
     }
     const double cd = static_cast<double>(c);
-    dpems::detail::pass2<N, Level, true>(fg, nlo, nhi, clamp, &nx[0][0], cost, feas, len, jn.data(),
+    controls[c] = cd;
+    dpems::detail::pass2<N, Level, true>(fg, nlo, nhi, clamp, nx, cost, feas, len, jn.data(),
                                          ln.data(), 1e-3, cd, a.bJ, a.aJ, a.bJt, a.aJt, a.bL, a.aL,
                                          a.jL, a.okv, a.nfv);
     dpems::detail::Avx512PathCounts counts;
     const auto avx = [&]<bool Clamp>() {
       dpems::detail::pass2_avx512<N, Level, Clamp, L>(
-          ax, &nx[0][0], cost, feas, len, jn.data(), ln.data(), 1e-3, cd,
+          ax, nx, &controls[c], 1, len, jn.data(), ln.data(), 1e-3,
           dpems::detail::Avx512Minima{b.bJ, b.aJ, b.bJt, b.aJt, b.bL, b.aL, b.jL}, b.okv, b.nfv,
           counts);
     };
@@ -103,23 +130,27 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
       reachable += a.okv[t];
       nonfinite += a.nfv[t];
     }
+    reachable_all += reachable;
+    nonfinite_all += nonfinite;
     REQUIRE(static_cast<double>(counts.reachable) == reachable);
     REQUIRE(static_cast<double>(counts.nonfinite) == nonfinite);
     for (std::size_t t = 0; t < len; ++t) {
       INFO("control " << c << ", point " << t << " of " << len);
       REQUIRE(a.okv[t] == b.okv[t]);
       REQUIRE(a.nfv[t] == b.nfv[t]);
-      REQUIRE(a.aJ[t] == b.aJ[t]);
-      REQUIRE(a.bJ[t] == Approx(b.bJ[t]).epsilon(1e-13));
-      if (Level) {
-        REQUIRE(a.aJt[t] == b.aJt[t]);
-        REQUIRE(a.bJt[t] == Approx(b.bJt[t]).epsilon(1e-13));
-        REQUIRE(a.aL[t] == b.aL[t]);
-        REQUIRE(a.bL[t] == Approx(b.bL[t]).margin(1e-13));
-        REQUIRE(a.jL[t] == Approx(b.jL[t]).epsilon(1e-13));
-      }
     }
+    require_same<Level>(a, b, len);
   }
+  const auto avx_batch = [&]<bool Clamp>() {
+    dpems::detail::pass2_avx512<N, Level, Clamp, L>(
+        ax, batch0, controls, nc, len, jn.data(), ln.data(), 1e-3,
+        dpems::detail::Avx512Minima{m.bJ, m.aJ, m.bJt, m.aJt, m.bL, m.aL, m.jL}, nullptr, nullptr,
+        batch_counts);
+  };
+  clamp ? avx_batch.template operator()<true>() : avx_batch.template operator()<false>();
+  REQUIRE(static_cast<double>(batch_counts.reachable) == reachable_all);
+  REQUIRE(static_cast<double>(batch_counts.nonfinite) == nonfinite_all);
+  require_same<Level>(a, m, len);
   return paths;
 }
 #endif

@@ -237,7 +237,10 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
       << ", \"forward\": " << quote(dpems::to_string(r.diagnostics.forward_mode))
       << ", \"threads\": " << r.diagnostics.threads
       << ", \"infeasible_share\": " << fmt(r.diagnostics.infeasible_share, "null")
-      << ", \"peak_bytes_estimate\": " << r.diagnostics.memory.total() << "}"
+      << ", \"peak_bytes_estimate\": " << r.diagnostics.memory.total()
+      << ", \"kernel\": " << quote(r.diagnostics.kernel)
+      << ", \"window_blocks\": " << r.diagnostics.window_blocks
+      << ", \"gather_blocks\": " << r.diagnostics.gather_blocks << "}"
       << (i + 1 < rs.size() ? "," : "") << "\n";
   }
   o << "  ]\n}\n";

@@ -171,6 +171,8 @@ StepResult<M::state_dim> point_step(const M& m, const State<M::state_dim>& x, co
 
 /// Points per task of the backward pass (a segment of the contiguous axis).
 inline constexpr std::size_t segment_length = 256;
+/// Controls per batch of the AVX-512 kernel (its running minima stay in registers over a batch).
+inline constexpr std::size_t control_batch = 8;
 
 /// Pass 1 of the backward kernel for point-split models: the model at every point of a segment.
 /// A separate, never-inlined function so that `__restrict` tells the compiler that the outputs
@@ -438,8 +440,12 @@ MemoryEstimate estimate_memory(const Problem<M>& p, const Options& opt = {}) {
   std::size_t prep = sizeof(Control<M::control_dim>) + 1;
   if constexpr (split) prep += sizeof(typename M::Prepared);
   const unsigned threads = detail::threads_for(opt, P, C);
-  e.other = checked_mul(C, prep, "prepared controls") +
-            threads * detail::segment_length * (6 * sizeof(double) + 3 * sizeof(std::uint32_t) + 1);
+  // per thread: one segment's minima, flags and point data, and a batch of pass 1 results
+  constexpr std::size_t N = M::state_dim;
+  const std::size_t scratch =
+      detail::segment_length * ((16 + N + detail::control_batch * (N + 2)) * sizeof(double) +
+                                sizeof(typename detail::PointDataOf<M>::type));
+  e.other = checked_mul(C, prep, "prepared controls") + threads * scratch;
   return e;
 }
 
@@ -593,6 +599,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
     StepResult<N> res{};
   };
   constexpr std::size_t L = detail::segment_length;
+  constexpr std::size_t batch_size = detail::control_batch;
   struct Scratch {
     // best cost over controls whose next state is strictly inside the level set (bJ), within
     // the tolerance band (bJt), and the smallest level value (bL, with its cost jL); the
@@ -603,6 +610,12 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
     alignas(64) double nx[N][L];
     alignas(64) double cost[L];
     alignas(64) double feas[L], okv[L], nfv[L];
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+    // AVX-512 kernel: pass 1 results of a batch of controls (N next-state rows, costs,
+    // feasibility, L apart each) and the batch's control indices
+    alignas(64) double batch[batch_size][(N + 2) * L];
+    double batch_controls[batch_size];
+#endif
     alignas(64) double inb[L];  // 1.0 inside the stage's bounds (a double: see pass2)
     PointData pd[L];
     std::size_t evals = 0, infeasible = 0;
@@ -689,14 +702,13 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
         s.aJ[t] = s.aJt[t] = s.aL[t] = -1.0;
         if constexpr (Mode == 2) s.pd[t] = detail::point_data_of(p.model, x, st);
       }
-      for (std::size_t c = 0; c < C; ++c) {
-        if (veto[c]) continue;
-        s.evals += active;
-        // Pass 1: the model for every point of the segment (a loop the compiler can vectorise
-        // when the model's per-point code is branch-free).
+      // Pass 1: the model for every point of the segment, control c, into (nx, cost, feas)
+      // with rows L apart (a loop the compiler can vectorise when the model's per-point code is
+      // branch-free).
+      const auto model_pass = [&](std::size_t c, double* nx, double* cost, double* feas) {
         if constexpr (Mode == 2)
-          detail::pass1_point(p.model, ax0.data() + i0, x, s.pd, prepared[c], st, len, &s.nx[0][0],
-                              s.cost, s.feas, s.inb);
+          detail::pass1_point(p.model, ax0.data() + i0, x, s.pd, prepared[c], st, len, nx, cost,
+                              feas, s.inb);
         else
           for (std::size_t t = 0; t < len; ++t) {
             x[0] = ax0[i0 + t];
@@ -705,82 +717,100 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
               res = detail::split_step<true>(p.model, x, prepared[c], st);
             else
               res = p.model.step(x, cvals[c], w, st);
-            for (std::size_t d = 0; d < N; ++d) s.nx[d][t] = res.next[d];
-            s.cost[t] = res.cost;
-            s.feas[t] = (res.feasible & (s.inb[t] != 0.0)) ? 1.0 : 0.0;
+            for (std::size_t d = 0; d < N; ++d) nx[d * L + t] = res.next[d];
+            cost[t] = res.cost;
+            feas[t] = (res.feasible & (s.inb[t] != 0.0)) ? 1.0 : 0.0;
           }
-        // Pass 2: bounds, interpolation of the next stage's tables, running minimum. The
-        // AVX-512 pass counts reachable and non-finite points itself (no flag arrays to sum).
-        std::size_t reachable = 0;
-        bool counted = false;
-        double bad_here = 0;
-        const auto call = [&]<bool Lv, bool U>() {
-          detail::pass2<N, Lv, U>(fg, nlo, nhi, clamp, &s.nx[0][0], s.cost, s.feas, len, jn, ln,
-                                  ltol, static_cast<double>(c), s.bJ, s.aJ, s.bJt, s.aJt, s.bL,
-                                  s.aL, s.jL, s.okv, s.nfv);
-        };
+      };
+      // rare: the first feasible point of control c with a non-finite result, for the message
+      const auto find_bad = [&](std::size_t c, const double* nx, const double* cost,
+                                const double* feas) {
+        for (std::size_t t = 0; t < len; ++t) {
+          bool finite = std::isfinite(cost[t]);
+          for (std::size_t d = 0; d < N; ++d) finite = finite && std::isfinite(nx[d * L + t]);
+          if (feas[t] != 0.0 && !finite &&
+              (task < s.bad.task || (task == s.bad.task && c < s.bad.c))) {
+            StepResult<N> r;
+            for (std::size_t d = 0; d < N; ++d) r.next[d] = nx[d * L + t];
+            r.cost = cost[t];
+            s.bad = Bad{task, c, i0 + t, r};
+            return;
+          }
+        }
+      };
+      // a segment without a point inside the stage's bounds needs no evaluation
+      const std::size_t Cs = active != 0 ? C : 0;
 #if defined(DPEMS_HAVE_AVX512_PASS2)
-        const auto call_avx = [&]<bool Lv, bool Cl>() {
+      if (avx && !bline) {
+        // Pass 1 for a batch of controls, then pass 2 over the batch with the running minima
+        // in registers; the kernel counts reachable and non-finite points itself.
+        std::size_t nb = 0;
+        const auto flush = [&]<bool Lv, bool Cl>() {
           if constexpr (avx_dims) {
             detail::Avx512PathCounts paths;
             detail::pass2_avx512<N, Lv, Cl, L>(
-                avx_axes, &s.nx[0][0], s.cost, s.feas, len, jn, ln, ltol, static_cast<double>(c),
+                avx_axes, &s.batch[0][0], s.batch_controls, nb, len, jn, ln, ltol,
                 detail::Avx512Minima{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL}, nullptr, nullptr,
                 paths);
             s.window_blocks += paths.window;
             s.gather_blocks += paths.gather;
-            reachable = paths.reachable;
-            counted = true;
-            bad_here = static_cast<double>(paths.nonfinite);
+            s.infeasible += nb * active - paths.reachable;
+            if (paths.nonfinite != 0)
+              for (std::size_t b = 0; b < nb; ++b)
+                find_bad(static_cast<std::size_t>(s.batch_controls[b]), s.batch[b],
+                         s.batch[b] + N * L, s.batch[b] + (N + 1) * L);
           }
+          nb = 0;
         };
-        if (avx && !bline) {
+        const auto run_batch = [&] {
           if (level)
-            clamp ? call_avx.template operator()<true, true>()
-                  : call_avx.template operator()<true, false>();
+            clamp ? flush.template operator()<true, true>()
+                  : flush.template operator()<true, false>();
           else
-            clamp ? call_avx.template operator()<false, true>()
-                  : call_avx.template operator()<false, false>();
-        } else
-#endif
-            if (bline) {
-          if constexpr (N == 1)
-            detail::boundary_pass2(g.axis(0), r.boundary[k + 1], nlo[0], nhi[0], slack[0],
-                                   &s.nx[0][0], s.cost, s.feas, len, jn, static_cast<double>(c),
-                                   s.bJ, s.aJ, s.okv, s.nfv);
-        } else if (level) {
-          uniform ? call.template operator()<true, true>()
-                  : call.template operator()<true, false>();
-        } else {
-          uniform ? call.template operator()<false, true>()
-                  : call.template operator()<false, false>();
+            clamp ? flush.template operator()<false, true>()
+                  : flush.template operator()<false, false>();
+        };
+        for (std::size_t c = 0; c < Cs; ++c) {
+          if (veto[c]) continue;
+          s.evals += active;
+          double* slot = s.batch[nb];
+          model_pass(c, slot, slot + N * L, slot + (N + 1) * L);
+          s.batch_controls[nb++] = static_cast<double>(c);
+          if (nb == batch_size) run_batch();
         }
-        if (counted) {
-          s.infeasible += active - reachable;
-        } else {
-          double infeasible = 0;
+        if (nb != 0) run_batch();
+      } else
+#endif
+        for (std::size_t c = 0; c < Cs; ++c) {
+          if (veto[c]) continue;
+          s.evals += active;
+          model_pass(c, &s.nx[0][0], s.cost, s.feas);
+          // Pass 2: bounds, interpolation of the next stage's tables, running minimum.
+          const auto call = [&]<bool Lv, bool U>() {
+            detail::pass2<N, Lv, U>(fg, nlo, nhi, clamp, &s.nx[0][0], s.cost, s.feas, len, jn, ln,
+                                    ltol, static_cast<double>(c), s.bJ, s.aJ, s.bJt, s.aJt, s.bL,
+                                    s.aL, s.jL, s.okv, s.nfv);
+          };
+          if (bline) {
+            if constexpr (N == 1)
+              detail::boundary_pass2(g.axis(0), r.boundary[k + 1], nlo[0], nhi[0], slack[0],
+                                     &s.nx[0][0], s.cost, s.feas, len, jn, static_cast<double>(c),
+                                     s.bJ, s.aJ, s.okv, s.nfv);
+          } else if (level) {
+            uniform ? call.template operator()<true, true>()
+                    : call.template operator()<true, false>();
+          } else {
+            uniform ? call.template operator()<false, true>()
+                    : call.template operator()<false, false>();
+          }
+          double infeasible = 0, bad_here = 0;
           for (std::size_t t = 0; t < len; ++t) {
             infeasible += s.inb[t] - s.okv[t];
             bad_here += s.nfv[t];
           }
           s.infeasible += static_cast<std::size_t>(infeasible);
+          if (bad_here != 0.0) find_bad(c, &s.nx[0][0], s.cost, s.feas);
         }
-        if (bad_here != 0.0) {
-          // rare: find the first feasible point with a non-finite result for the message
-          for (std::size_t t = 0; t < len; ++t) {
-            bool finite = std::isfinite(s.cost[t]);
-            for (std::size_t d = 0; d < N; ++d) finite = finite && std::isfinite(s.nx[d][t]);
-            if (s.feas[t] != 0.0 && !finite &&
-                (task < s.bad.task || (task == s.bad.task && c < s.bad.c))) {
-              StepResult<N> r;
-              for (std::size_t d = 0; d < N; ++d) r.next[d] = s.nx[d][t];
-              r.cost = s.cost[t];
-              s.bad = Bad{task, c, i0 + t, r};
-              break;
-            }
-          }
-        }
-      }
       for (std::size_t t = 0; t < len; ++t) {
         const std::size_t q = base + i0 + t;
         double arg = 0;

@@ -116,110 +116,155 @@ struct Avx512PathCounts {
   std::size_t reachable = 0, nonfinite = 0;
 };
 
-/// Pass 2 over one segment of `len` points for control `c` (see the engine's portable pass 2
-/// for the meaning of every array; `L` is the stride of the next-state rows in `nx`). The
-/// per-point flags `okv` / `nfv` are written only when given (tests); their counts always.
+/// Running minima of one block of 8 points, held in registers while a batch of controls runs.
+struct Avx512Block {
+  __m512d bJ, aJ, bJt, aJt, bL, aL, jL;
+};
+
+/// One control for one block of 8 points (lanes `live`): reachability, cells, corners, blend,
+/// and the update of the running minima `m`. Returns nothing; counts go to `paths`.
 template <std::size_t N, bool Level, bool Clamp, std::size_t L>
-[[gnu::noinline]] void pass2_avx512(const Avx512Axes<N>& ax, const double* __restrict nx,
-                                    const double* __restrict cost, const double* __restrict feas,
+inline void avx512_block(const Avx512Axes<N>& ax, const double* __restrict slot, std::size_t t,
+                         __mmask8 live, const double* __restrict jn, const double* __restrict ln,
+                         __m512d tol, __m512d cv, Avx512Block& m, double* __restrict okv,
+                         double* __restrict nfv, Avx512PathCounts& paths) noexcept {
+  constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;  // QNaN, +inf, -inf, SNaN
+  const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
+  const double* cost = slot + N * L;
+  const double* feas = slot + (N + 1) * L;
+  const __mmask8 f =
+      _mm512_mask_cmp_pd_mask(live, _mm512_maskz_loadu_pd(live, feas + t), zero, _CMP_NEQ_OQ);
+  const __m512d ct = _mm512_maskz_loadu_pd(live, cost + t);
+  __mmask8 nf = _mm512_mask_fpclass_pd_mask(f, ct, nonfinite);
+  __mmask8 ok = static_cast<__mmask8>(f & ~nf);
+  __m512d v[N];
+  for (std::size_t d = 0; d < N; ++d) {
+    v[d] = _mm512_maskz_loadu_pd(live, slot + d * L + t);
+    nf = static_cast<__mmask8>(nf | _mm512_mask_fpclass_pd_mask(f, v[d], nonfinite));
+    // as std::min(std::max(v, lo), hi): NaN stays NaN and fails both bounds
+    if constexpr (Clamp)
+      v[d] = _mm512_min_pd(_mm512_set1_pd(ax.clamp_hi[d]),
+                           _mm512_max_pd(_mm512_set1_pd(ax.clamp_lo[d]), v[d]));
+    ok = _mm512_mask_cmp_pd_mask(ok, v[d], _mm512_set1_pd(ax.next_lo[d]), _CMP_GE_OQ);
+    ok = _mm512_mask_cmp_pd_mask(ok, v[d], _mm512_set1_pd(ax.next_hi[d]), _CMP_LE_OQ);
+  }
+  if (okv) {
+    _mm512_mask_storeu_pd(okv + t, live, _mm512_maskz_mov_pd(ok, one));
+    _mm512_mask_storeu_pd(nfv + t, live, _mm512_maskz_mov_pd(nf, one));
+  }
+  paths.reachable += static_cast<std::size_t>(__builtin_popcount(ok));
+  paths.nonfinite += static_cast<std::size_t>(__builtin_popcount(nf));
+  if (ok == 0) return;  // no point of the block reaches the next grid: nothing changes
+
+  // cells and weights (those of masked points are never used: the window ignores them and
+  // the gathers skip them)
+  __m512i cell[N];
+  __m512d w[N];
+  for (std::size_t d = 0; d < N; ++d) {
+    const __m512d tt = _mm512_mul_pd(_mm512_sub_pd(v[d], _mm512_set1_pd(ax.lo[d])),
+                                     _mm512_set1_pd(ax.inv_step[d]));
+    const __m512d tc = _mm512_min_pd(_mm512_set1_pd(ax.max_cell[d]), _mm512_max_pd(zero, tt));
+    cell[d] = _mm512_cvttpd_epi64(tc);
+    w[d] = _mm512_min_pd(one, _mm512_max_pd(zero, _mm512_sub_pd(tt, _mm512_cvtepi64_pd(cell[d]))));
+  }
+  // The window starts at the cell of the first reachable point; every reachable point must
+  // lie at most 14 cells above it (unsigned compare: below it fails) and, with two states, in
+  // its row of axis 1. One broadcast-permute per axis instead of horizontal reductions.
+  const __m512i first = _mm512_set1_epi64(__builtin_ctz(static_cast<unsigned>(ok)));
+  const __m512i f0 = _mm512_permutexvar_epi64(first, cell[0]);
+  const __m512i rel = _mm512_maskz_sub_epi64(ok, cell[0], f0);
+  bool window = _mm512_mask_cmp_epu64_mask(ok, rel, _mm512_set1_epi64(14), _MM_CMPINT_LE) == ok;
+  const std::int64_t c0 = _mm_cvtsi128_si64(_mm512_castsi512_si128(f0));
+  std::int64_t row = 0;
+  if constexpr (N == 2) {
+    const __m512i f1 = _mm512_permutexvar_epi64(first, cell[1]);
+    window = window && _mm512_mask_cmpeq_epi64_mask(ok, cell[1], f1) == ok;
+    row = _mm_cvtsi128_si64(_mm512_castsi512_si128(f1)) * ax.stride1;
+  }
+  window = window && row + (N == 2 ? ax.stride1 : 0) + c0 + 16 <= ax.table_size;
+  Avx512Corners kj, kl;
+  if (window) {
+    ++paths.window;
+    kj = avx512_window<N>(jn, row + c0, ax.stride1, rel);
+    if constexpr (Level) kl = avx512_window<N>(ln, row + c0, ax.stride1, rel);
+  } else {
+    ++paths.gather;
+    __m512i base = cell[0];
+    if constexpr (N == 2)
+      base = _mm512_add_epi64(base, _mm512_mullo_epi64(cell[1], _mm512_set1_epi64(ax.stride1)));
+    kj = avx512_gather<N>(jn, ok, base, ax.stride1);
+    if constexpr (Level) kl = avx512_gather<N>(ln, ok, base, ax.stride1);
+  }
+  const __m512d j = _mm512_add_pd(ct, avx512_blend<N>(kj, w[0], w[N - 1]));
+  // updates where a control is strictly better (the first minimum wins, as in the portable
+  // pass); only reachable points (ok) take part
+  const auto update = [&](__m512d& best, __m512d& arg, __mmask8 take, __m512d val) {
+    const __mmask8 better = _mm512_mask_cmp_pd_mask(take, val, best, _CMP_LT_OQ);
+    best = _mm512_mask_mov_pd(best, better, val);
+    arg = _mm512_mask_mov_pd(arg, better, cv);
+    return better;
+  };
+  if constexpr (Level) {
+    const __m512d l = avx512_blend<N>(kl, w[0], w[N - 1]);
+    update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(ok, l, zero, _CMP_LE_OQ), j);
+    update(m.bJt, m.aJt, _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ), j);
+    m.jL = _mm512_mask_mov_pd(m.jL, update(m.bL, m.aL, ok, l), j);
+  } else {
+    (void)ln;
+    (void)tol;
+    update(m.bJ, m.aJ, ok, j);
+  }
+}
+
+/// Pass 2 over one segment of `len` points for a batch of `nb` controls. Control `b` of the
+/// batch has index `controls[b]` and its model results in `batch + b * (N + 2) * L`: N rows of
+/// next states, then the stage costs, then the feasibility flags (1.0 / 0.0), L apart (see the
+/// engine's portable pass 2 for their meaning). The running minima stay in registers over the
+/// batch. The per-point flags `okv` / `nfv` (of the batch's last control) are written only when
+/// given (tests); their counts always.
+template <std::size_t N, bool Level, bool Clamp, std::size_t L>
+[[gnu::noinline]] void pass2_avx512(const Avx512Axes<N>& ax, const double* __restrict batch,
+                                    const double* __restrict controls, std::size_t nb,
                                     std::size_t len, const double* __restrict jn,
-                                    const double* __restrict ln, double ltol, double c,
+                                    const double* __restrict ln, double ltol,
                                     const Avx512Minima& mins, double* __restrict okv,
                                     double* __restrict nfv, Avx512PathCounts& paths) noexcept {
   static_assert(N == 1 || N == 2, "pass2_avx512: one or two states");
   static_assert(L % 8 == 0, "pass2_avx512: segments are whole vectors");
-  constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;  // QNaN, +inf, -inf, SNaN
-  const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
-  const __m512d cv = _mm512_set1_pd(c), tol = _mm512_set1_pd(ltol);
+  const __m512d tol = _mm512_set1_pd(ltol);
+  double *const bJ = mins.bJ, *const aJ = mins.aJ, *const bJt = mins.bJt, *const aJt = mins.aJt;
+  double *const bL = mins.bL, *const aL = mins.aL, *const jL = mins.jL;
+  Avx512PathCounts counts;  // a local: stores through `paths` would alias the tables for GCC
   for (std::size_t t = 0; t < len; t += 8) {
     const std::size_t rem = len - t;
     const auto live = static_cast<__mmask8>(rem >= 8 ? 0xFFU : (1U << rem) - 1U);
-    const __mmask8 f =
-        _mm512_mask_cmp_pd_mask(live, _mm512_maskz_loadu_pd(live, feas + t), zero, _CMP_NEQ_OQ);
-    const __m512d ct = _mm512_maskz_loadu_pd(live, cost + t);
-    __mmask8 nf = _mm512_mask_fpclass_pd_mask(f, ct, nonfinite);
-    __mmask8 ok = static_cast<__mmask8>(f & ~nf);
-    __m512d v[N];
-    for (std::size_t d = 0; d < N; ++d) {
-      v[d] = _mm512_maskz_loadu_pd(live, nx + d * L + t);
-      nf = static_cast<__mmask8>(nf | _mm512_mask_fpclass_pd_mask(f, v[d], nonfinite));
-      // as std::min(std::max(v, lo), hi): NaN stays NaN and fails both bounds
-      if constexpr (Clamp)
-        v[d] = _mm512_min_pd(_mm512_set1_pd(ax.clamp_hi[d]),
-                             _mm512_max_pd(_mm512_set1_pd(ax.clamp_lo[d]), v[d]));
-      ok = _mm512_mask_cmp_pd_mask(ok, v[d], _mm512_set1_pd(ax.next_lo[d]), _CMP_GE_OQ);
-      ok = _mm512_mask_cmp_pd_mask(ok, v[d], _mm512_set1_pd(ax.next_hi[d]), _CMP_LE_OQ);
-    }
-    if (okv) {
-      _mm512_mask_storeu_pd(okv + t, live, _mm512_maskz_mov_pd(ok, one));
-      _mm512_mask_storeu_pd(nfv + t, live, _mm512_maskz_mov_pd(nf, one));
-    }
-    paths.reachable += static_cast<std::size_t>(__builtin_popcount(ok));
-    paths.nonfinite += static_cast<std::size_t>(__builtin_popcount(nf));
-    if (ok == 0) continue;  // no point of the block reaches the next grid: nothing changes
-
-    // cells and weights (those of masked points are never used: the window ignores them and
-    // the gathers skip them)
-    __m512i cell[N];
-    __m512d w[N];
-    for (std::size_t d = 0; d < N; ++d) {
-      const __m512d tt = _mm512_mul_pd(_mm512_sub_pd(v[d], _mm512_set1_pd(ax.lo[d])),
-                                       _mm512_set1_pd(ax.inv_step[d]));
-      const __m512d tc = _mm512_min_pd(_mm512_set1_pd(ax.max_cell[d]), _mm512_max_pd(zero, tt));
-      cell[d] = _mm512_cvttpd_epi64(tc);
-      w[d] =
-          _mm512_min_pd(one, _mm512_max_pd(zero, _mm512_sub_pd(tt, _mm512_cvtepi64_pd(cell[d]))));
-    }
-    // The window starts at the cell of the first reachable point; every reachable point must
-    // lie at most 14 cells above it (unsigned compare: below it fails) and, with two states, in
-    // its row of axis 1. One broadcast-permute per axis instead of horizontal reductions.
-    const __m512i first = _mm512_set1_epi64(__builtin_ctz(static_cast<unsigned>(ok)));
-    const __m512i f0 = _mm512_permutexvar_epi64(first, cell[0]);
-    const __m512i rel = _mm512_maskz_sub_epi64(ok, cell[0], f0);
-    bool window = _mm512_mask_cmp_epu64_mask(ok, rel, _mm512_set1_epi64(14), _MM_CMPINT_LE) == ok;
-    const std::int64_t c0 = _mm_cvtsi128_si64(_mm512_castsi512_si128(f0));
-    std::int64_t row = 0;
-    if constexpr (N == 2) {
-      const __m512i f1 = _mm512_permutexvar_epi64(first, cell[1]);
-      window = window && _mm512_mask_cmpeq_epi64_mask(ok, cell[1], f1) == ok;
-      row = _mm_cvtsi128_si64(_mm512_castsi512_si128(f1)) * ax.stride1;
-    }
-    window = window && row + (N == 2 ? ax.stride1 : 0) + c0 + 16 <= ax.table_size;
-    Avx512Corners kj, kl;
-    if (window) {
-      ++paths.window;
-      kj = avx512_window<N>(jn, row + c0, ax.stride1, rel);
-      if constexpr (Level) kl = avx512_window<N>(ln, row + c0, ax.stride1, rel);
-    } else {
-      ++paths.gather;
-      __m512i base = cell[0];
-      if constexpr (N == 2)
-        base = _mm512_add_epi64(base, _mm512_mullo_epi64(cell[1], _mm512_set1_epi64(ax.stride1)));
-      kj = avx512_gather<N>(jn, ok, base, ax.stride1);
-      if constexpr (Level) kl = avx512_gather<N>(ln, ok, base, ax.stride1);
-    }
-    const __m512d j = _mm512_add_pd(ct, avx512_blend<N>(kj, w[0], w[N - 1]));
-    // updates where a control is strictly better (the first minimum wins, as in the portable
-    // pass); only reachable points (ok) take part
-    const auto update = [&](double* best, double* arg, __mmask8 take, __m512d val) {
-      const __m512d o = _mm512_load_pd(best + t);
-      const __mmask8 m = _mm512_mask_cmp_pd_mask(take, val, o, _CMP_LT_OQ);
-      _mm512_store_pd(best + t, _mm512_mask_mov_pd(o, m, val));
-      _mm512_store_pd(arg + t, _mm512_mask_mov_pd(_mm512_load_pd(arg + t), m, cv));
-      return m;
-    };
+    Avx512Block m{};
+    m.bJ = _mm512_load_pd(bJ + t);
+    m.aJ = _mm512_load_pd(aJ + t);
     if constexpr (Level) {
-      const __m512d l = avx512_blend<N>(kl, w[0], w[N - 1]);
-      update(mins.bJ, mins.aJ, _mm512_mask_cmp_pd_mask(ok, l, zero, _CMP_LE_OQ), j);
-      update(mins.bJt, mins.aJt, _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ), j);
-      const __mmask8 lower = update(mins.bL, mins.aL, ok, l);
-      _mm512_store_pd(mins.jL + t, _mm512_mask_mov_pd(_mm512_load_pd(mins.jL + t), lower, j));
-    } else {
-      (void)ln;
-      (void)tol;
-      update(mins.bJ, mins.aJ, ok, j);
+      m.bJt = _mm512_load_pd(bJt + t);
+      m.aJt = _mm512_load_pd(aJt + t);
+      m.bL = _mm512_load_pd(bL + t);
+      m.aL = _mm512_load_pd(aL + t);
+      m.jL = _mm512_load_pd(jL + t);
+    }
+    for (std::size_t b = 0; b < nb; ++b)
+      avx512_block<N, Level, Clamp, L>(ax, batch + b * (N + 2) * L, t, live, jn, ln, tol,
+                                       _mm512_set1_pd(controls[b]), m, okv, nfv, counts);
+    _mm512_store_pd(bJ + t, m.bJ);
+    _mm512_store_pd(aJ + t, m.aJ);
+    if constexpr (Level) {
+      _mm512_store_pd(bJt + t, m.bJt);
+      _mm512_store_pd(aJt + t, m.aJt);
+      _mm512_store_pd(bL + t, m.bL);
+      _mm512_store_pd(aL + t, m.aL);
+      _mm512_store_pd(jL + t, m.jL);
     }
   }
+  paths.window += counts.window;
+  paths.gather += counts.gather;
+  paths.reachable += counts.reachable;
+  paths.nonfinite += counts.nonfinite;
 }
 
 }  // namespace dpems::detail
