@@ -134,6 +134,59 @@ TEST_CASE("one backward pass serves forward simulations from many start states",
   }
 }
 
+TEST_CASE("a kept tail of cost tables makes the forward pass value-based over it", "[forward]") {
+  const auto p = tanks<TwoTanksSplit>(31, 11, 120);
+  const std::size_t K = p.stages(), table = p.states.size() * sizeof(double) * 2;
+  const dpems::State<2> x0{0.2, 0.3};
+  dpems::Options all{.forward = dpems::ForwardMode::value};
+  const auto sv = dpems::solve(p, x0, all);
+  REQUIRE(sv.ok());
+  REQUIRE(sv.diagnostics.value_forward_stages == K);
+
+  // the whole tail kept: the same trajectory as value-based forward
+  dpems::Options tail_all;
+  tail_all.keep_last_stages = K + 1;
+  const auto bt = dpems::backward(p, tail_all);
+  REQUIRE(bt.has_cost_tables());
+  const auto st = dpems::forward(p, bt, x0, tail_all);
+  REQUIRE(st.diagnostics.value_forward_stages == K);
+  REQUIRE(st.total_cost == sv.total_cost);
+
+  // 10 stages kept: exactly those are value-based, and the memory estimate counts 10 tables
+  dpems::Options tail10;
+  tail10.keep_last_stages = 10;
+  const auto b10 = dpems::backward(p, tail10);
+  REQUIRE_FALSE(b10.has_cost_tables());
+  REQUIRE(b10.has_cost_table(K));
+  REQUIRE(b10.has_cost_table(K - 9));
+  REQUIRE_FALSE(b10.has_cost_table(K - 10));
+  // (on this problem the policy path leaves the reachable set early, and 10 stages cannot
+  // bring it back: the status is target_missed, but the trajectory is complete)
+  const auto s10 = dpems::forward(p, b10, x0, tail10);
+  REQUIRE(s10.states.size() == K + 1);
+  REQUIRE(s10.diagnostics.value_forward_stages == 10);
+  dpems::Options none;
+  none.keep_last_stages = 0;
+  REQUIRE(dpems::estimate_memory(p, tail10).cost_tables -
+              dpems::estimate_memory(p, none).cost_tables ==
+          10 * table);
+  // the last 10 controls are the value-based choices from where the policy path left off
+  for (std::size_t k = K - 10; k < K; ++k) {
+    dpems::Control<2> u{};
+    REQUIRE(dpems::detail::value_control(p, b10, tail10, k, s10.states[k], u));
+    REQUIRE(u == s10.controls[k]);
+  }
+
+  // solve() with a memory limit that holds only part of the tables keeps a tail by itself
+  dpems::Options lean;
+  lean.memory_limit_bytes = 1 << 20;
+  const auto sl = dpems::solve(p, x0, lean);
+  REQUIRE(sl.states.size() == K + 1);
+  CHECK(sl.diagnostics.value_forward_stages > 0);
+  CHECK(sl.diagnostics.value_forward_stages < K);
+  CHECK(sl.diagnostics.value_forward_stages == (lean.memory_limit_bytes / 2) / table);
+}
+
 TEST_CASE("the control map is stored with the smallest index type", "[memory]") {
   auto width = [](std::size_t nu) {
     dpems::Problem<Integrator> p{.states = dpems::Grid<1>(Axis::uniform(0, 1, 5)),

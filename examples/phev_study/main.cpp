@@ -235,6 +235,7 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
       << ", \"evaluations\": " << r.evaluations << ", \"wall_s\": " << fmt(r.wall_s)
       << ", \"backward_s\": " << fmt(r.diagnostics.backward_s)
       << ", \"forward\": " << quote(dpems::to_string(r.diagnostics.forward_mode))
+      << ", \"value_forward_stages\": " << r.diagnostics.value_forward_stages
       << ", \"threads\": " << r.diagnostics.threads
       << ", \"infeasible_share\": " << fmt(r.diagnostics.infeasible_share, "null")
       << ", \"peak_bytes_estimate\": " << r.diagnostics.memory.total()

@@ -38,14 +38,14 @@ Eigen::Map<const Eigen::MatrixXd> cost_to_go_map(const BackwardResult<2, M>& b, 
   const std::vector<double>* t = nullptr;
   if (k == 0)
     t = &b.cost0;
-  else if (b.has_cost_tables() && k <= b.stages)
+  else if (k <= b.stages && k < b.cost.size() && !b.cost[k].empty())
     t = &b.cost[k];
   if (!t)
     detail::fail_input(
         "cost_to_go_map",
         std::string("a stage whose cost-to-go was kept (0..") + std::to_string(b.stages) + ")",
         std::string("stage ") + std::to_string(k),
-        "set Options::keep_cost_to_go = true for backward()");
+        "set Options::keep_cost_to_go = true (or keep_last_stages) for backward()");
   return {t->data(), static_cast<Eigen::Index>(b.states.extent(0)),
           static_cast<Eigen::Index>(b.states.extent(1))};
 }

@@ -87,6 +87,12 @@ struct Options {
   /// Keep the cost-to-go table of every stage (needed for value-based forward and for
   /// `Backward::cost_to_go(k)`, k > 0). Costs (stages+1) x points x 8 bytes (x2 with level set).
   bool keep_cost_to_go = false;
+  /// Keep the cost-to-go tables of the last this many stages (all with keep_cost_to_go). With
+  /// ForwardMode::automatic the forward simulation is value-based wherever the next stage's
+  /// table was kept and policy-based before: a policy-based path that drifts off the border of
+  /// the reachable set is steered back into the target over the kept tail. `solve()` with
+  /// ForwardMode::automatic sets it when not every table fits (as many as fit; docs/options.md).
+  std::size_t keep_last_stages = 0;
   /// Use the model's split (`prepare` / `step_prepared`) when it has one.
   bool use_split = true;
   /// Refuse a solve whose estimated peak memory exceeds this many bytes; 0 = 3/4 of the

@@ -65,6 +65,9 @@ struct Diagnostics {
   std::string kernel = "portable";
   /// AVX-512 kernel: blocks of 8 points whose corners came from contiguous windows / gathers.
   std::size_t window_blocks = 0, gather_blocks = 0;
+  /// Forward simulation: stages whose control was chosen value-based (all with
+  /// ForwardMode::value, the kept tail with ForwardMode::automatic, none with policy).
+  std::size_t value_forward_stages = 0;
   std::size_t control_map_bytes = 0;  ///< bytes of the stored control maps
   std::size_t index_bytes = 0;        ///< bytes per stored control index (1, 2 or 4)
   MemoryEstimate memory{};            ///< estimate made before allocating
@@ -144,8 +147,18 @@ struct BackwardResult {
   std::uint32_t control_index(std::size_t k, std::size_t point) const noexcept {
     return control_map.get(k, point);
   }
+  /// True when the cost-to-go table (and with the level set, the level table) of stage k was
+  /// kept.
+  bool has_cost_table(std::size_t k) const noexcept {
+    return k < cost.size() && !cost[k].empty() &&
+           (method != FinalStateMethod::level_set || (k < level.size() && !level[k].empty()));
+  }
   /// True when every stage's cost-to-go table was kept.
-  bool has_cost_tables() const noexcept { return cost.size() == stages + 1; }
+  bool has_cost_tables() const noexcept {
+    for (std::size_t k = 0; k <= stages; ++k)
+      if (!has_cost_table(k)) return false;
+    return true;
+  }
 };
 
 /// A forward-simulated trajectory. `states` has stages+1 entries, `controls` and `stage_costs`

@@ -421,6 +421,14 @@ inline unsigned threads_for(const Options& opt, std::size_t points, std::size_t 
 
 }  // namespace detail
 
+namespace detail {
+/// Stages (of 0..K) whose cost-to-go tables a backward pass with `opt` keeps: all, or the tail.
+inline std::size_t kept_stages(const Options& opt, std::size_t K) noexcept {
+  if (opt.keep_cost_to_go || opt.forward == ForwardMode::value) return K + 1;
+  return std::min(opt.keep_last_stages, K + 1);
+}
+}  // namespace detail
+
 /// Bytes a solve of `p` with `opt` will allocate, estimated before allocating anything.
 template <class M>
 MemoryEstimate estimate_memory(const Problem<M>& p, const Options& opt = {}) {
@@ -434,8 +442,7 @@ MemoryEstimate estimate_memory(const Problem<M>& p, const Options& opt = {}) {
   e.reachability = checked_mul(K + 1, (P + 7) / 8, "reachability map");
   // current + next stage, plus the stage-0 copy in the result
   e.cost_tables = checked_mul(3, table, "cost table");
-  if (opt.keep_cost_to_go || opt.forward == ForwardMode::value)
-    e.cost_tables += checked_mul(K + 1, table, "kept cost-to-go tables");
+  e.cost_tables += checked_mul(detail::kept_stages(opt, K), table, "kept cost-to-go tables");
   constexpr bool split = SplitModel<M>;
   std::size_t prep = sizeof(Control<M::control_dim>) + 1;
   if constexpr (split) prep += sizeof(typename M::Prepared);
@@ -511,8 +518,9 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
   r.diagnostics.reachable_share.assign(K + 1, 0.0);
   r.diagnostics.reachable_lo.assign(K + 1, 0.0);
   r.diagnostics.reachable_hi.assign(K + 1, 0.0);
-  const bool keep = opt.keep_cost_to_go || opt.forward == ForwardMode::value;
-  if (keep) {
+  // tables of stages first_kept..K are kept (all, the last keep_last_stages, or none)
+  const std::size_t first_kept = K + 1 - detail::kept_stages(opt, K);
+  if (first_kept <= K) {
     r.cost.assign(K + 1, {});
     if (level) r.level.assign(K + 1, {});
   }
@@ -576,7 +584,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
       }
     r.diagnostics.reachable_lo[k] = rlo;
     r.diagnostics.reachable_hi[k] = rhi;
-    if (keep) {
+    if (k >= first_kept) {
       r.cost[k] = J;
       if (level) r.level[k] = L;
     }
@@ -1090,6 +1098,10 @@ SolutionOf<M> forward(const Problem<M>& p, const BackwardOf<M>& b, const State<M
   detail::check_x0(p, x0);
   const bool value = opt.forward == ForwardMode::value ||
                      (opt.forward == ForwardMode::automatic && b.has_cost_tables());
+  // automatic: value-based wherever the next stage's table was kept (the tail), policy before
+  const auto value_at = [&](std::size_t k) {
+    return value || (opt.forward == ForwardMode::automatic && b.has_cost_table(k + 1));
+  };
   if (value && !b.has_cost_tables())
     detail::fail_input("forward",
                        "a backward result with every stage's cost-to-go table for "
@@ -1147,7 +1159,8 @@ SolutionOf<M> forward(const Problem<M>& p, const BackwardOf<M>& b, const State<M
     Control<Mc> u{};
     StepResult<N> res;
     bool ok;
-    if (value) {
+    if (value_at(k)) {
+      ++s.diagnostics.value_forward_stages;
       ok = detail::value_control(p, b, opt, k, x, u) && try_control(u, res);
     } else {
       // The blended control is the policy; near the border of the reachable set it can be
@@ -1192,9 +1205,10 @@ SolutionOf<M> forward(const Problem<M>& p, const BackwardOf<M>& b, const State<M
     if (!ok) {
       s.status = Status::trajectory_infeasible;
       s.lost_at_stage = k;
-      s.message = std::string("no feasible control at stage ") + std::to_string(k) + ", state " +
-                  detail::state_str(x) +
-                  (value ? "" : " (policy interpolation); try ForwardMode::value or a finer grid");
+      s.message =
+          std::string("no feasible control at stage ") + std::to_string(k) + ", state " +
+          detail::state_str(x) +
+          (value_at(k) ? "" : " (policy interpolation); try ForwardMode::value or a finer grid");
       broke = true;
       break;
     }
@@ -1242,23 +1256,33 @@ SolutionOf<M> forward(const Problem<M>& p, const BackwardOf<M>& b, const State<M
   return s;
 }
 
-/// Resolves ForwardMode::automatic for a problem: value-based when every stage's cost table fits
-/// in min(1 GiB, half the memory limit), policy-based otherwise.
-template <class M>
-ForwardMode resolve_forward_mode(const Problem<M>& p, const Options& opt) {
-  if (opt.forward != ForwardMode::automatic) return opt.forward;
-  Options keep = opt;
-  keep.keep_cost_to_go = true;
-  Options lean = opt;
-  lean.keep_cost_to_go = false;
-  lean.forward = ForwardMode::policy;
-  const std::size_t extra = estimate_memory(p, keep).total() - estimate_memory(p, lean).total();
-  const std::size_t phys = detail::physical_memory_bytes();
+namespace detail {
+/// Bytes that kept cost-to-go tables may take for the forward simulation: min(1 GiB, half the
+/// memory limit).
+inline std::size_t forward_table_budget(const Options& opt) {
+  const std::size_t phys = physical_memory_bytes();
   const std::size_t limit =
       opt.memory_limit_bytes ? opt.memory_limit_bytes : (phys ? phys / 4 * 3 : std::size_t{0});
   std::size_t budget = std::size_t{1} << 30;
   if (limit) budget = std::min(budget, limit / 2);
-  return extra <= budget ? ForwardMode::value : ForwardMode::policy;
+  return budget;
+}
+/// Bytes of one stage's kept tables (cost, and level with the level set).
+template <class M>
+std::size_t stage_table_bytes(const Problem<M>& p, const Options& opt) {
+  return p.states.size() * sizeof(double) *
+         (opt.final_state == FinalStateMethod::level_set ? 2 : 1);
+}
+}  // namespace detail
+
+/// Resolves ForwardMode::automatic for a problem: value-based when every stage's cost table fits
+/// in min(1 GiB, half the memory limit), policy-based otherwise (then `solve()` keeps the
+/// tables of as many of the last stages as fit, and the forward pass is value-based over them).
+template <class M>
+ForwardMode resolve_forward_mode(const Problem<M>& p, const Options& opt) {
+  if (opt.forward != ForwardMode::automatic) return opt.forward;
+  const std::size_t all = (p.stages() + 1) * detail::stage_table_bytes(p, opt);
+  return all <= detail::forward_table_budget(opt) ? ForwardMode::value : ForwardMode::policy;
 }
 
 /// Backward pass and forward simulation from x0. With ForwardMode::value (or automatic, when it
@@ -1266,8 +1290,15 @@ ForwardMode resolve_forward_mode(const Problem<M>& p, const Options& opt) {
 template <class M>
 SolutionOf<M> solve(const Problem<M>& p, const State<M::state_dim>& x0, Options opt = {}) {
   p.validate();
-  opt.forward = resolve_forward_mode(p, opt);
-  if (opt.forward == ForwardMode::value) opt.keep_cost_to_go = true;
+  if (resolve_forward_mode(p, opt) == ForwardMode::value) {
+    opt.forward = ForwardMode::value;
+    opt.keep_cost_to_go = true;
+  } else if (opt.forward == ForwardMode::automatic && !opt.keep_cost_to_go) {
+    // not every table fits: keep those of the last stages that do (value-based tail)
+    const std::size_t tail = detail::forward_table_budget(opt) /
+                             std::max<std::size_t>(1, detail::stage_table_bytes(p, opt));
+    opt.keep_last_stages = std::max(opt.keep_last_stages, std::min(tail, p.stages() + 1));
+  }
   // Reject a bad x0 before the (possibly long) backward pass.
   detail::check_x0(p, x0);
   const BackwardOf<M> b = backward(p, opt);
