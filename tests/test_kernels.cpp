@@ -103,6 +103,10 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
         const double base = d == 0 ? static_cast<double>(t) / static_cast<double>(L) : row_start;
         const double noise = spread * (U(rng) - 0.5) * span / static_cast<double>(ad.size());
         nx[d * L + t] = ad.lo() - 0.1 * span + 1.2 * span * base + noise;
+        // spread 0: point t moves to cell t + 3 exactly (the consecutive-cells path)
+        if (spread == 0.0 && d == 0)
+          nx[t] = ad.lo() + (static_cast<double>(t % (ad.size() - 4) + 3) + 0.2 + 0.6 * U(rng)) *
+                                span / static_cast<double>(ad.size() - 1);
       }
       cost[t] = U(rng);
       feas[t] = U(rng) < 0.85 ? 1.0 : 0.0;
@@ -125,6 +129,7 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
     clamp ? avx.template operator()<true>() : avx.template operator()<false>();
     paths.window += counts.window;
     paths.gather += counts.gather;
+    paths.consecutive += counts.consecutive;
     double reachable = 0, nonfinite = 0;
     for (std::size_t t = 0; t < len; ++t) {
       reachable += a.okv[t];
@@ -163,19 +168,21 @@ TEST_CASE("AVX-512 pass 2 equals the portable pass 2", "[kernel]") {
   const auto add = [&](dpems::detail::Avx512PathCounts p) {
     total.window += p.window;
     total.gather += p.gather;
+    total.consecutive += p.consecutive;
   };
   const dpems::Grid<1> g1(Axis::uniform(0.3, 0.8, 301));
   const dpems::Grid<2> g2(Axis::uniform(0.3, 0.8, 301), Axis::uniform(20, 60, 41));
   for (std::size_t len : {std::size_t{256}, std::size_t{61}, std::size_t{3}})
-    for (double spread : {0.5, 40.0})
+    for (double spread : {0.0, 0.5, 40.0})
       for (bool clamp : {false, true}) {
         add(compare<1, false>(g1, clamp, len, spread, rng));
         add(compare<1, true>(g1, clamp, len, spread, rng));
         add(compare<2, false>(g2, clamp, len, spread, rng));
         add(compare<2, true>(g2, clamp, len, spread, rng));
       }
-  // both paths ran
-  CHECK(total.window > 100);
+  // every path ran: consecutive cells, other windows, gathers
+  CHECK(total.consecutive > 100);
+  CHECK(total.window - total.consecutive > 100);
   CHECK(total.gather > 100);
 #else
   REQUIRE_FALSE(avx512_expected());  // CI's native stage: the kernel must be built in

@@ -241,7 +241,8 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
       << ", \"peak_bytes_estimate\": " << r.diagnostics.memory.total()
       << ", \"kernel\": " << quote(r.diagnostics.kernel)
       << ", \"window_blocks\": " << r.diagnostics.window_blocks
-      << ", \"gather_blocks\": " << r.diagnostics.gather_blocks << "}"
+      << ", \"gather_blocks\": " << r.diagnostics.gather_blocks
+      << ", \"consecutive_blocks\": " << r.diagnostics.consecutive_blocks << "}"
       << (i + 1 < rs.size() ? "," : "") << "\n";
   }
   o << "  ]\n}\n";

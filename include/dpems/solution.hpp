@@ -65,6 +65,8 @@ struct Diagnostics {
   std::string kernel = "portable";
   /// AVX-512 kernel: blocks of 8 points whose corners came from contiguous windows / gathers.
   std::size_t window_blocks = 0, gather_blocks = 0;
+  /// AVX-512 kernel: window blocks whose eight points lie in consecutive cells (plain loads).
+  std::size_t consecutive_blocks = 0;
   /// Forward simulation: stages whose control was chosen value-based (all with
   /// ForwardMode::value, the kept tail with ForwardMode::automatic, none with policy).
   std::size_t value_forward_stages = 0;

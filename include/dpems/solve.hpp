@@ -10,10 +10,12 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -174,21 +176,61 @@ inline constexpr std::size_t segment_length = 256;
 /// Controls per batch of the AVX-512 kernel (its running minima stay in registers over a batch).
 inline constexpr std::size_t control_batch = 8;
 
+/// Per-point data of a segment. Stored as structure of arrays (word f of point t at w[f][t])
+/// when the type is trivially copyable and made of whole 8-byte words: pass 1 then rebuilds
+/// each point's data from contiguous loads, where an array of structs would cost the
+/// vectorised loop a transpose (three permutes per word and vector on AVX-512).
+template <class D, std::size_t L>
+struct PointStore {
+  static constexpr bool soa =
+      std::is_trivially_copyable_v<D> && sizeof(D) % 8 == 0 && sizeof(D) <= 32 * 8;
+  static constexpr std::size_t words = soa ? sizeof(D) / 8 : 1;
+  alignas(64) std::uint64_t w[words][L];  // soa
+  D aos[soa ? 1 : L];                     // otherwise
+
+  void set(std::size_t t, const D& d) noexcept {
+    if constexpr (soa) {
+      std::uint64_t tmp[words];
+      std::memcpy(tmp, &d, sizeof(D));
+      for (std::size_t f = 0; f < words; ++f) w[f][t] = tmp[f];
+    } else {
+      aos[t] = d;
+    }
+  }
+};
+
+/// Point t of a point store's words (see PointStore).
+template <class D, std::size_t L>
+inline D point_from_words(const std::uint64_t* __restrict w, std::size_t t) noexcept {
+  constexpr std::size_t F = sizeof(D) / 8;
+  std::uint64_t tmp[F];
+  for (std::size_t f = 0; f < F; ++f) tmp[f] = w[f * L + t];
+  D d;
+  std::memcpy(&d, tmp, sizeof(D));
+  return d;
+}
+
 /// Pass 1 of the backward kernel for point-split models: the model at every point of a segment.
 /// A separate, never-inlined function so that `__restrict` tells the compiler that the outputs
 /// alias neither the model nor its inputs (GCC drops that knowledge when it inlines), which lets
 /// it hoist the model's constants and vectorise the loop. One call per (segment, control).
 template <class M, class D, class P>
 [[gnu::noinline]] void pass1_point(const M& m, const double* __restrict x0, State<M::state_dim> x,
-                                   const D* __restrict pd, const P prep, const Stage st,
-                                   std::size_t len, double* __restrict nx, double* __restrict cost,
-                                   double* __restrict feas, const double* __restrict inb) {
+                                   const PointStore<D, segment_length>& store, const P prep,
+                                   const Stage st, std::size_t len, double* __restrict nx,
+                                   double* __restrict cost, double* __restrict feas,
+                                   const double* __restrict inb) {
   constexpr std::size_t N = M::state_dim;
   constexpr std::size_t L = segment_length;
+  const std::uint64_t* __restrict words = &store.w[0][0];
   for (std::size_t t = 0; t < len; ++t) {
     State<N> xt = x;  // a fresh local per point (a store into a reused array blocks SRA)
     xt[0] = x0[t];
-    const StepResult<N> res = m.step_point(xt, pd[t], prep, st);
+    StepResult<N> res;
+    if constexpr (PointStore<D, L>::soa)
+      res = m.step_point(xt, point_from_words<D, L>(words, t), prep, st);
+    else
+      res = m.step_point(xt, store.aos[t], prep, st);
     [&]<std::size_t... I>(std::index_sequence<I...>) { ((nx[I * L + t] = res.next[I]), ...); }
     (std::make_index_sequence<N>{});
     cost[t] = res.cost;
@@ -625,9 +667,9 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
     double batch_controls[batch_size];
 #endif
     alignas(64) double inb[L];  // 1.0 inside the stage's bounds (a double: see pass2)
-    PointData pd[L];
+    detail::PointStore<PointData, L> pd;
     std::size_t evals = 0, infeasible = 0;
-    std::size_t window_blocks = 0, gather_blocks = 0;
+    std::size_t window_blocks = 0, gather_blocks = 0, consecutive_blocks = 0;
     Bad bad;
   };
   std::vector<std::unique_ptr<Scratch>> scratch(threads);
@@ -708,7 +750,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
         s.bJ[t] = s.bJt[t] = s.bL[t] = std::numeric_limits<double>::infinity();
         s.jL[t] = inf_cost;
         s.aJ[t] = s.aJt[t] = s.aL[t] = -1.0;
-        if constexpr (Mode == 2) s.pd[t] = detail::point_data_of(p.model, x, st);
+        if constexpr (Mode == 2) s.pd.set(t, detail::point_data_of(p.model, x, st));
       }
       // Pass 1: the model for every point of the segment, control c, into (nx, cost, feas)
       // with rows L apart (a loop the compiler can vectorise when the model's per-point code is
@@ -762,6 +804,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
                 paths);
             s.window_blocks += paths.window;
             s.gather_blocks += paths.gather;
+            s.consecutive_blocks += paths.consecutive;
             s.infeasible += nb * active - paths.reachable;
             if (paths.nonfinite != 0)
               for (std::size_t b = 0; b < nb; ++b)
@@ -900,6 +943,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
     r.diagnostics.infeasible_arcs += sp->infeasible;
     r.diagnostics.window_blocks += sp->window_blocks;
     r.diagnostics.gather_blocks += sp->gather_blocks;
+    r.diagnostics.consecutive_blocks += sp->consecutive_blocks;
   }
   r.diagnostics.infeasible_share = r.diagnostics.evaluations
                                        ? static_cast<double>(r.diagnostics.infeasible_arcs) /

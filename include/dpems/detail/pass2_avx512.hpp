@@ -77,6 +77,24 @@ inline Avx512Corners avx512_window(const double* __restrict tb, std::int64_t sta
   return k;
 }
 
+/// The corners of eight points in the eight consecutive cells from `start`: plain loads.
+template <std::size_t N>
+inline Avx512Corners avx512_consecutive(const double* __restrict tb, std::int64_t start,
+                                        std::int64_t stride1) noexcept {
+  Avx512Corners k;
+  const double* p = tb + start;
+  k.a0 = _mm512_loadu_pd(p);
+  k.a1 = _mm512_loadu_pd(p + 1);
+  if constexpr (N == 2) {
+    k.b0 = _mm512_loadu_pd(p + stride1);
+    k.b1 = _mm512_loadu_pd(p + stride1 + 1);
+  } else {
+    (void)stride1;
+    k.b0 = k.b1 = k.a0;
+  }
+  return k;
+}
+
 /// The corners of eight points by gathers (any cells), for the lanes in `m`.
 template <std::size_t N>
 inline Avx512Corners avx512_gather(const double* __restrict tb, __mmask8 m, __m512i base,
@@ -113,6 +131,7 @@ inline __m512d avx512_blend(const Avx512Corners& k, __m512d w0, __m512d w1) noex
 /// tests), points that reached the next grid, feasible points with a non-finite result.
 struct Avx512PathCounts {
   std::size_t window = 0, gather = 0;
+  std::size_t consecutive = 0;  ///< window blocks whose points lie in consecutive cells
   std::size_t reachable = 0, nonfinite = 0;
 };
 
@@ -161,11 +180,14 @@ inline void avx512_block(const Avx512Axes<N>& ax, const double* __restrict slot,
   __m512i cell[N];
   __m512d w[N];
   for (std::size_t d = 0; d < N; ++d) {
-    const __m512d tt = _mm512_mul_pd(_mm512_sub_pd(v[d], _mm512_set1_pd(ax.lo[d])),
-                                     _mm512_set1_pd(ax.inv_step[d]));
-    const __m512d tc = _mm512_min_pd(_mm512_set1_pd(ax.max_cell[d]), _mm512_max_pd(zero, tt));
-    cell[d] = _mm512_cvttpd_epi64(tc);
-    w[d] = _mm512_min_pd(one, _mm512_max_pd(zero, _mm512_sub_pd(tt, _mm512_cvtepi64_pd(cell[d]))));
+    // tt clamped to [0, max_cell + 1] first: then tt - cell is already in [0, 1] (the same
+    // cell and weight as the portable pass, which clamps the weight instead)
+    const __m512d tt = _mm512_min_pd(
+        _mm512_set1_pd(ax.max_cell[d] + 1.0),
+        _mm512_max_pd(zero, _mm512_mul_pd(_mm512_sub_pd(v[d], _mm512_set1_pd(ax.lo[d])),
+                                          _mm512_set1_pd(ax.inv_step[d]))));
+    cell[d] = _mm512_cvttpd_epi64(_mm512_min_pd(_mm512_set1_pd(ax.max_cell[d]), tt));
+    w[d] = _mm512_sub_pd(tt, _mm512_cvtepi64_pd(cell[d]));
   }
   // The window starts at the cell of the first reachable point; every reachable point must
   // lie at most 14 cells above it (unsigned compare: below it fails) and, with two states, in
@@ -183,7 +205,15 @@ inline void avx512_block(const Avx512Axes<N>& ax, const double* __restrict slot,
   }
   window = window && row + (N == 2 ? ax.stride1 : 0) + c0 + 16 <= ax.table_size;
   Avx512Corners kj, kl;
-  if (window) {
+  // the eight points in eight consecutive cells (the common case): the corners are plain
+  // unaligned loads, no permutes
+  const __m512i iota = _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0);
+  if (window && _mm512_mask_cmpeq_epi64_mask(ok, rel, iota) == ok) {
+    ++paths.window;
+    ++paths.consecutive;
+    kj = avx512_consecutive<N>(jn, row + c0, ax.stride1);
+    if constexpr (Level) kl = avx512_consecutive<N>(ln, row + c0, ax.stride1);
+  } else if (window) {
     ++paths.window;
     kj = avx512_window<N>(jn, row + c0, ax.stride1, rel);
     if constexpr (Level) kl = avx512_window<N>(ln, row + c0, ax.stride1, rel);
@@ -263,6 +293,7 @@ template <std::size_t N, bool Level, bool Clamp, std::size_t L>
   }
   paths.window += counts.window;
   paths.gather += counts.gather;
+  paths.consecutive += counts.consecutive;
   paths.reachable += counts.reachable;
   paths.nonfinite += counts.nonfinite;
 }

@@ -12,8 +12,10 @@
 /// evaluated once per (stage, control) in `prepare`; `step_prepared` runs only the battery.
 
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <string_view>
 
@@ -187,24 +189,19 @@ PreparedPowertrain prepare_powertrain(const ParallelHev& hev, const Control<C>& 
   return {p.feasible, p.motor_power_W, p.fuel_rate_kg_s * s.dt_s};
 }
 /// Per-state-point battery data of the reference pack, reused for every control of a stage.
-/// Laid out as two halves of 4 doubles, one per current direction, so that a control (whose motor
-/// power has one sign at every point) reads fixed offsets from a loop-invariant half: a select
-/// between two loaded values per point would stop GCC from vectorising the engine's point loop.
+/// (Plain doubles: the engine stores them as structure of arrays, which its point loop reads
+/// without transposes.)
 struct BatteryPointData {
-  struct Side {
-    double open_circuit_V;
-    double resistance_ohm;  ///< R of this current direction
-    double half_inv_r;      ///< 1 / (2 R)
-    double heat_removed_W;  ///< cooling at the point's temperature
-  };
-  std::array<Side, 2> side;  ///< [0] discharging (P > 0), [1] charging
+  double open_circuit_V;
+  double r_discharge_ohm, r_charge_ohm;
+  double half_inv_r_discharge, half_inv_r_charge;  ///< 1 / (2 R)
+  double heat_removed_W;                           ///< cooling at the point's temperature
 };
 
 inline BatteryPointData battery_point_data(const ParallelHev& h, double soc,
                                            double heat_removed_W) noexcept {
-  const double V = h.battery.open_circuit_V(soc);
   const double rd = h.battery.r_discharge_ohm(soc), rc = h.battery.r_charge_ohm(soc);
-  return {{{{V, rd, 0.5 / rd, heat_removed_W}, {V, rc, 0.5 / rc, heat_removed_W}}}};
+  return {h.battery.open_circuit_V(soc), rd, rc, 0.5 / rd, 0.5 / rc, heat_removed_W};
 }
 
 /// What the DP step needs of the battery at a point for the motor power of a prepared control.
@@ -221,8 +218,16 @@ struct BatteryFlow {
 inline BatteryFlow battery_at(const ParallelHev& h, const BatteryPointData& d,
                               double P_W) noexcept {
   const bool dis = P_W > 0;
-  const BatteryPointData::Side& sd = d.side[dis ? 0 : 1];
-  const double R = sd.resistance_ohm, half_inv_r = sd.half_inv_r, V = sd.open_circuit_V;
+  // both values loaded, then picked with a bit mask: a ternary lets GCC turn the pair of
+  // loads into a load from a selected address, which its vectoriser rejects
+  const std::uint64_t mask = dis ? ~std::uint64_t{0} : std::uint64_t{0};
+  const auto pick = [mask](double a, double b) {
+    return std::bit_cast<double>((std::bit_cast<std::uint64_t>(a) & mask) |
+                                 (std::bit_cast<std::uint64_t>(b) & ~mask));
+  };
+  const double R = pick(d.r_discharge_ohm, d.r_charge_ohm);
+  const double half_inv_r = pick(d.half_inv_r_discharge, d.half_inv_r_charge);
+  const double V = d.open_circuit_V;
   const double disc = V * V - 4.0 * R * P_W;
   const bool deliverable = disc >= 0;
   const double current = (V - std::sqrt(deliverable ? disc : 0.0)) * half_inv_r;
@@ -231,7 +236,7 @@ inline BatteryFlow battery_at(const ParallelHev& h, const BatteryPointData& d,
                max_chg = e.max_charge_A;
   const double soc_current = (dis ? 1.0 : efficiency) * current;
   const bool ok = deliverable & (soc_current <= max_dis) & (soc_current >= -max_chg);
-  return {soc_current, R * current * current, sd.heat_removed_W, ok};
+  return {soc_current, R * current * current, d.heat_removed_W, ok};
 }
 }  // namespace hev_detail
 
