@@ -491,9 +491,14 @@ MemoryEstimate estimate_memory(const Problem<M>& p, const Options& opt = {}) {
   const unsigned threads = detail::threads_for(opt, P, C);
   // per thread: one segment's minima, flags and point data, and a batch of pass 1 results
   constexpr std::size_t N = M::state_dim;
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+  constexpr std::size_t batch = detail::control_batch * (N + 2);
+#else
+  constexpr std::size_t batch = 0;
+#endif
   const std::size_t scratch =
-      detail::segment_length * ((16 + N + detail::control_batch * (N + 2)) * sizeof(double) +
-                                sizeof(typename detail::PointDataOf<M>::type));
+      detail::segment_length *
+      ((16 + N + batch) * sizeof(double) + sizeof(typename detail::PointDataOf<M>::type));
   e.other = checked_mul(C, prep, "prepared controls") + threads * scratch;
   return e;
 }
@@ -649,7 +654,9 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
     StepResult<N> res{};
   };
   constexpr std::size_t L = detail::segment_length;
+#if defined(DPEMS_HAVE_AVX512_PASS2)
   constexpr std::size_t batch_size = detail::control_batch;
+#endif
   struct Scratch {
     // best cost over controls whose next state is strictly inside the level set (bJ), within
     // the tolerance band (bJt), and the smallest level value (bL, with its cost jL); the
