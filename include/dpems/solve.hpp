@@ -464,6 +464,14 @@ inline unsigned threads_for(const Options& opt, std::size_t points, std::size_t 
 }  // namespace detail
 
 namespace detail {
+/// The memory limit of a solve: Options::memory_limit_bytes, or 3/4 of the physical memory (0:
+/// unknown, no limit).
+inline std::size_t memory_limit(const Options& opt) {
+  if (opt.memory_limit_bytes) return opt.memory_limit_bytes;
+  const std::size_t phys = physical_memory_bytes();
+  return phys ? phys / 4 * 3 : std::size_t{0};
+}
+
 /// Stages (of 0..K) whose cost-to-go tables a backward pass with `opt` keeps: all, or the tail.
 inline std::size_t kept_stages(const Options& opt, std::size_t K) noexcept {
   if (opt.keep_cost_to_go || opt.forward == ForwardMode::value) return K + 1;
@@ -527,9 +535,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
     detail::fail_input("Problem::controls", "at most 2^32 - 1 controls", std::to_string(C),
                        "use fewer control points");
   const MemoryEstimate mem = estimate_memory(p, opt);
-  const std::size_t phys = detail::physical_memory_bytes();
-  const std::size_t limit =
-      opt.memory_limit_bytes ? opt.memory_limit_bytes : (phys ? phys / 4 * 3 : std::size_t{0});
+  const std::size_t limit = detail::memory_limit(opt);
   if (limit && mem.total() > limit)
     throw RuntimeFailure(detail::message(
         "backward",
@@ -1311,9 +1317,7 @@ namespace detail {
 /// Bytes that kept cost-to-go tables may take for the forward simulation: min(1 GiB, half the
 /// memory limit).
 inline std::size_t forward_table_budget(const Options& opt) {
-  const std::size_t phys = physical_memory_bytes();
-  const std::size_t limit =
-      opt.memory_limit_bytes ? opt.memory_limit_bytes : (phys ? phys / 4 * 3 : std::size_t{0});
+  const std::size_t limit = memory_limit(opt);
   std::size_t budget = std::size_t{1} << 30;
   if (limit) budget = std::min(budget, limit / 2);
   return budget;
@@ -1345,9 +1349,12 @@ SolutionOf<M> solve(const Problem<M>& p, const State<M::state_dim>& x0, Options 
     opt.forward = ForwardMode::value;
     opt.keep_cost_to_go = true;
   } else if (opt.forward == ForwardMode::automatic && !opt.keep_cost_to_go) {
-    // not every table fits: keep those of the last stages that do (value-based tail)
-    const std::size_t tail = detail::forward_table_budget(opt) /
-                             std::max<std::size_t>(1, detail::stage_table_bytes(p, opt));
+    // not every table fits: keep those of the last stages that do (value-based tail), within
+    // the forward budget and within what the rest of the solve leaves of the memory limit
+    std::size_t budget = detail::forward_table_budget(opt);
+    const std::size_t limit = detail::memory_limit(opt), rest = estimate_memory(p, opt).total();
+    if (limit) budget = std::min(budget, limit > rest ? limit - rest : std::size_t{0});
+    const std::size_t tail = budget / std::max<std::size_t>(1, detail::stage_table_bytes(p, opt));
     opt.keep_last_stages = std::max(opt.keep_last_stages, std::min(tail, p.stages() + 1));
   }
   // Reject a bad x0 before the (possibly long) backward pass.
