@@ -2,7 +2,8 @@
 # Installs the dependencies, then builds and runs the whole test suite:
 #   1. g++ 12, Release, -Wall -Wextra -Wpedantic -Werror: every test, the examples, the packaging
 #      tests, and the benchmarks once in smoke mode; with -march=native when the CPU has AVX-512
-#      (F and DQ), so that the AVX-512 kernel is built and tested against the portable one;
+#      (F and DQ), so that the AVX-512 kernel is also built as plain native code (the other
+#      stages build it with target attributes and dispatch to it at run time);
 #   2. clang 14, Release, the same warnings: every test;
 #   3. g++ with AddressSanitizer + UndefinedBehaviorSanitizer (-fno-sanitize-recover=all);
 #   4. g++ with ThreadSanitizer: the multi-threaded tests;
@@ -28,11 +29,12 @@ configure_build_test() {
 native=OFF
 if grep -qw avx512f /proc/cpuinfo && grep -qw avx512dq /proc/cpuinfo; then
   native=ON
-  export DPEMS_EXPECT_AVX512=1  # test_kernels fails if the kernel was not built in
+  # every stage: test_kernels fails if the AVX-512 kernel was not built or not used (the
+  # portable builds dispatch to it at run time on this CPU)
+  export DPEMS_EXPECT_AVX512=1
 fi
 configure_build_test gcc -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=g++ \
   -DDPEMS_BUILD_BENCHMARKS=ON -DDPEMS_BENCHMARK_SMOKE_TEST=ON -DDPEMS_NATIVE=$native
-unset DPEMS_EXPECT_AVX512
 configure_build_test clang -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
   -DDPEMS_PACKAGE_TESTS=OFF
 configure_build_test asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
@@ -48,7 +50,8 @@ TSAN_OPTIONS="halt_on_error=1" ctest --test-dir "$tsan" --output-on-failure -R "
 echo "=== valgrind memcheck"
 for ex in quick_start example_one_state; do
   valgrind -q --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite \
-    "$root/build/ci-clang/examples/$ex" >/dev/null  # (portable build: valgrind has no AVX-512)
+    "$root/build/ci-clang/examples/$ex" >/dev/null  # (portable build: under valgrind, which
+  # reports no AVX-512, it takes the portable pass)
   echo "valgrind: $ex clean"
 done
 

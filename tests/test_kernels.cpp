@@ -1,8 +1,8 @@
-// The AVX-512 pass 2 against the portable pass 2 on the same inputs (window and gather paths,
-// masked points, non-finite model results, clamping, partial vectors), and its use by the engine.
-// Built for AVX-512 only when the compiler targets it (-DDPEMS_NATIVE=ON on such a machine);
-// CI's native stage sets DPEMS_EXPECT_AVX512=1 so that a build without the kernel fails here
-// instead of passing vacuously.
+// The AVX-512 pass 2 against the portable pass 2 on the same inputs (consecutive, window and
+// gather paths, masked points, non-finite model results, clamping, partial vectors), and its use
+// by the engine. The kernel is built on x86-64 and runs where the CPU has AVX-512 F and DQ; CI
+// sets DPEMS_EXPECT_AVX512=1 on such machines so that a kernel that was not built or not used
+// fails here instead of passing vacuously.
 
 #include <catch2/catch.hpp>
 
@@ -163,6 +163,11 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
 
 TEST_CASE("AVX-512 pass 2 equals the portable pass 2", "[kernel]") {
 #if defined(DPEMS_HAVE_AVX512_PASS2)
+  if (!dpems::detail::avx512_available()) {
+    REQUIRE_FALSE(avx512_expected());  // CI's AVX-512 machines: the kernel must run
+    WARN("this CPU has no AVX-512 F/DQ: only the portable pass 2 runs here");
+    return;
+  }
   std::mt19937 rng(20261213);
   dpems::detail::Avx512PathCounts total;
   const auto add = [&](dpems::detail::Avx512PathCounts p) {
@@ -202,6 +207,11 @@ TEST_CASE("the engine reports its kernel and takes the window path on the HEV", 
   REQUIRE(r.status == dpems::Status::optimal);
   const auto& d = r.diagnostics;
 #if defined(DPEMS_HAVE_AVX512_PASS2)
+  if (!dpems::detail::avx512_available()) {
+    REQUIRE_FALSE(avx512_expected());
+    REQUIRE(d.kernel == "portable");
+    return;
+  }
   REQUIRE(d.kernel == "avx512");
   // the window path carries most blocks on physical dynamics
   CHECK(d.window_blocks > 4 * d.gather_blocks);

@@ -183,7 +183,7 @@ inline constexpr std::size_t control_batch = 8;
 template <class D, std::size_t L>
 struct PointStore {
   static constexpr bool soa =
-      std::is_trivially_copyable_v<D> && sizeof(D) % 8 == 0 && sizeof(D) <= 32 * 8;
+      std::is_trivially_copyable_v<D> && sizeof(D) % 8 == 0 && sizeof(D) <= std::size_t{32} * 8;
   static constexpr std::size_t words = soa ? sizeof(D) / 8 : 1;
   alignas(64) std::uint64_t w[words][L];  // soa
   D aos[soa ? 1 : L];                     // otherwise
@@ -695,7 +695,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
 #if defined(DPEMS_HAVE_AVX512_PASS2)
   // one- and two-state grids with uniform axes take the AVX-512 pass 2
   constexpr bool avx_dims = N <= 2;
-  const bool avx = avx_dims && uniform;
+  const bool avx = avx_dims && uniform && detail::avx512_available();
   detail::Avx512Axes<(avx_dims ? N : 1)> avx_axes{};
   if constexpr (avx_dims) {
     for (std::size_t d = 0; d < N; ++d) {

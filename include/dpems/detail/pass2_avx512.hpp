@@ -12,12 +12,19 @@
 /// axis, the end of the table) it gathers, with the same arithmetic, so the result does not
 /// depend on which path a block took.
 ///
-/// Compiled only when the translation unit targets AVX-512F and AVX-512DQ (for example
-/// `-march=native` on a machine that has them) and `DPEMS_NO_AVX512` is not defined; otherwise
-/// the engine uses its portable pass 2.
+/// Built on x86-64 with GCC or clang unless `DPEMS_NO_AVX512` is defined. When the translation
+/// unit targets AVX-512 F and DQ (e.g. `-march=native` on such a machine) it is ordinary code;
+/// otherwise its functions carry `target("avx512f,avx512dq")` and the engine calls them only
+/// when the CPU reports both (`avx512_available()`, checked once), so a portable binary takes
+/// the fast path on AVX-512 machines and the portable pass 2 elsewhere.
 
-#if defined(__AVX512F__) && defined(__AVX512DQ__) && !defined(DPEMS_NO_AVX512)
+#if !defined(DPEMS_NO_AVX512) && defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define DPEMS_HAVE_AVX512_PASS2 1
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+#define DPEMS_AVX512_TARGET
+#else
+#define DPEMS_AVX512_TARGET [[gnu::target("avx512f,avx512dq")]]
+#endif
 
 #include <immintrin.h>
 
@@ -32,6 +39,16 @@
 #endif
 
 namespace dpems::detail {
+
+/// True when the CPU executes AVX-512 F and DQ (always, when the compiler targets them).
+inline bool avx512_available() noexcept {
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
+  return true;
+#else
+  static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq");
+  return ok;
+#endif
+}
 
 /// Loop constants of the AVX-512 pass 2 (N = 1 or 2 uniform axes).
 template <std::size_t N>
@@ -58,8 +75,9 @@ struct Avx512Corners {
 
 /// The corners of eight points from a window of 16 entries per row (see the file comment).
 template <std::size_t N>
-inline Avx512Corners avx512_window(const double* __restrict tb, std::int64_t start,
-                                   std::int64_t stride1, __m512i rel) noexcept {
+DPEMS_AVX512_TARGET inline Avx512Corners avx512_window(const double* __restrict tb,
+                                                       std::int64_t start, std::int64_t stride1,
+                                                       __m512i rel) noexcept {
   const __m512i rel1 = _mm512_add_epi64(rel, _mm512_set1_epi64(1));
   Avx512Corners k;
   const double* p = tb + start;
@@ -79,8 +97,9 @@ inline Avx512Corners avx512_window(const double* __restrict tb, std::int64_t sta
 
 /// The corners of eight points in the eight consecutive cells from `start`: plain loads.
 template <std::size_t N>
-inline Avx512Corners avx512_consecutive(const double* __restrict tb, std::int64_t start,
-                                        std::int64_t stride1) noexcept {
+DPEMS_AVX512_TARGET inline Avx512Corners avx512_consecutive(const double* __restrict tb,
+                                                            std::int64_t start,
+                                                            std::int64_t stride1) noexcept {
   Avx512Corners k;
   const double* p = tb + start;
   k.a0 = _mm512_loadu_pd(p);
@@ -97,8 +116,9 @@ inline Avx512Corners avx512_consecutive(const double* __restrict tb, std::int64_
 
 /// The corners of eight points by gathers (any cells), for the lanes in `m`.
 template <std::size_t N>
-inline Avx512Corners avx512_gather(const double* __restrict tb, __mmask8 m, __m512i base,
-                                   std::int64_t stride1) noexcept {
+DPEMS_AVX512_TARGET inline Avx512Corners avx512_gather(const double* __restrict tb, __mmask8 m,
+                                                       __m512i base,
+                                                       std::int64_t stride1) noexcept {
   const __m512d z = _mm512_setzero_pd();
   const __m512i one = _mm512_set1_epi64(1);
   Avx512Corners k;
@@ -116,7 +136,8 @@ inline Avx512Corners avx512_gather(const double* __restrict tb, __mmask8 m, __m5
 
 /// Bi/linear blend of the corners with the weights of axis 0 and 1.
 template <std::size_t N>
-inline __m512d avx512_blend(const Avx512Corners& k, __m512d w0, __m512d w1) noexcept {
+DPEMS_AVX512_TARGET inline __m512d avx512_blend(const Avx512Corners& k, __m512d w0,
+                                                __m512d w1) noexcept {
   const __m512d a = _mm512_fmadd_pd(w0, _mm512_sub_pd(k.a1, k.a0), k.a0);
   if constexpr (N == 1) {
     (void)w1;
@@ -135,6 +156,16 @@ struct Avx512PathCounts {
   std::size_t reachable = 0, nonfinite = 0;
 };
 
+/// Takes `val` (and control `cv` as argmin) where it is strictly below `best` in the lanes of
+/// `take`; returns those lanes.
+DPEMS_AVX512_TARGET inline __mmask8 avx512_update(__m512d& best, __m512d& arg, __mmask8 take,
+                                                  __m512d val, __m512d cv) noexcept {
+  const __mmask8 better = _mm512_mask_cmp_pd_mask(take, val, best, _CMP_LT_OQ);
+  best = _mm512_mask_mov_pd(best, better, val);
+  arg = _mm512_mask_mov_pd(arg, better, cv);
+  return better;
+}
+
 /// Running minima of one block of 8 points, held in registers while a batch of controls runs.
 struct Avx512Block {
   __m512d bJ, aJ, bJt, aJt, bL, aL, jL;
@@ -143,10 +174,13 @@ struct Avx512Block {
 /// One control for one block of 8 points (lanes `live`): reachability, cells, corners, blend,
 /// and the update of the running minima `m`. Returns nothing; counts go to `paths`.
 template <std::size_t N, bool Level, bool Clamp, std::size_t L>
-inline void avx512_block(const Avx512Axes<N>& ax, const double* __restrict slot, std::size_t t,
-                         __mmask8 live, const double* __restrict jn, const double* __restrict ln,
-                         __m512d tol, __m512d cv, Avx512Block& m, double* __restrict okv,
-                         double* __restrict nfv, Avx512PathCounts& paths) noexcept {
+DPEMS_AVX512_TARGET inline void avx512_block(const Avx512Axes<N>& ax, const double* __restrict slot,
+                                             std::size_t t, __mmask8 live,
+                                             const double* __restrict jn,
+                                             const double* __restrict ln, __m512d tol, __m512d cv,
+                                             Avx512Block& m, double* __restrict okv,
+                                             double* __restrict nfv,
+                                             Avx512PathCounts& paths) noexcept {
   constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;  // QNaN, +inf, -inf, SNaN
   const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
   const double* cost = slot + N * L;
@@ -228,21 +262,15 @@ inline void avx512_block(const Avx512Axes<N>& ax, const double* __restrict slot,
   const __m512d j = _mm512_add_pd(ct, avx512_blend<N>(kj, w[0], w[N - 1]));
   // updates where a control is strictly better (the first minimum wins, as in the portable
   // pass); only reachable points (ok) take part
-  const auto update = [&](__m512d& best, __m512d& arg, __mmask8 take, __m512d val) {
-    const __mmask8 better = _mm512_mask_cmp_pd_mask(take, val, best, _CMP_LT_OQ);
-    best = _mm512_mask_mov_pd(best, better, val);
-    arg = _mm512_mask_mov_pd(arg, better, cv);
-    return better;
-  };
   if constexpr (Level) {
     const __m512d l = avx512_blend<N>(kl, w[0], w[N - 1]);
-    update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(ok, l, zero, _CMP_LE_OQ), j);
-    update(m.bJt, m.aJt, _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ), j);
-    m.jL = _mm512_mask_mov_pd(m.jL, update(m.bL, m.aL, ok, l), j);
+    avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(ok, l, zero, _CMP_LE_OQ), j, cv);
+    avx512_update(m.bJt, m.aJt, _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ), j, cv);
+    m.jL = _mm512_mask_mov_pd(m.jL, avx512_update(m.bL, m.aL, ok, l, cv), j);
   } else {
     (void)ln;
     (void)tol;
-    update(m.bJ, m.aJ, ok, j);
+    avx512_update(m.bJ, m.aJ, ok, j, cv);
   }
 }
 
@@ -253,12 +281,11 @@ inline void avx512_block(const Avx512Axes<N>& ax, const double* __restrict slot,
 /// batch. The per-point flags `okv` / `nfv` (of the batch's last control) are written only when
 /// given (tests); their counts always.
 template <std::size_t N, bool Level, bool Clamp, std::size_t L>
-[[gnu::noinline]] void pass2_avx512(const Avx512Axes<N>& ax, const double* __restrict batch,
-                                    const double* __restrict controls, std::size_t nb,
-                                    std::size_t len, const double* __restrict jn,
-                                    const double* __restrict ln, double ltol,
-                                    const Avx512Minima& mins, double* __restrict okv,
-                                    double* __restrict nfv, Avx512PathCounts& paths) noexcept {
+[[gnu::noinline]] DPEMS_AVX512_TARGET void pass2_avx512(
+    const Avx512Axes<N>& ax, const double* __restrict batch, const double* __restrict controls,
+    std::size_t nb, std::size_t len, const double* __restrict jn, const double* __restrict ln,
+    double ltol, const Avx512Minima& mins, double* __restrict okv, double* __restrict nfv,
+    Avx512PathCounts& paths) noexcept {
   static_assert(N == 1 || N == 2, "pass2_avx512: one or two states");
   static_assert(L % 8 == 0, "pass2_avx512: segments are whole vectors");
   const __m512d tol = _mm512_set1_pd(ltol);
