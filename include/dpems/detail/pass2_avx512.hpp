@@ -6,11 +6,11 @@
 ///
 /// The corners of neighbouring points are neighbouring cells (physical dynamics move every
 /// point of a row by about the same amount), so instead of gathering each corner the kernel
-/// loads the 16 table entries starting at the smallest cell of the eight points with two
-/// contiguous loads per table row and picks the corners with `vpermt2pd`. Where the eight
-/// points do not fit such a window (cells more than 14 apart, different rows of the second
-/// axis, the end of the table) it gathers, with the same arithmetic, so the result does not
-/// depend on which path a block took.
+/// reads them as vectors: when the eight points lie in eight consecutive cells of one row, with
+/// plain unaligned loads; when they lie within 15 cells of one row, with two contiguous loads
+/// per table row from the first point's cell and `vpermt2pd`. Otherwise (cells further apart,
+/// different rows of the second axis, the end of the table) it gathers. All three paths use
+/// the same arithmetic, so the result does not depend on which path a block took.
 ///
 /// Built on x86-64 with GCC or clang unless `DPEMS_NO_AVX512` is defined. When the translation
 /// unit targets AVX-512 F and DQ (e.g. `-march=native` on such a machine) it is ordinary code;
