@@ -32,10 +32,12 @@
 #include <cstdint>
 
 // GCC 12's AVX-512 headers start min/max/... from `_mm512_undefined_pd()`, which -Wall reports
-// as maybe-uninitialized once inlined (GCC bug 105593, fixed in GCC 13): silenced for this file.
+// as (maybe-)uninitialized once inlined (GCC bug 105593, fixed in GCC 13; the sanitizer builds
+// say "is used uninitialized"): silenced for this file.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 #endif
 
 namespace dpems::detail {
