@@ -69,37 +69,44 @@ void check_baseline(benchmark::State& state, const dpems::Problem<M>& p,
   report(state, d, p.states.size() * p.controls.size() * p.stages());
 }
 
-void BM_StudyA(benchmark::State& state) {
-  const auto cyc = bench::cycle();
+// The study A problem with range(0) SOC points and range(1) controls on the benchmark window.
+dpems::Problem<SocModel<1>> study_a(const benchmark::State& state) {
   const auto st = bench::settings(static_cast<std::size_t>(state.range(0)), 2,
                                   static_cast<std::size_t>(state.range(1)));
-  const auto p = sd::soc_problem(SocModel<1>{bench::hev()}, cyc, st, bench::hev());
-  dpems::Options o;
-  o.threads = static_cast<unsigned>(state.range(2));
-  time_backward(state, p, o);
+  return sd::soc_problem(SocModel<1>{bench::hev()}, bench::cycle(), st, bench::hev());
 }
 
-void BM_StudyC(benchmark::State& state) {
-  const auto cyc = bench::cycle();
+// The study C problem with range(0) x range(1) states and range(2) controls.
+dpems::Problem<SocTempModel<1>> study_c(const benchmark::State& state) {
   const auto st = bench::settings(static_cast<std::size_t>(state.range(0)),
                                   static_cast<std::size_t>(state.range(1)),
                                   static_cast<std::size_t>(state.range(2)));
-  const auto p = sd::soc_temp_problem(SocTempModel<1>{bench::hev()}, cyc, st, bench::hev());
-  dpems::Options o;
-  o.threads = static_cast<unsigned>(state.range(3));
-  time_backward(state, p, o);
+  return sd::soc_temp_problem(SocTempModel<1>{bench::hev()}, bench::cycle(), st, bench::hev());
 }
 
-// Generic engine vs hand-written loops, same problem, penalty method, one thread.
-void BM_GenericA(benchmark::State& state) {
-  const auto cyc = bench::cycle();
-  const auto st = bench::settings(static_cast<std::size_t>(state.range(0)), 2,
-                                  static_cast<std::size_t>(state.range(1)));
-  const auto p = sd::soc_problem(SocModel<1>{bench::hev()}, cyc, st, bench::hev());
+// Options of the generic-vs-hand-written comparison: penalty method, one thread.
+dpems::Options baseline_options() {
   dpems::Options o;
   o.threads = 1;
   o.final_state = dpems::FinalStateMethod::penalty;
-  time_backward(state, p, o);
+  return o;
+}
+
+void BM_StudyA(benchmark::State& state) {
+  dpems::Options o;
+  o.threads = static_cast<unsigned>(state.range(2));
+  time_backward(state, study_a(state), o);
+}
+
+void BM_StudyC(benchmark::State& state) {
+  dpems::Options o;
+  o.threads = static_cast<unsigned>(state.range(3));
+  time_backward(state, study_c(state), o);
+}
+
+// Generic engine vs hand-written loops, same problem.
+void BM_GenericA(benchmark::State& state) {
+  time_backward(state, study_a(state), baseline_options());
 }
 
 void BM_HandwrittenA(benchmark::State& state) {
@@ -111,20 +118,11 @@ void BM_HandwrittenA(benchmark::State& state) {
     r = bench::baseline_soc(h, cyc, n, nu, 0.4, 0.7, 0.4, 0.7, 1e10);
     benchmark::DoNotOptimize(r.cost0.data());
   }
-  const auto st = bench::settings(static_cast<std::size_t>(n), 2, static_cast<std::size_t>(nu));
-  check_baseline(state, sd::soc_problem(SocModel<1>{h}, cyc, st, h), r);
+  check_baseline(state, study_a(state), r);
 }
 
 void BM_GenericC(benchmark::State& state) {
-  const auto cyc = bench::cycle();
-  const auto st = bench::settings(static_cast<std::size_t>(state.range(0)),
-                                  static_cast<std::size_t>(state.range(1)),
-                                  static_cast<std::size_t>(state.range(2)));
-  const auto p = sd::soc_temp_problem(SocTempModel<1>{bench::hev()}, cyc, st, bench::hev());
-  dpems::Options o;
-  o.threads = 1;
-  o.final_state = dpems::FinalStateMethod::penalty;
-  time_backward(state, p, o);
+  time_backward(state, study_c(state), baseline_options());
 }
 
 void BM_HandwrittenC(benchmark::State& state) {
@@ -137,9 +135,7 @@ void BM_HandwrittenC(benchmark::State& state) {
     r = bench::baseline_soc_temp(h, cyc, n, nt, nu, 0.4, 0.7, 10, 30, 0.4, 0.7, 10, 30, 1e10);
     benchmark::DoNotOptimize(r.cost0.data());
   }
-  const auto st = bench::settings(static_cast<std::size_t>(n), static_cast<std::size_t>(nt),
-                                  static_cast<std::size_t>(nu));
-  check_baseline(state, sd::soc_temp_problem(SocTempModel<1>{h}, cyc, st, h), r);
+  check_baseline(state, study_c(state), r);
 }
 
 }  // namespace
