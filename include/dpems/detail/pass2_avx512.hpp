@@ -158,6 +158,11 @@ struct Avx512PathCounts {
   std::size_t reachable = 0, nonfinite = 0;
 };
 
+/// The sum of the eight lanes (a count of reachable points).
+DPEMS_AVX512_TARGET inline std::size_t avx512_lane_sum(__m512i v) noexcept {
+  return static_cast<std::size_t>(_mm512_reduce_add_epi64(v));
+}
+
 /// Takes `val` (and control `cv` as argmin) where it is strictly below `best` in the lanes of
 /// `take`; returns those lanes.
 DPEMS_AVX512_TARGET inline __mmask8 avx512_update(__m512d& best, __m512d& arg, __mmask8 take,
@@ -173,42 +178,72 @@ struct Avx512Block {
   __m512d bJ, aJ, bJt, aJt, bL, aL, jL;
 };
 
+/// The loop constants of `Avx512Axes` as vectors, made once per call (broadcasts inside the
+/// loop would compete with the compares and permutes for the one port that runs them).
+template <std::size_t N>
+struct Avx512Consts {
+  __m512d lo[N], inv_step[N], max_cell[N], cell_hi[N], clamp_lo[N], clamp_hi[N];
+  __m512d next_lo[N], next_hi[N];
+  DPEMS_AVX512_TARGET explicit Avx512Consts(const Avx512Axes<N>& ax) noexcept {
+    for (std::size_t d = 0; d < N; ++d) {
+      lo[d] = _mm512_set1_pd(ax.lo[d]);
+      inv_step[d] = _mm512_set1_pd(ax.inv_step[d]);
+      max_cell[d] = _mm512_set1_pd(ax.max_cell[d]);
+      cell_hi[d] = _mm512_set1_pd(ax.max_cell[d] + 1.0);
+      clamp_lo[d] = _mm512_set1_pd(ax.clamp_lo[d]);
+      clamp_hi[d] = _mm512_set1_pd(ax.clamp_hi[d]);
+      next_lo[d] = _mm512_set1_pd(ax.next_lo[d]);
+      next_hi[d] = _mm512_set1_pd(ax.next_hi[d]);
+    }
+  }
+};
+
 /// One control for one block of 8 points (lanes `live`): reachability, cells, corners, blend,
-/// and the update of the running minima `m`. Returns nothing; counts go to `paths`.
+/// and the update of the running minima `m`. Reachable points are counted in the lanes of
+/// `reach`; non-finite results and the paths in `paths`. The slot's rows are read as whole
+/// vectors (they are L long): lanes past `live` are masked.
 template <std::size_t N, bool Level, bool Clamp, std::size_t L>
-DPEMS_AVX512_TARGET inline void avx512_block(const Avx512Axes<N>& ax, const double* __restrict slot,
-                                             std::size_t t, __mmask8 live,
-                                             const double* __restrict jn,
+DPEMS_AVX512_TARGET inline void avx512_block(const Avx512Axes<N>& ax, const Avx512Consts<N>& kc,
+                                             const double* __restrict slot, std::size_t t,
+                                             __mmask8 live, const double* __restrict jn,
                                              const double* __restrict ln, __m512d tol, __m512d cv,
-                                             Avx512Block& m, double* __restrict okv,
+                                             Avx512Block& m, __m512i& reach, double* __restrict okv,
                                              double* __restrict nfv,
                                              Avx512PathCounts& paths) noexcept {
   constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;  // QNaN, +inf, -inf, SNaN
-  const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
+  const __m512d zero = _mm512_setzero_pd();
   const double* cost = slot + N * L;
   const double* feas = slot + (N + 1) * L;
-  const __mmask8 f =
-      _mm512_mask_cmp_pd_mask(live, _mm512_maskz_loadu_pd(live, feas + t), zero, _CMP_NEQ_OQ);
-  const __m512d ct = _mm512_maskz_loadu_pd(live, cost + t);
-  __mmask8 nf = _mm512_mask_fpclass_pd_mask(f, ct, nonfinite);
-  __mmask8 ok = static_cast<__mmask8>(f & ~nf);
+  const __mmask8 f = _mm512_mask_cmp_pd_mask(live, _mm512_loadu_pd(feas + t), zero, _CMP_NEQ_OQ);
+  const __m512d ct = _mm512_loadu_pd(cost + t);
   __m512d v[N];
+  __m512d sum = ct;
   for (std::size_t d = 0; d < N; ++d) {
-    v[d] = _mm512_maskz_loadu_pd(live, slot + d * L + t);
-    nf = static_cast<__mmask8>(nf | _mm512_mask_fpclass_pd_mask(f, v[d], nonfinite));
+    v[d] = _mm512_loadu_pd(slot + d * L + t);
+    sum = _mm512_add_pd(sum, v[d]);
+  }
+  // The sum of the results is finite unless one of them is not (or it overflows): one
+  // classification in the common case, the exact one per result only when it fails.
+  __mmask8 nf = _mm512_mask_fpclass_pd_mask(f, sum, nonfinite);
+  if (nf != 0) [[unlikely]] {
+    nf = _mm512_mask_fpclass_pd_mask(f, ct, nonfinite);
+    for (std::size_t d = 0; d < N; ++d)
+      nf = static_cast<__mmask8>(nf | _mm512_mask_fpclass_pd_mask(f, v[d], nonfinite));
+    paths.nonfinite += static_cast<std::size_t>(__builtin_popcount(nf));
+  }
+  __mmask8 ok = static_cast<__mmask8>(f & ~nf);
+  for (std::size_t d = 0; d < N; ++d) {
     // as std::min(std::max(v, lo), hi): NaN stays NaN and fails both bounds
-    if constexpr (Clamp)
-      v[d] = _mm512_min_pd(_mm512_set1_pd(ax.clamp_hi[d]),
-                           _mm512_max_pd(_mm512_set1_pd(ax.clamp_lo[d]), v[d]));
-    ok = _mm512_mask_cmp_pd_mask(ok, v[d], _mm512_set1_pd(ax.next_lo[d]), _CMP_GE_OQ);
-    ok = _mm512_mask_cmp_pd_mask(ok, v[d], _mm512_set1_pd(ax.next_hi[d]), _CMP_LE_OQ);
+    if constexpr (Clamp) v[d] = _mm512_min_pd(kc.clamp_hi[d], _mm512_max_pd(kc.clamp_lo[d], v[d]));
+    ok = _mm512_mask_cmp_pd_mask(ok, v[d], kc.next_lo[d], _CMP_GE_OQ);
+    ok = _mm512_mask_cmp_pd_mask(ok, v[d], kc.next_hi[d], _CMP_LE_OQ);
   }
   if (okv) {
+    const __m512d one = _mm512_set1_pd(1.0);
     _mm512_mask_storeu_pd(okv + t, live, _mm512_maskz_mov_pd(ok, one));
     _mm512_mask_storeu_pd(nfv + t, live, _mm512_maskz_mov_pd(nf, one));
   }
-  paths.reachable += static_cast<std::size_t>(__builtin_popcount(ok));
-  paths.nonfinite += static_cast<std::size_t>(__builtin_popcount(nf));
+  reach = _mm512_mask_sub_epi64(reach, ok, reach, _mm512_set1_epi64(-1));
   if (ok == 0) return;  // no point of the block reaches the next grid: nothing changes
 
   // cells and weights (those of masked points are never used: the window ignores them and
@@ -219,32 +254,32 @@ DPEMS_AVX512_TARGET inline void avx512_block(const Avx512Axes<N>& ax, const doub
     // tt clamped to [0, max_cell + 1] first: then tt - cell is already in [0, 1] (the same
     // cell and weight as the portable pass, which clamps the weight instead)
     const __m512d tt = _mm512_min_pd(
-        _mm512_set1_pd(ax.max_cell[d] + 1.0),
-        _mm512_max_pd(zero, _mm512_mul_pd(_mm512_sub_pd(v[d], _mm512_set1_pd(ax.lo[d])),
-                                          _mm512_set1_pd(ax.inv_step[d]))));
-    cell[d] = _mm512_cvttpd_epi64(_mm512_min_pd(_mm512_set1_pd(ax.max_cell[d]), tt));
+        kc.cell_hi[d],
+        _mm512_max_pd(zero, _mm512_mul_pd(_mm512_sub_pd(v[d], kc.lo[d]), kc.inv_step[d])));
+    cell[d] = _mm512_cvttpd_epi64(_mm512_min_pd(kc.max_cell[d], tt));
     w[d] = _mm512_sub_pd(tt, _mm512_cvtepi64_pd(cell[d]));
   }
   // The window starts at the cell of the first reachable point; every reachable point must
   // lie at most 14 cells above it (unsigned compare: below it fails) and, with two states, in
-  // its row of axis 1. One broadcast-permute per axis instead of horizontal reductions.
+  // its row of axis 1. One broadcast-permute per axis instead of horizontal reductions; the
+  // tests count the lanes that fail (a mask test, no transfer of masks to scalar registers).
   const __m512i first = _mm512_set1_epi64(__builtin_ctz(static_cast<unsigned>(ok)));
   const __m512i f0 = _mm512_permutexvar_epi64(first, cell[0]);
   const __m512i rel = _mm512_maskz_sub_epi64(ok, cell[0], f0);
-  bool window = _mm512_mask_cmp_epu64_mask(ok, rel, _mm512_set1_epi64(14), _MM_CMPINT_LE) == ok;
+  __mmask8 outside = _mm512_mask_cmp_epu64_mask(ok, rel, _mm512_set1_epi64(14), _MM_CMPINT_NLE);
   const std::int64_t c0 = _mm_cvtsi128_si64(_mm512_castsi512_si128(f0));
   std::int64_t row = 0;
   if constexpr (N == 2) {
     const __m512i f1 = _mm512_permutexvar_epi64(first, cell[1]);
-    window = window && _mm512_mask_cmpeq_epi64_mask(ok, cell[1], f1) == ok;
+    outside = static_cast<__mmask8>(outside | _mm512_mask_cmpneq_epi64_mask(ok, cell[1], f1));
     row = _mm_cvtsi128_si64(_mm512_castsi512_si128(f1)) * ax.stride1;
   }
-  window = window && row + (N == 2 ? ax.stride1 : 0) + c0 + 16 <= ax.table_size;
+  const bool window = outside == 0 && row + (N == 2 ? ax.stride1 : 0) + c0 + 16 <= ax.table_size;
   Avx512Corners kj, kl;
   // the eight points in eight consecutive cells (the common case): the corners are plain
   // unaligned loads, no permutes
   const __m512i iota = _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0);
-  if (window && _mm512_mask_cmpeq_epi64_mask(ok, rel, iota) == ok) {
+  if (window && _mm512_mask_cmpneq_epi64_mask(ok, rel, iota) == 0) {
     ++paths.window;
     ++paths.consecutive;
     kj = avx512_consecutive<N>(jn, row + c0, ax.stride1);
@@ -294,6 +329,8 @@ template <std::size_t N, bool Level, bool Clamp, std::size_t L>
   double *const bJ = mins.bJ, *const aJ = mins.aJ, *const bJt = mins.bJt, *const aJt = mins.aJt;
   double *const bL = mins.bL, *const aL = mins.aL, *const jL = mins.jL;
   Avx512PathCounts counts;  // a local: stores through `paths` would alias the tables for GCC
+  const Avx512Consts<N> kc(ax);
+  __m512i reach = _mm512_setzero_si512();
   for (std::size_t t = 0; t < len; t += 8) {
     const std::size_t rem = len - t;
     const auto live = static_cast<__mmask8>(rem >= 8 ? 0xFFU : (1U << rem) - 1U);
@@ -308,8 +345,8 @@ template <std::size_t N, bool Level, bool Clamp, std::size_t L>
       m.jL = _mm512_load_pd(jL + t);
     }
     for (std::size_t b = 0; b < nb; ++b)
-      avx512_block<N, Level, Clamp, L>(ax, batch + b * (N + 2) * L, t, live, jn, ln, tol,
-                                       _mm512_set1_pd(controls[b]), m, okv, nfv, counts);
+      avx512_block<N, Level, Clamp, L>(ax, kc, batch + b * (N + 2) * L, t, live, jn, ln, tol,
+                                       _mm512_set1_pd(controls[b]), m, reach, okv, nfv, counts);
     _mm512_store_pd(bJ + t, m.bJ);
     _mm512_store_pd(aJ + t, m.aJ);
     if constexpr (Level) {
@@ -323,7 +360,7 @@ template <std::size_t N, bool Level, bool Clamp, std::size_t L>
   paths.window += counts.window;
   paths.gather += counts.gather;
   paths.consecutive += counts.consecutive;
-  paths.reachable += counts.reachable;
+  paths.reachable += avx512_lane_sum(reach);
   paths.nonfinite += counts.nonfinite;
 }
 
