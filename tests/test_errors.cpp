@@ -94,6 +94,27 @@ struct NanModel : Integrator {
     return r;
   }
 };
+/// The same with a per-point part (on AVX-512 machines the fused kernel's path).
+struct NanPointModel : NanModel {
+  struct Prepared {
+    double u = 0;
+  };
+  struct PointData {
+    double x = 0;
+  };
+  Prepared prepare(const dpems::Control<1>& u, const None&, const dpems::Stage&) const {
+    return {u[0]};
+  }
+  PointData point_data(const dpems::State<1>& x, const dpems::Stage&) const { return {x[0]}; }
+  dpems::StepResult<1> step_point(const dpems::State<1>& x, const PointData& d, const Prepared& p,
+                                  const dpems::Stage& s) const {
+    return NanModel::step({d.x + 0 * x[0]}, {p.u}, None{}, s);
+  }
+  dpems::StepResult<1> step_prepared(const dpems::State<1>& x, const Prepared& p,
+                                     const dpems::Stage& s) const {
+    return step_point(x, point_data(x, s), p, s);
+  }
+};
 }  // namespace
 
 TEST_CASE("a NaN from a feasible model step names stage, state and control", "[errors]") {
@@ -107,6 +128,12 @@ TEST_CASE("a NaN from a feasible model step names stage, state and control", "[e
                           Contains("feasible = false"));
     CHECK_THROWS_AS(dpems::solve(p, {0.0}), dpems::RuntimeFailure);
   }
+  static_assert(dpems::PointSplitModel<NanPointModel>);
+  dpems::Problem<NanPointModel> q{
+      .states = p.states, .controls = p.controls, .exogenous = p.exogenous};
+  for (unsigned threads : {1U, 2U})
+    CHECK_THROWS_WITH(dpems::solve(q, {0.0}, {.threads = threads}),
+                      Contains("stage 1, state (0.5), control (0.3)") && Contains("cost = nan"));
 }
 
 TEST_CASE("a solve above the memory limit is refused with the estimate and the knobs", "[errors]") {

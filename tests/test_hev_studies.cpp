@@ -131,15 +131,22 @@ TEST_CASE("studies B and C: the paper's qualitative result", "[study]") {
 
 TEST_CASE("the split HEV model equals its monolithic evaluation", "[study]") {
   // step() is defined through prepare + step_prepared; this checks the engine does not change
-  // results when it uses the split (bit for bit, cost tables and control maps).
+  // results when it uses the split: bit for bit with the portable kernel (the same instructions
+  // evaluate the model both ways). The AVX-512 kernel compiles the split model's pass into
+  // itself (other roundings: fused multiply-adds), so there the two agree to rounding
+  // (test_kernels.cpp: "the fused, split-free and portable kernels agree").
   const Fixture& f = fx();
   auto p = study_detail::soc_problem(SocModel<1>{f.hev}, f.cycle, f.st, f.hev);
   dpems::Options o;
   o.keep_cost_to_go = true;
+  o.kernel = dpems::Kernel::portable;
   const auto split = dpems::backward(p, o);
   o.use_split = false;
   const auto mono = dpems::backward(p, o);
   for (std::size_t k = 0; k <= p.stages(); ++k) REQUIRE(split.cost[k] == mono.cost[k]);
+  for (std::size_t k = 0; k < p.stages(); ++k)
+    for (std::size_t q = 0; q < p.states.size(); ++q)
+      REQUIRE(split.control_index(k, q) == mono.control_index(k, q));
   CHECK(split.diagnostics.evaluations < mono.diagnostics.evaluations);  // vetoed controls
 }
 

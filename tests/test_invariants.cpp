@@ -73,6 +73,71 @@ TEST_CASE("a split model gives the same result as the monolithic one", "[split]"
 }
 
 namespace {
+/// A point-split model; its point data as a function of the state only, or of state and stage.
+struct PointBase {
+  static constexpr std::size_t state_dim = 2;
+  static constexpr std::size_t control_dim = 1;
+  using Exogenous = None;
+  struct Prepared {
+    double u = 0;
+  };
+  struct PointData {
+    double gain = 0, cost = 0;
+  };
+  static PointData data_at(const dpems::State<2>& x) {
+    return {0.05 * (1.0 + x[0] * x[0] + 0.5 * x[1]), 0.1 * x[0] * x[1]};
+  }
+  Prepared prepare(const dpems::Control<1>& u, const None&, const dpems::Stage&) const {
+    return {u[0] - 0.5};
+  }
+  dpems::StepResult<2> step_point(const dpems::State<2>& x, const PointData& d, const Prepared& p,
+                                  const dpems::Stage&) const {
+    return {{x[0] + d.gain * p.u, x[1] - 0.5 * d.gain * p.u}, p.u * p.u + d.cost, true};
+  }
+  dpems::StepResult<2> step_prepared(const dpems::State<2>& x, const Prepared& p,
+                                     const dpems::Stage& s) const {
+    return step_point(x, data_at(x), p, s);
+  }
+  dpems::StepResult<2> step(const dpems::State<2>& x, const dpems::Control<1>& u, const None& w,
+                            const dpems::Stage& s) const {
+    return step_prepared(x, prepare(u, w, s), s);
+  }
+};
+struct PointPerStage : PointBase {
+  PointData point_data(const dpems::State<2>& x, const dpems::Stage&) const { return data_at(x); }
+};
+struct PointStageFree : PointBase {
+  PointData point_data(const dpems::State<2>& x) const { return data_at(x); }
+};
+}  // namespace
+
+TEST_CASE("stage-free point data, computed once per point, gives the per-stage result", "[split]") {
+  static_assert(dpems::PointSplitModel<PointPerStage> && dpems::PointSplitModel<PointStageFree>);
+  static_assert(!dpems::StageFreePointData<PointPerStage>);
+  static_assert(dpems::StageFreePointData<PointStageFree>);
+  // 601 x 5 points: three segments per row (the last one partial), several rows
+  const auto make = [](auto model) {
+    return dpems::Problem<decltype(model)>{
+        .states = dpems::Grid<2>(Axis::uniform(0, 1, 601), Axis::uniform(0, 1, 5)),
+        .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 11)),
+        .exogenous = std::vector<None>(12),
+        .target = {{0.4, 0.0}, {0.6, 1.0}}};
+  };
+  const auto per_stage = make(PointPerStage{});
+  const auto stage_free = make(PointStageFree{});
+  for (unsigned threads : {1U, 2U}) {
+    const dpems::Options o{.threads = threads, .keep_cost_to_go = true};
+    const auto a = dpems::backward(per_stage, o);
+    const auto b = dpems::backward(stage_free, o);
+    require_identical(a, b);
+    REQUIRE(a.diagnostics.kernel == b.diagnostics.kernel);
+    // the kept point data are counted
+    CHECK(b.diagnostics.memory.other >=
+          a.diagnostics.memory.other + 601 * 5 * sizeof(PointBase::PointData));
+  }
+}
+
+namespace {
 // Controls above 0.5 are infeasible: vetoed once per stage in `prepare`, or per point in `step`.
 struct Capped : Integrator {
   dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u, const None& w,

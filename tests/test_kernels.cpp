@@ -212,7 +212,7 @@ TEST_CASE("the engine reports its kernel and takes the window path on the HEV", 
     REQUIRE(d.kernel == "portable");
     return;
   }
-  REQUIRE(d.kernel == "avx512");
+  REQUIRE(d.kernel == "avx512-fused");
   // the window path carries most blocks on physical dynamics
   CHECK(d.window_blocks > 4 * d.gather_blocks);
 #else
@@ -220,4 +220,81 @@ TEST_CASE("the engine reports its kernel and takes the window path on the HEV", 
   REQUIRE(d.kernel == "portable");
   REQUIRE(d.window_blocks + d.gather_blocks == 0);
 #endif
+}
+
+namespace {
+/// The backward pass of a study problem with three kernels: the default (the fused AVX-512
+/// kernel for these point-split models where the CPU has AVX-512), without the split (the model
+/// pass, then the AVX-512 pass 2) and the portable one. They agree to rounding (fused
+/// multiply-adds in the vector code): the same feasible sets, costs within 1e-9 relative,
+/// nearly all argmins equal (a different argmin only where two controls tie to rounding).
+template <class Model>
+void kernels_agree(const dpems::Problem<Model>& p, const char* fused_name) {
+  dpems::Options o;
+  o.threads = 1;
+  const auto a = dpems::backward(p, o);
+  o.use_split = false;
+  const auto b = dpems::backward(p, o);
+  o.use_split = true;
+  o.kernel = dpems::Kernel::portable;
+  const auto c = dpems::backward(p, o);
+  REQUIRE(c.diagnostics.kernel == "portable");
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+  if (dpems::detail::avx512_available()) {
+    REQUIRE(a.diagnostics.kernel == fused_name);
+    REQUIRE(b.diagnostics.kernel == "avx512");
+  } else {
+    REQUIRE_FALSE(avx512_expected());
+  }
+#else
+  (void)fused_name;
+  REQUIRE_FALSE(avx512_expected());
+#endif
+  REQUIRE(a.diagnostics.evaluations == c.diagnostics.evaluations);
+  REQUIRE(a.diagnostics.infeasible_arcs == c.diagnostics.infeasible_arcs);
+  o.use_split = false;  // (every control evaluated: no veto by `prepare`)
+  const auto d = dpems::backward(p, o);
+  REQUIRE(b.diagnostics.evaluations == d.diagnostics.evaluations);
+  REQUIRE(b.diagnostics.infeasible_arcs == d.diagnostics.infeasible_arcs);
+  const std::size_t P = p.states.size();
+  std::size_t same_a = 0, same_b = 0, n = 0;
+  double worst = 0;
+  for (std::size_t q = 0; q < P; ++q) {
+    const double sj = std::max(1.0, std::abs(c.cost0[q])),
+                 sl = std::max(1.0, std::abs(c.level0[q]));
+    worst = std::max(
+        {worst, std::abs(a.cost0[q] - c.cost0[q]) / sj, std::abs(b.cost0[q] - c.cost0[q]) / sj,
+         std::abs(a.level0[q] - c.level0[q]) / sl, std::abs(b.level0[q] - c.level0[q]) / sl});
+  }
+  for (std::size_t k = 0; k < p.stages(); ++k)
+    for (std::size_t q = 0; q < P; ++q) {
+      same_a += a.control_index(k, q) == c.control_index(k, q) ? 1 : 0;
+      same_b += b.control_index(k, q) == c.control_index(k, q) ? 1 : 0;
+      ++n;
+    }
+  INFO("worst difference " << worst << ", equal argmins " << same_a << " and " << same_b << " of "
+                           << n);
+  CHECK(worst <= 1e-9);
+  CHECK(static_cast<double>(same_a) >= 0.999 * static_cast<double>(n));
+  CHECK(static_cast<double>(same_b) >= 0.999 * static_cast<double>(n));
+}
+}  // namespace
+
+TEST_CASE("the fused, split-free and portable kernels agree on the HEV studies", "[kernel]") {
+  const auto hev = dpems::hev::ParallelHev::load(DPEMS_DATA_DIR);
+  const auto cyc =
+      dpems::hev::load_cycle(std::string(DPEMS_DATA_DIR) + "/cycles/jn1015_with_gears.csv");
+  dpems::hev::StudySettings s;
+  s.soc_points = 101;
+  s.temp_points = 21;
+  s.control_points = 21;
+  SECTION("study A (one state), level set") {
+    kernels_agree(dpems::hev::study_detail::soc_problem(dpems::hev::SocModel<1>{hev}, cyc, s, hev),
+                  "avx512-fused");
+  }
+  SECTION("study C (two states)") {
+    kernels_agree(
+        dpems::hev::study_detail::soc_temp_problem(dpems::hev::SocTempModel<1>{hev}, cyc, s, hev),
+        "avx512-fused");
+  }
 }

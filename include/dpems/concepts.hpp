@@ -24,7 +24,8 @@
 ///   If `Prepared` has a `bool feasible` member, a control with `feasible == false` is skipped for
 ///   every state. `step_prepared(x, prepare(u, w, s), s)` must equal `step(x, u, w, s)`.
 /// - point split (`PointSplitModel`): a split model may also compute a per-state-point part
-///   once per (stage, point), reused for every control (`point_data` / `step_point`).
+///   once per (stage, point), reused for every control (`point_data` / `step_point`); once per
+///   point for the whole solve when `point_data(x)` takes no stage (`StageFreePointData`).
 /// - `double terminal_cost(const State<N>&) const` — added to the cost at the final stage.
 /// - signals (`HasSignals`): `static constexpr std::array<std::string_view, K> signal_names` and
 ///   `std::array<double, K> signals(x, u, w, s) const`, recorded along the forward trajectory.
@@ -97,16 +98,30 @@ concept SplitModel = Model<M> && requires {
 };
 
 /// A split model that also splits off a per-(stage, state point) part reused for every control
-/// (e.g. V_oc(SOC) and R(SOC)): `using PointData = ...;`,
-/// `PointData point_data(x, s) const` and `StepResult<N> step_point(x, const PointData&,
-/// const Prepared&, s) const`, which must equal `step_prepared(x, prepared, s)`.
+/// (e.g. V_oc(SOC) and R(SOC)): `using PointData = ...;`, `PointData point_data(x, s) const`
+/// (or `point_data(x)`, see StageFreePointData) and `StepResult<N> step_point(x, const
+/// PointData&, const Prepared&, s) const`, which must equal `step_prepared(x, prepared, s)`.
 template <class M>
 concept PointSplitModel = SplitModel<M> && requires {
   typename M::PointData;
 } && requires(const M& m, const State<M::state_dim>& x, const Stage& s,
               const typename M::Prepared& p, const typename M::PointData& d) {
-  { m.point_data(x, s) } -> std::same_as<typename M::PointData>;
   { m.step_point(x, d, p, s) } -> std::same_as<StepResult<M::state_dim>>;
+} &&(
+    requires(const M& m, const State<M::state_dim>& x, const Stage& s) {
+      { m.point_data(x, s) } -> std::same_as<typename M::PointData>;
+    } ||
+    requires(const M& m, const State<M::state_dim>& x) {
+      { m.point_data(x) } -> std::same_as<typename M::PointData>;
+    });
+
+/// A point-split model whose per-point part does not depend on the stage: `point_data(x)`
+/// without a Stage. The engine computes it once per grid point for the whole backward pass
+/// instead of once per stage and point.
+template <class M>
+concept StageFreePointData = PointSplitModel<M> &&
+    requires(const M& m, const State<M::state_dim>& x) {
+  { m.point_data(x) } -> std::same_as<typename M::PointData>;
 };
 
 /// A model with a terminal cost g_N(x_N).

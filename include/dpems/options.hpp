@@ -47,6 +47,21 @@ enum class ForwardMode {
   value,
 };
 
+/// Which inner loop the backward pass runs.
+enum class Kernel {
+  /// The AVX-512 kernel where the CPU has AVX-512 F and DQ and the grid has one or two uniform
+  /// axes (for point-split models with the model pass fused in), the portable one otherwise.
+  /// Default. `Diagnostics::kernel` tells which ran.
+  automatic,
+  /// The portable loops on every CPU: results that do not depend on the machine's vector
+  /// instructions (the kernels agree to rounding: fused multiply-adds), e.g. for comparisons.
+  portable,
+};
+
+inline const char* to_string(Kernel k) noexcept {
+  return k == Kernel::portable ? "portable" : "automatic";
+}
+
 inline const char* to_string(FinalStateMethod m) noexcept {
   switch (m) {
     case FinalStateMethod::level_set:
@@ -95,6 +110,8 @@ struct Options {
   std::size_t keep_last_stages = 0;
   /// Use the model's split (`prepare` / `step_prepared`) when it has one.
   bool use_split = true;
+  /// The backward pass's inner loop: the fastest the CPU and grid allow, or the portable one.
+  Kernel kernel = Kernel::automatic;
   /// Refuse a solve whose estimated peak memory exceeds this many bytes; 0 = 3/4 of the
   /// physical memory.
   std::size_t memory_limit_bytes = 0;

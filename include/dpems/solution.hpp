@@ -60,8 +60,9 @@ struct Diagnostics {
   double forward_s = 0.0;                          ///< wall time of the forward simulation
   unsigned threads = 1;                            ///< threads used by the backward pass
   ForwardMode forward_mode = ForwardMode::policy;  ///< forward mode that ran
-  /// The interpolation kernel of the backward pass: "avx512" (built for AVX-512, one or two
-  /// uniform axes) or "portable".
+  /// The inner loop of the backward pass: "avx512-fused" (AVX-512, one or two uniform axes,
+  /// a point-split model's pass fused in), "avx512" (the same for other models) or "portable"
+  /// (Options::kernel).
   std::string kernel = "portable";
   /// AVX-512 kernel: blocks of 8 points whose corners came from contiguous windows / gathers.
   std::size_t window_blocks = 0, gather_blocks = 0;

@@ -151,7 +151,10 @@ struct PointDataOf<M> {
 template <class M>
 typename PointDataOf<M>::type point_data_of(const M& m, const State<M::state_dim>& x,
                                             const Stage& s) {
-  if constexpr (PointSplitModel<M>) {
+  if constexpr (StageFreePointData<M>) {
+    (void)s;
+    return m.point_data(x);
+  } else if constexpr (PointSplitModel<M>) {
     return m.point_data(x, s);
   } else {
     (void)m, (void)x, (void)s;
@@ -237,6 +240,84 @@ template <class M, class D, class P>
     feas[t] = (res.feasible & (inb[t] != 0.0)) ? 1.0 : 0.0;
   }
 }
+
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+/// Passes 1 and 2 fused per block of 8 points, for point-split models on AVX-512 (one- and
+/// two-state uniform grids): for each block, the model for every control of the batch (a loop
+/// of 8 points the compiler vectorises, its results in registers and a small local array), then
+/// pass 2 of the block over the batch with the running minima in registers. The model's code is
+/// inlined here and so compiled for AVX-512 in any build, and its square roots (the divider
+/// unit) run beside pass 2's compares and blends instead of before them.
+///
+/// `x0` and `inb` have L entries (those past `len` are read, and masked); `preps[b]` is the
+/// prepared part of control `controls[b]`. Non-finite model results are only counted: the
+/// caller reruns pass 1 to find them.
+template <std::size_t N, bool Level, bool Clamp, class M, class D, class P>
+[[gnu::noinline]] DPEMS_AVX512_TARGET void fused_avx512(
+    const Avx512Axes<N>& ax, const M& m, const double* __restrict x0, const State<N> x,
+    const PointStore<D, segment_length>& store, const P* const* __restrict preps,
+    const double* __restrict controls, std::size_t nb, const Stage st, std::size_t len,
+    const double* __restrict inb, const double* __restrict jn, const double* __restrict ln,
+    double ltol, const Avx512Minima& mins, Avx512PathCounts& paths) noexcept {
+  static_assert(N == 1 || N == 2, "fused_avx512: one or two states");
+  constexpr std::size_t L = segment_length, B = 8;
+  const std::uint64_t* __restrict words = &store.w[0][0];
+  const __m512d tol = _mm512_set1_pd(ltol);
+  const Avx512Consts<N> kc(ax);
+  __m512i reach = _mm512_setzero_si512();
+  Avx512PathCounts counts;
+  for (std::size_t t = 0; t < len; t += B) {
+    const std::size_t rem = len - t;
+    const auto live = static_cast<__mmask8>(rem >= B ? 0xFFU : (1U << rem) - 1U);
+    Avx512Block blk{};
+    blk.bJ = _mm512_load_pd(mins.bJ + t);
+    blk.aJ = _mm512_load_pd(mins.aJ + t);
+    if constexpr (Level) {
+      blk.bJt = _mm512_load_pd(mins.bJt + t);
+      blk.aJt = _mm512_load_pd(mins.aJt + t);
+      blk.bL = _mm512_load_pd(mins.bL + t);
+      blk.aL = _mm512_load_pd(mins.aL + t);
+      blk.jL = _mm512_load_pd(mins.jL + t);
+    }
+    // the model for the block and every control of the batch first, so that its chains
+    // (the square root) do not hold up the table loads of pass 2
+    alignas(64) double out[control_batch][(N + 2) * B];
+    for (std::size_t b = 0; b < nb; ++b) {
+      const P& prep = *preps[b];
+      for (std::size_t i = 0; i < B; ++i) {
+        State<N> xt = x;
+        xt[0] = x0[t + i];
+        StepResult<N> res;
+        if constexpr (PointStore<D, L>::soa)
+          res = m.step_point(xt, point_from_words<D, L>(words, t + i), prep, st);
+        else
+          res = m.step_point(xt, store.aos[t + i], prep, st);
+        for (std::size_t d = 0; d < N; ++d) out[b][d * B + i] = res.next[d];
+        out[b][N * B + i] = res.cost;
+        out[b][(N + 1) * B + i] = (res.feasible & (inb[t + i] != 0.0)) ? 1.0 : 0.0;
+      }
+    }
+    for (std::size_t b = 0; b < nb; ++b)
+      avx512_block<N, Level, Clamp, B>(ax, kc, out[b], 0, live, jn, ln, tol,
+                                       _mm512_set1_pd(controls[b]), blk, reach, nullptr, nullptr,
+                                       counts);
+    _mm512_store_pd(mins.bJ + t, blk.bJ);
+    _mm512_store_pd(mins.aJ + t, blk.aJ);
+    if constexpr (Level) {
+      _mm512_store_pd(mins.bJt + t, blk.bJt);
+      _mm512_store_pd(mins.aJt + t, blk.aJt);
+      _mm512_store_pd(mins.bL + t, blk.bL);
+      _mm512_store_pd(mins.aL + t, blk.aL);
+      _mm512_store_pd(mins.jL + t, blk.jL);
+    }
+  }
+  paths.window += counts.window;
+  paths.gather += counts.gather;
+  paths.consecutive += counts.consecutive;
+  paths.reachable += avx512_lane_sum(reach);
+  paths.nonfinite += counts.nonfinite;
+}
+#endif
 
 /// Per-axis constants of a grid for the hot loop: O(1) cell lookup on uniform axes without
 /// touching the breakpoint vectors.
@@ -477,6 +558,21 @@ inline std::size_t kept_stages(const Options& opt, std::size_t K) noexcept {
   if (opt.keep_cost_to_go || opt.forward == ForwardMode::value) return K + 1;
   return std::min(opt.keep_last_stages, K + 1);
 }
+
+/// Whether the backward pass keeps every grid point's point data for the whole solve (stage-free
+/// point data, evaluated through the point split).
+template <class M>
+bool caches_point_data(const Options& opt) noexcept {
+  return StageFreePointData<M> && opt.use_split;
+}
+
+/// Segments (tasks) of the backward pass over a grid: rows of the contiguous axis, cut into
+/// segment_length points.
+template <std::size_t N>
+std::size_t segments_of(const Grid<N>& g) noexcept {
+  const std::size_t n0 = g.extent(0);
+  return (g.size() / n0) * ((n0 + segment_length - 1) / segment_length);
+}
 }  // namespace detail
 
 /// Bytes a solve of `p` with `opt` will allocate, estimated before allocating anything.
@@ -508,6 +604,11 @@ MemoryEstimate estimate_memory(const Problem<M>& p, const Options& opt = {}) {
       detail::segment_length *
       ((16 + N + batch) * sizeof(double) + sizeof(typename detail::PointDataOf<M>::type));
   e.other = checked_mul(C, prep, "prepared controls") + threads * scratch;
+  if (detail::caches_point_data<M>(opt))
+    e.other += checked_mul(
+        detail::segments_of(p.states),
+        sizeof(detail::PointStore<typename detail::PointDataOf<M>::type, detail::segment_length>),
+        "point data");
   return e;
 }
 
@@ -620,21 +721,24 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
                           const std::vector<double>& L) {
     std::vector<bool>& reach = r.reachable[k];
     reach.assign(P, false);
-    std::size_t n = 0;
-    for (std::size_t q = 0; q < P; ++q) {
-      const bool ok = level ? L[q] <= ltol : J[q] < inf_cost;
-      reach[q] = ok;
-      n += ok ? 1 : 0;
-    }
-    r.diagnostics.reachable_share[k] = static_cast<double>(n) / static_cast<double>(P);
-    // the reachable region projected on axis 0 (the reachable interval of a one-state problem)
-    double rlo = std::numeric_limits<double>::quiet_NaN(), rhi = rlo;
-    for (std::size_t q = 0; q < P; ++q)
-      if (reach[q]) {
-        const double x0 = g.axis(0)[q % g.extent(0)];
-        rlo = std::isnan(rlo) ? x0 : std::min(rlo, x0);
-        rhi = std::isnan(rhi) ? x0 : std::max(rhi, x0);
+    // one pass (this runs on one thread between the stages): the count, and the reachable
+    // region projected on axis 0 as the lowest and highest index of axis 0 (the reachable
+    // interval of a one-state problem)
+    const std::size_t n0 = g.extent(0);
+    std::size_t n = 0, ilo = n0, ihi = 0;
+    for (std::size_t q0 = 0; q0 < P; q0 += n0)
+      for (std::size_t i = 0; i < n0; ++i) {
+        const std::size_t q = q0 + i;
+        const bool ok = level ? L[q] <= ltol : J[q] < inf_cost;
+        if (!ok) continue;
+        reach[q] = true;
+        ++n;
+        ilo = std::min(ilo, i);
+        ihi = std::max(ihi, i);
       }
+    r.diagnostics.reachable_share[k] = static_cast<double>(n) / static_cast<double>(P);
+    const double rlo = n ? g.axis(0)[ilo] : std::numeric_limits<double>::quiet_NaN();
+    const double rhi = n ? g.axis(0)[ihi] : std::numeric_limits<double>::quiet_NaN();
     r.diagnostics.reachable_lo[k] = rlo;
     r.diagnostics.reachable_hi[k] = rhi;
     if (k >= first_kept) {
@@ -653,6 +757,9 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
   const std::size_t rows = P / n0;
   const std::size_t seg_per_row = (n0 + detail::segment_length - 1) / detail::segment_length;
   const std::size_t tasks = rows * seg_per_row;
+  // stage-free point data: every segment's, computed at the first stage and kept
+  std::vector<detail::PointStore<PointData, detail::segment_length>> pd_cache(
+      detail::caches_point_data<M>(opt) ? tasks : 0);
   const std::vector<double>& ax0 = g.axis(0).points();
 
   struct Bad {
@@ -678,6 +785,9 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
     // feasibility, L apart each) and the batch's control indices
     alignas(64) double batch[batch_size][(N + 2) * L];
     double batch_controls[batch_size];
+    // fused kernel: the segment's axis-0 values (padded to L) and the batch's prepared parts
+    alignas(64) double x0s[L];
+    const Prepared* batch_preps[batch_size];
 #endif
     alignas(64) double inb[L];  // 1.0 inside the stage's bounds (a double: see pass2)
     detail::PointStore<PointData, L> pd;
@@ -695,7 +805,9 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
 #if defined(DPEMS_HAVE_AVX512_PASS2)
   // one- and two-state grids with uniform axes take the AVX-512 pass 2
   constexpr bool avx_dims = N <= 2;
-  const bool avx = avx_dims && uniform && detail::avx512_available();
+  // (the boundary-line method has its own pass 2)
+  const bool avx = opt.kernel == Kernel::automatic && !bline && avx_dims && uniform &&
+                   detail::avx512_available();
   detail::Avx512Axes<(avx_dims ? N : 1)> avx_axes{};
   if constexpr (avx_dims) {
     for (std::size_t d = 0; d < N; ++d) {
@@ -708,7 +820,10 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
     avx_axes.stride1 = N == 2 ? static_cast<std::int64_t>(g.stride(N - 1)) : 0;
     avx_axes.table_size = static_cast<std::int64_t>(P);
   }
-  r.diagnostics.kernel = avx ? "avx512" : "portable";
+  // point-split models have the model pass fused into the AVX-512 kernel
+  r.diagnostics.kernel =
+      !avx ? "portable"
+           : (PointSplitModel<M> && split && opt.use_split ? "avx512-fused" : "avx512");
 #else
   r.diagnostics.kernel = "portable";
 #endif
@@ -756,6 +871,8 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
       const std::size_t len = i1 - i0;
       State<N> x = g.point(base);
       std::size_t active = 0;
+      detail::PointStore<PointData, L>& pd = pd_cache.empty() ? s.pd : pd_cache[task];
+      const bool fill_pd = pd_cache.empty() || k + 1 == K;
       for (std::size_t t = 0; t < len; ++t) {
         x[0] = ax0[i0 + t];
         s.inb[t] = detail::inside(x, cur, slack) ? 1.0 : 0.0;
@@ -763,15 +880,16 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
         s.bJ[t] = s.bJt[t] = s.bL[t] = std::numeric_limits<double>::infinity();
         s.jL[t] = inf_cost;
         s.aJ[t] = s.aJt[t] = s.aL[t] = -1.0;
-        if constexpr (Mode == 2) s.pd.set(t, detail::point_data_of(p.model, x, st));
+        if constexpr (Mode == 2)
+          if (fill_pd) pd.set(t, detail::point_data_of(p.model, x, st));
       }
       // Pass 1: the model for every point of the segment, control c, into (nx, cost, feas)
       // with rows L apart (a loop the compiler can vectorise when the model's per-point code is
       // branch-free).
       const auto model_pass = [&](std::size_t c, double* nx, double* cost, double* feas) {
         if constexpr (Mode == 2)
-          detail::pass1_point(p.model, ax0.data() + i0, x, s.pd, prepared[c], st, len, nx, cost,
-                              feas, s.inb);
+          detail::pass1_point(p.model, ax0.data() + i0, x, pd, prepared[c], st, len, nx, cost, feas,
+                              s.inb);
         else
           for (std::size_t t = 0; t < len; ++t) {
             x[0] = ax0[i0 + t];
@@ -804,7 +922,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
       // a segment without a point inside the stage's bounds needs no evaluation
       const std::size_t Cs = active != 0 ? C : 0;
 #if defined(DPEMS_HAVE_AVX512_PASS2)
-      if (avx && !bline) {
+      if (avx) {
         // Pass 1 for a batch of controls, then pass 2 over the batch with the running minima
         // in registers; the kernel counts reachable and non-finite points itself.
         std::size_t nb = 0;
@@ -834,15 +952,56 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
             clamp ? flush.template operator()<false, true>()
                   : flush.template operator()<false, false>();
         };
-        for (std::size_t c = 0; c < Cs; ++c) {
-          if (veto[c]) continue;
-          s.evals += active;
-          double* slot = s.batch[nb];
-          model_pass(c, slot, slot + N * L, slot + (N + 1) * L);
-          s.batch_controls[nb++] = static_cast<double>(c);
-          if (nb == batch_size) run_batch();
+        // point-split models: passes 1 and 2 fused per block of 8 points
+        const auto flush_fused = [&]<bool Lv, bool Cl>() {
+          if constexpr (avx_dims && Mode == 2) {
+            detail::Avx512PathCounts paths;
+            detail::fused_avx512<N, Lv, Cl>(
+                avx_axes, p.model, s.x0s, x, pd, s.batch_preps, s.batch_controls, nb, st, len,
+                s.inb, jn, ln, ltol,
+                detail::Avx512Minima{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL}, paths);
+            s.window_blocks += paths.window;
+            s.gather_blocks += paths.gather;
+            s.consecutive_blocks += paths.consecutive;
+            s.infeasible += nb * active - paths.reachable;
+            if (paths.nonfinite != 0)
+              for (std::size_t b = 0; b < nb; ++b) {
+                const auto c = static_cast<std::size_t>(s.batch_controls[b]);
+                model_pass(c, &s.nx[0][0], s.cost, s.feas);
+                find_bad(c, &s.nx[0][0], s.cost, s.feas);
+              }
+          }
+          nb = 0;
+        };
+        const auto run_fused = [&] {
+          if (level)
+            clamp ? flush_fused.template operator()<true, true>()
+                  : flush_fused.template operator()<true, false>();
+          else
+            clamp ? flush_fused.template operator()<false, true>()
+                  : flush_fused.template operator()<false, false>();
+        };
+        if constexpr (Mode == 2) {
+          for (std::size_t t = 0; t < L; ++t) s.x0s[t] = ax0[i0 + std::min(t, len - 1)];
+          for (std::size_t c = 0; c < Cs; ++c) {
+            if (veto[c]) continue;
+            s.evals += active;
+            s.batch_preps[nb] = &prepared[c];
+            s.batch_controls[nb++] = static_cast<double>(c);
+            if (nb == batch_size) run_fused();
+          }
+          if (nb != 0) run_fused();
+        } else {
+          for (std::size_t c = 0; c < Cs; ++c) {
+            if (veto[c]) continue;
+            s.evals += active;
+            double* slot = s.batch[nb];
+            model_pass(c, slot, slot + N * L, slot + (N + 1) * L);
+            s.batch_controls[nb++] = static_cast<double>(c);
+            if (nb == batch_size) run_batch();
+          }
+          if (nb != 0) run_batch();
         }
-        if (nb != 0) run_batch();
       } else
 #endif
         for (std::size_t c = 0; c < Cs; ++c) {

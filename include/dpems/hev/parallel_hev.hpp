@@ -257,7 +257,8 @@ struct SocModel {
   Prepared prepare(const Control<C>& u, const CycleStage& w, const Stage& s) const noexcept {
     return hev_detail::prepare_powertrain<C>(hev, u, w, s);
   }
-  PointData point_data(const State<1>& x, const Stage&) const noexcept {
+  /// (no Stage: the engine computes it once per grid point for the whole solve)
+  PointData point_data(const State<1>& x) const noexcept {
     return hev_detail::battery_point_data(hev, x[0], 0.0);
   }
   StepResult<1> step_point(const State<1>& x, const PointData& d, const Prepared& p,
@@ -271,7 +272,7 @@ struct SocModel {
     return r;
   }
   StepResult<1> step_prepared(const State<1>& x, const Prepared& p, const Stage& s) const noexcept {
-    return step_point(x, point_data(x, s), p, s);
+    return step_point(x, point_data(x), p, s);
   }
   StepResult<1> step(const State<1>& x, const Control<C>& u, const CycleStage& w,
                      const Stage& s) const noexcept {
@@ -301,7 +302,8 @@ struct SocTempModel {
   Prepared prepare(const Control<C>& u, const CycleStage& w, const Stage& s) const noexcept {
     return hev_detail::prepare_powertrain<C>(hev, u, w, s);
   }
-  PointData point_data(const State<2>& x, const Stage&) const noexcept {
+  /// (no Stage: the engine computes it once per grid point for the whole solve)
+  PointData point_data(const State<2>& x) const noexcept {
     return hev_detail::battery_point_data(hev, x[0], hev.thermal.heat_removed_W(x[1]));
   }
   StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
@@ -316,7 +318,7 @@ struct SocTempModel {
     return r;
   }
   StepResult<2> step_prepared(const State<2>& x, const Prepared& p, const Stage& s) const noexcept {
-    return step_point(x, point_data(x, s), p, s);
+    return step_point(x, point_data(x), p, s);
   }
   StepResult<2> step(const State<2>& x, const Control<C>& u, const CycleStage& w,
                      const Stage& s) const noexcept {
