@@ -84,11 +84,13 @@ dpems::Problem<SocTempModel<1>> study_c(const benchmark::State& state) {
   return sd::soc_temp_problem(SocTempModel<1>{bench::hev()}, bench::cycle(), st, bench::hev());
 }
 
-// Options of the generic-vs-hand-written comparison: penalty method, one thread.
-dpems::Options baseline_options() {
+// Options of the generic-vs-hand-written comparison: penalty method, one thread; the kernel the
+// CPU allows, or (portable != 0) the portable one, i.e. what a CPU without AVX-512 runs.
+dpems::Options baseline_options(std::int64_t portable) {
   dpems::Options o;
   o.threads = 1;
   o.final_state = dpems::FinalStateMethod::penalty;
+  o.kernel = portable ? dpems::Kernel::portable : dpems::Kernel::automatic;
   return o;
 }
 
@@ -106,7 +108,7 @@ void BM_StudyC(benchmark::State& state) {
 
 // Generic engine vs hand-written loops, same problem.
 void BM_GenericA(benchmark::State& state) {
-  time_backward(state, study_a(state), baseline_options());
+  time_backward(state, study_a(state), baseline_options(state.range(2)));
 }
 
 void BM_HandwrittenA(benchmark::State& state) {
@@ -122,7 +124,7 @@ void BM_HandwrittenA(benchmark::State& state) {
 }
 
 void BM_GenericC(benchmark::State& state) {
-  time_backward(state, study_c(state), baseline_options());
+  time_backward(state, study_c(state), baseline_options(state.range(3)));
 }
 
 void BM_HandwrittenC(benchmark::State& state) {
@@ -166,11 +168,16 @@ BENCHMARK(BM_StudyC)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 // Abstraction cost: generic engine / hand-written loops (one thread, penalty method).
-BENCHMARK(BM_GenericA)->ArgNames({"soc", "u"})->Args({1001, 81})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_GenericA)
+    ->ArgNames({"soc", "u", "portable"})
+    ->Args({1001, 81, 0})
+    ->Args({1001, 81, 1})
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_HandwrittenA)->ArgNames({"soc", "u"})->Args({1001, 81})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_GenericC)
-    ->ArgNames({"soc", "temp", "u"})
-    ->Args({201, 101, 21})
+    ->ArgNames({"soc", "temp", "u", "portable"})
+    ->Args({201, 101, 21, 0})
+    ->Args({201, 101, 21, 1})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_HandwrittenC)
     ->ArgNames({"soc", "temp", "u"})
