@@ -213,6 +213,17 @@ inline D point_from_words(const std::uint64_t* __restrict w, std::size_t t) noex
   return d;
 }
 
+/// The model at point t of a segment, with the point's data from the store.
+template <class M, class D, class P>
+inline StepResult<M::state_dim> step_at(const M& m, const State<M::state_dim>& x,
+                                        const PointStore<D, segment_length>& store, std::size_t t,
+                                        const P& prep, const Stage& st) noexcept {
+  if constexpr (PointStore<D, segment_length>::soa)
+    return m.step_point(x, point_from_words<D, segment_length>(&store.w[0][0], t), prep, st);
+  else
+    return m.step_point(x, store.aos[t], prep, st);
+}
+
 /// Pass 1 of the backward kernel for point-split models: the model at every point of a segment.
 /// A separate, never-inlined function so that `__restrict` tells the compiler that the outputs
 /// alias neither the model nor its inputs (GCC drops that knowledge when it inlines), which lets
@@ -225,15 +236,10 @@ template <class M, class D, class P>
                                    const double* __restrict inb) {
   constexpr std::size_t N = M::state_dim;
   constexpr std::size_t L = segment_length;
-  const std::uint64_t* __restrict words = &store.w[0][0];
   for (std::size_t t = 0; t < len; ++t) {
     State<N> xt = x;  // a fresh local per point (a store into a reused array blocks SRA)
     xt[0] = x0[t];
-    StepResult<N> res;
-    if constexpr (PointStore<D, L>::soa)
-      res = m.step_point(xt, point_from_words<D, L>(words, t), prep, st);
-    else
-      res = m.step_point(xt, store.aos[t], prep, st);
+    const StepResult<N> res = step_at(m, xt, store, t, prep, st);
     [&]<std::size_t... I>(std::index_sequence<I...>) { ((nx[I * L + t] = res.next[I]), ...); }
     (std::make_index_sequence<N>{});
     cost[t] = res.cost;
@@ -260,25 +266,14 @@ template <std::size_t N, bool Level, bool Clamp, class M, class D, class P>
     const double* __restrict inb, const double* __restrict jn, const double* __restrict ln,
     double ltol, const Avx512Minima& mins, Avx512PathCounts& paths) noexcept {
   static_assert(N == 1 || N == 2, "fused_avx512: one or two states");
-  constexpr std::size_t L = segment_length, B = 8;
-  const std::uint64_t* __restrict words = &store.w[0][0];
+  constexpr std::size_t B = 8;
   const __m512d tol = _mm512_set1_pd(ltol);
   const Avx512Consts<N> kc(ax);
   __m512i reach = _mm512_setzero_si512();
   Avx512PathCounts counts;
   for (std::size_t t = 0; t < len; t += B) {
-    const std::size_t rem = len - t;
-    const auto live = static_cast<__mmask8>(rem >= B ? 0xFFU : (1U << rem) - 1U);
-    Avx512Block blk{};
-    blk.bJ = _mm512_load_pd(mins.bJ + t);
-    blk.aJ = _mm512_load_pd(mins.aJ + t);
-    if constexpr (Level) {
-      blk.bJt = _mm512_load_pd(mins.bJt + t);
-      blk.aJt = _mm512_load_pd(mins.aJt + t);
-      blk.bL = _mm512_load_pd(mins.bL + t);
-      blk.aL = _mm512_load_pd(mins.aL + t);
-      blk.jL = _mm512_load_pd(mins.jL + t);
-    }
+    const __mmask8 live = avx512_live(len, t);
+    Avx512Block blk = avx512_load_block<Level>(mins, t);
     // the model for the block and every control of the batch first, so that its chains
     // (the square root) do not hold up the table loads of pass 2
     alignas(64) double out[control_batch][(N + 2) * B];
@@ -287,11 +282,7 @@ template <std::size_t N, bool Level, bool Clamp, class M, class D, class P>
       for (std::size_t i = 0; i < B; ++i) {
         State<N> xt = x;
         xt[0] = x0[t + i];
-        StepResult<N> res;
-        if constexpr (PointStore<D, L>::soa)
-          res = m.step_point(xt, point_from_words<D, L>(words, t + i), prep, st);
-        else
-          res = m.step_point(xt, store.aos[t + i], prep, st);
+        const StepResult<N> res = step_at(m, xt, store, t + i, prep, st);
         for (std::size_t d = 0; d < N; ++d) out[b][d * B + i] = res.next[d];
         out[b][N * B + i] = res.cost;
         out[b][(N + 1) * B + i] = (res.feasible & (inb[t + i] != 0.0)) ? 1.0 : 0.0;
@@ -301,21 +292,9 @@ template <std::size_t N, bool Level, bool Clamp, class M, class D, class P>
       avx512_block<N, Level, Clamp, B>(ax, kc, out[b], 0, live, jn, ln, tol,
                                        _mm512_set1_pd(controls[b]), blk, reach, nullptr, nullptr,
                                        counts);
-    _mm512_store_pd(mins.bJ + t, blk.bJ);
-    _mm512_store_pd(mins.aJ + t, blk.aJ);
-    if constexpr (Level) {
-      _mm512_store_pd(mins.bJt + t, blk.bJt);
-      _mm512_store_pd(mins.aJt + t, blk.aJt);
-      _mm512_store_pd(mins.bL + t, blk.bL);
-      _mm512_store_pd(mins.aL + t, blk.aL);
-      _mm512_store_pd(mins.jL + t, blk.jL);
-    }
+    avx512_store_block<Level>(mins, t, blk);
   }
-  paths.window += counts.window;
-  paths.gather += counts.gather;
-  paths.consecutive += counts.consecutive;
-  paths.reachable += avx512_lane_sum(reach);
-  paths.nonfinite += counts.nonfinite;
+  avx512_add_counts(paths, counts, reach);
 }
 #endif
 
@@ -923,24 +902,33 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
       const std::size_t Cs = active != 0 ? C : 0;
 #if defined(DPEMS_HAVE_AVX512_PASS2)
       if (avx) {
-        // Pass 1 for a batch of controls, then pass 2 over the batch with the running minima
-        // in registers; the kernel counts reachable and non-finite points itself.
+        // Point-split models (mode 2): passes 1 and 2 fused per block of 8 points. Others:
+        // pass 1 for a batch of controls, then pass 2 over the batch. Both keep the running
+        // minima in registers over the batch and count reachable and non-finite points.
+        constexpr bool fused = Mode == 2;
         std::size_t nb = 0;
         const auto flush = [&]<bool Lv, bool Cl>() {
           if constexpr (avx_dims) {
             detail::Avx512PathCounts paths;
-            detail::pass2_avx512<N, Lv, Cl, L>(
-                avx_axes, &s.batch[0][0], s.batch_controls, nb, len, jn, ln, ltol,
-                detail::Avx512Minima{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL}, nullptr, nullptr,
-                paths);
+            const detail::Avx512Minima mins{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL};
+            if constexpr (fused)
+              detail::fused_avx512<N, Lv, Cl>(avx_axes, p.model, s.x0s, x, pd, s.batch_preps,
+                                              s.batch_controls, nb, st, len, s.inb, jn, ln, ltol,
+                                              mins, paths);
+            else
+              detail::pass2_avx512<N, Lv, Cl, L>(avx_axes, &s.batch[0][0], s.batch_controls, nb,
+                                                 len, jn, ln, ltol, mins, nullptr, nullptr, paths);
             s.window_blocks += paths.window;
             s.gather_blocks += paths.gather;
             s.consecutive_blocks += paths.consecutive;
             s.infeasible += nb * active - paths.reachable;
             if (paths.nonfinite != 0)
-              for (std::size_t b = 0; b < nb; ++b)
-                find_bad(static_cast<std::size_t>(s.batch_controls[b]), s.batch[b],
-                         s.batch[b] + N * L, s.batch[b] + (N + 1) * L);
+              for (std::size_t b = 0; b < nb; ++b) {
+                const auto c = static_cast<std::size_t>(s.batch_controls[b]);
+                double* slot = s.batch[b];
+                if constexpr (fused) model_pass(c, slot, slot + N * L, slot + (N + 1) * L);
+                find_bad(c, slot, slot + N * L, slot + (N + 1) * L);
+              }
           }
           nb = 0;
         };
@@ -952,56 +940,21 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
             clamp ? flush.template operator()<false, true>()
                   : flush.template operator()<false, false>();
         };
-        // point-split models: passes 1 and 2 fused per block of 8 points
-        const auto flush_fused = [&]<bool Lv, bool Cl>() {
-          if constexpr (avx_dims && Mode == 2) {
-            detail::Avx512PathCounts paths;
-            detail::fused_avx512<N, Lv, Cl>(
-                avx_axes, p.model, s.x0s, x, pd, s.batch_preps, s.batch_controls, nb, st, len,
-                s.inb, jn, ln, ltol,
-                detail::Avx512Minima{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL}, paths);
-            s.window_blocks += paths.window;
-            s.gather_blocks += paths.gather;
-            s.consecutive_blocks += paths.consecutive;
-            s.infeasible += nb * active - paths.reachable;
-            if (paths.nonfinite != 0)
-              for (std::size_t b = 0; b < nb; ++b) {
-                const auto c = static_cast<std::size_t>(s.batch_controls[b]);
-                model_pass(c, &s.nx[0][0], s.cost, s.feas);
-                find_bad(c, &s.nx[0][0], s.cost, s.feas);
-              }
-          }
-          nb = 0;
-        };
-        const auto run_fused = [&] {
-          if (level)
-            clamp ? flush_fused.template operator()<true, true>()
-                  : flush_fused.template operator()<true, false>();
-          else
-            clamp ? flush_fused.template operator()<false, true>()
-                  : flush_fused.template operator()<false, false>();
-        };
-        if constexpr (Mode == 2) {
+        if constexpr (fused)
           for (std::size_t t = 0; t < L; ++t) s.x0s[t] = ax0[i0 + std::min(t, len - 1)];
-          for (std::size_t c = 0; c < Cs; ++c) {
-            if (veto[c]) continue;
-            s.evals += active;
+        for (std::size_t c = 0; c < Cs; ++c) {
+          if (veto[c]) continue;
+          s.evals += active;
+          if constexpr (fused) {
             s.batch_preps[nb] = &prepared[c];
-            s.batch_controls[nb++] = static_cast<double>(c);
-            if (nb == batch_size) run_fused();
-          }
-          if (nb != 0) run_fused();
-        } else {
-          for (std::size_t c = 0; c < Cs; ++c) {
-            if (veto[c]) continue;
-            s.evals += active;
+          } else {
             double* slot = s.batch[nb];
             model_pass(c, slot, slot + N * L, slot + (N + 1) * L);
-            s.batch_controls[nb++] = static_cast<double>(c);
-            if (nb == batch_size) run_batch();
           }
-          if (nb != 0) run_batch();
+          s.batch_controls[nb++] = static_cast<double>(c);
+          if (nb == batch_size) run_batch();
         }
+        if (nb != 0) run_batch();
       } else
 #endif
         for (std::size_t c = 0; c < Cs; ++c) {

@@ -178,6 +178,56 @@ struct Avx512Block {
   __m512d bJ, aJ, bJt, aJt, bL, aL, jL;
 };
 
+/// The running minima of the block at point t.
+template <bool Level>
+DPEMS_AVX512_TARGET inline Avx512Block avx512_load_block(const Avx512Minima& mins,
+                                                         std::size_t t) noexcept {
+  Avx512Block m{};
+  m.bJ = _mm512_load_pd(mins.bJ + t);
+  m.aJ = _mm512_load_pd(mins.aJ + t);
+  if constexpr (Level) {
+    m.bJt = _mm512_load_pd(mins.bJt + t);
+    m.aJt = _mm512_load_pd(mins.aJt + t);
+    m.bL = _mm512_load_pd(mins.bL + t);
+    m.aL = _mm512_load_pd(mins.aL + t);
+    m.jL = _mm512_load_pd(mins.jL + t);
+  }
+  return m;
+}
+
+/// Stores the running minima of the block at point t.
+template <bool Level>
+DPEMS_AVX512_TARGET inline void avx512_store_block(const Avx512Minima& mins, std::size_t t,
+                                                   const Avx512Block& m) noexcept {
+  _mm512_store_pd(mins.bJ + t, m.bJ);
+  _mm512_store_pd(mins.aJ + t, m.aJ);
+  if constexpr (Level) {
+    _mm512_store_pd(mins.bJt + t, m.bJt);
+    _mm512_store_pd(mins.aJt + t, m.aJt);
+    _mm512_store_pd(mins.bL + t, m.bL);
+    _mm512_store_pd(mins.aL + t, m.aL);
+    _mm512_store_pd(mins.jL + t, m.jL);
+  }
+}
+
+/// The lanes of the block at point t of a segment of `len` points.
+inline __mmask8 avx512_live(std::size_t len, std::size_t t) noexcept {
+  const std::size_t rem = len - t;
+  return static_cast<__mmask8>(rem >= 8 ? 0xFFU : (1U << rem) - 1U);
+}
+
+/// Adds the counts of one call (`c`, kept in a local: stores through `paths` would alias the
+/// tables for GCC) and the reachable points counted in the lanes of `reach` to `paths`.
+DPEMS_AVX512_TARGET inline void avx512_add_counts(Avx512PathCounts& paths,
+                                                  const Avx512PathCounts& c,
+                                                  __m512i reach) noexcept {
+  paths.window += c.window;
+  paths.gather += c.gather;
+  paths.consecutive += c.consecutive;
+  paths.reachable += avx512_lane_sum(reach);
+  paths.nonfinite += c.nonfinite;
+}
+
 /// The loop constants of `Avx512Axes` as vectors, made once per call (broadcasts inside the
 /// loop would compete with the compares and permutes for the one port that runs them).
 template <std::size_t N>
@@ -326,42 +376,18 @@ template <std::size_t N, bool Level, bool Clamp, std::size_t L>
   static_assert(N == 1 || N == 2, "pass2_avx512: one or two states");
   static_assert(L % 8 == 0, "pass2_avx512: segments are whole vectors");
   const __m512d tol = _mm512_set1_pd(ltol);
-  double *const bJ = mins.bJ, *const aJ = mins.aJ, *const bJt = mins.bJt, *const aJt = mins.aJt;
-  double *const bL = mins.bL, *const aL = mins.aL, *const jL = mins.jL;
   Avx512PathCounts counts;  // a local: stores through `paths` would alias the tables for GCC
   const Avx512Consts<N> kc(ax);
   __m512i reach = _mm512_setzero_si512();
   for (std::size_t t = 0; t < len; t += 8) {
-    const std::size_t rem = len - t;
-    const auto live = static_cast<__mmask8>(rem >= 8 ? 0xFFU : (1U << rem) - 1U);
-    Avx512Block m{};
-    m.bJ = _mm512_load_pd(bJ + t);
-    m.aJ = _mm512_load_pd(aJ + t);
-    if constexpr (Level) {
-      m.bJt = _mm512_load_pd(bJt + t);
-      m.aJt = _mm512_load_pd(aJt + t);
-      m.bL = _mm512_load_pd(bL + t);
-      m.aL = _mm512_load_pd(aL + t);
-      m.jL = _mm512_load_pd(jL + t);
-    }
+    const __mmask8 live = avx512_live(len, t);
+    Avx512Block m = avx512_load_block<Level>(mins, t);
     for (std::size_t b = 0; b < nb; ++b)
       avx512_block<N, Level, Clamp, L>(ax, kc, batch + b * (N + 2) * L, t, live, jn, ln, tol,
                                        _mm512_set1_pd(controls[b]), m, reach, okv, nfv, counts);
-    _mm512_store_pd(bJ + t, m.bJ);
-    _mm512_store_pd(aJ + t, m.aJ);
-    if constexpr (Level) {
-      _mm512_store_pd(bJt + t, m.bJt);
-      _mm512_store_pd(aJt + t, m.aJt);
-      _mm512_store_pd(bL + t, m.bL);
-      _mm512_store_pd(aL + t, m.aL);
-      _mm512_store_pd(jL + t, m.jL);
-    }
+    avx512_store_block<Level>(mins, t, m);
   }
-  paths.window += counts.window;
-  paths.gather += counts.gather;
-  paths.consecutive += counts.consecutive;
-  paths.reachable += avx512_lane_sum(reach);
-  paths.nonfinite += counts.nonfinite;
+  avx512_add_counts(paths, counts, reach);
 }
 
 }  // namespace dpems::detail
