@@ -229,8 +229,7 @@ namespace {
 /// multiply-adds in the vector code): the same feasible sets, costs within 1e-9 relative,
 /// nearly all argmins equal (a different argmin only where two controls tie to rounding).
 template <class Model>
-void kernels_agree(const dpems::Problem<Model>& p, const char* fused_name) {
-  dpems::Options o;
+void kernels_agree(const dpems::Problem<Model>& p, const char* fused_name, dpems::Options o = {}) {
   o.threads = 1;
   const auto a = dpems::backward(p, o);
   o.use_split = false;
@@ -259,12 +258,16 @@ void kernels_agree(const dpems::Problem<Model>& p, const char* fused_name) {
   const std::size_t P = p.states.size();
   std::size_t same_a = 0, same_b = 0, n = 0;
   double worst = 0;
+  const bool level = o.final_state == dpems::FinalStateMethod::level_set;
   for (std::size_t q = 0; q < P; ++q) {
-    const double sj = std::max(1.0, std::abs(c.cost0[q])),
-                 sl = std::max(1.0, std::abs(c.level0[q]));
+    const double sj = std::max(1.0, std::abs(c.cost0[q]));
     worst = std::max(
-        {worst, std::abs(a.cost0[q] - c.cost0[q]) / sj, std::abs(b.cost0[q] - c.cost0[q]) / sj,
-         std::abs(a.level0[q] - c.level0[q]) / sl, std::abs(b.level0[q] - c.level0[q]) / sl});
+        {worst, std::abs(a.cost0[q] - c.cost0[q]) / sj, std::abs(b.cost0[q] - c.cost0[q]) / sj});
+    if (level) {
+      const double sl = std::max(1.0, std::abs(c.level0[q]));
+      worst = std::max({worst, std::abs(a.level0[q] - c.level0[q]) / sl,
+                        std::abs(b.level0[q] - c.level0[q]) / sl});
+    }
   }
   for (std::size_t k = 0; k < p.stages(); ++k)
     for (std::size_t q = 0; q < P; ++q) {
@@ -296,5 +299,21 @@ TEST_CASE("the fused, split-free and portable kernels agree on the HEV studies",
     kernels_agree(
         dpems::hev::study_detail::soc_temp_problem(dpems::hev::SocTempModel<1>{hev}, cyc, s, hev),
         "avx512-fused");
+  }
+  // the penalty method (no level set) and clamped next states, on the first 200 stages
+  auto short_cycle = cyc;
+  short_cycle.stages.resize(200);
+  dpems::Options o;
+  o.final_state = dpems::FinalStateMethod::penalty;
+  o.out_of_grid = dpems::OutOfGrid::clamp;
+  SECTION("study A, penalty, clamped") {
+    kernels_agree(
+        dpems::hev::study_detail::soc_problem(dpems::hev::SocModel<1>{hev}, short_cycle, s, hev),
+        "avx512-fused", o);
+  }
+  SECTION("study C, penalty, clamped") {
+    kernels_agree(dpems::hev::study_detail::soc_temp_problem(dpems::hev::SocTempModel<1>{hev},
+                                                             short_cycle, s, hev),
+                  "avx512-fused", o);
   }
 }
