@@ -111,7 +111,8 @@ struct PointStageFree : PointBase {
 };
 }  // namespace
 
-TEST_CASE("stage-free point data, computed once per point, gives the per-stage result", "[split]") {
+TEST_CASE("stage-free point data, computed once per point, equal per-stage ones on 1 and 2 threads",
+          "[split]") {
   static_assert(dpems::PointSplitModel<PointPerStage> && dpems::PointSplitModel<PointStageFree>);
   static_assert(!dpems::StageFreePointData<PointPerStage>);
   static_assert(dpems::StageFreePointData<PointStageFree>);
