@@ -317,3 +317,51 @@ TEST_CASE("the fused, split-free and portable kernels agree on the HEV studies",
                   "avx512-fused", o);
   }
 }
+
+namespace {
+/// A two-state point-split model whose point data (three floats, 12 bytes) are not whole 8-byte
+/// words, so the engine stores them as an array of structs, not as words.
+struct FloatPoints {
+  static constexpr std::size_t state_dim = 2;
+  static constexpr std::size_t control_dim = 1;
+  struct Exogenous {};
+  struct Prepared {
+    double u = 0;
+  };
+  struct PointData {
+    float gain = 0, drift = 0, cost = 0;
+  };
+  static PointData data_at(const dpems::State<2>& x) {
+    return {static_cast<float>(0.04 * (1 + x[0] * x[1])), static_cast<float>(0.01 * x[0]),
+            static_cast<float>(0.1 * x[1] * x[1])};
+  }
+  Prepared prepare(const dpems::Control<1>& u, const Exogenous&, const dpems::Stage&) const {
+    return {u[0] - 0.5};
+  }
+  PointData point_data(const dpems::State<2>& x) const { return data_at(x); }
+  dpems::StepResult<2> step_point(const dpems::State<2>& x, const PointData& d, const Prepared& p,
+                                  const dpems::Stage&) const {
+    const double g = d.gain;
+    return {{x[0] + g * p.u, x[1] - 0.5 * g * p.u + d.drift}, p.u * p.u + d.cost, true};
+  }
+  dpems::StepResult<2> step_prepared(const dpems::State<2>& x, const Prepared& p,
+                                     const dpems::Stage& s) const {
+    return step_point(x, data_at(x), p, s);
+  }
+  dpems::StepResult<2> step(const dpems::State<2>& x, const dpems::Control<1>& u,
+                            const Exogenous& w, const dpems::Stage& s) const {
+    return step_prepared(x, prepare(u, w, s), s);
+  }
+};
+}  // namespace
+
+TEST_CASE("point data stored as structs (not words) take the fused kernel and agree", "[kernel]") {
+  static_assert(
+      !dpems::detail::PointStore<FloatPoints::PointData, dpems::detail::segment_length>::soa);
+  const dpems::Problem<FloatPoints> p{
+      .states = dpems::Grid<2>(Axis::uniform(0, 1, 301), Axis::uniform(0, 1, 7)),
+      .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 13)),
+      .exogenous = std::vector<FloatPoints::Exogenous>(15),
+      .target = {{0.4, 0.0}, {0.6, 1.0}}};
+  kernels_agree(p, "avx512-fused");
+}
