@@ -161,6 +161,40 @@ TEST_CASE("gear as a second, discrete control: the DP picks gears and uses less 
   CHECK(g.fuel_kg <= study_a().fuel_kg * 1.001);
 }
 
+TEST_CASE("the coupled model's point split equals its table formulas", "[study]") {
+  // step() = step_point(x, point_data(x), prepare(u)): checked against battery_point (the
+  // pack's tables through ParallelHev::finish) and the thermal model's Euler step
+  const Fixture& f = fx();
+  const SocTempCoupledModel<1> m{f.hev, BatteryElectricByTemp::from_csv(
+                                            data + "/parallel_hev/li_ion_cell_by_temperature.csv")};
+  static_assert(dpems::StageFreePointData<SocTempCoupledModel<1>>);
+  const dpems::Stage st{.index = 0, .count = f.cycle.size(), .dt_s = f.cycle.dt_s};
+  std::size_t compared = 0, feasible = 0;
+  for (std::size_t k = 0; k < f.cycle.size(); k += 37)
+    for (double soc : {0.41, 0.5, 0.55, 0.69})
+      for (double theta : {5.0, 12.5, 20.0, 29.0, 40.0})
+        for (double u : {-1.0, -0.5, 0.0, 0.3, 0.7, 1.0}) {
+          const dpems::State<2> x{soc, theta};
+          const dpems::Control<1> c{u};
+          const auto& w = f.cycle.stages[k];
+          const auto r = m.step(x, c, w, st);
+          const auto pt = m.prepare(c, w, st);
+          const BatteryPoint b = m.battery_point(soc, theta, pt.motor_power_W);
+          const bool ok = pt.feasible && b.feasible;
+          INFO("stage " << k << ", SOC " << soc << ", theta " << theta << ", u " << u);
+          REQUIRE(r.feasible == ok);
+          ++compared;
+          if (!ok) continue;
+          ++feasible;
+          REQUIRE(r.cost == pt.fuel_kg);
+          const double soc_next = soc - b.soc_current_A * st.dt_s / m.pack.capacity_As;
+          const double theta_next = f.hev.thermal.next_temp_C(theta, b.heat_W, st.dt_s);
+          CHECK(std::abs(r.next[0] - soc_next) <= 1e-12);
+          CHECK(std::abs(r.next[1] - theta_next) <= 1e-9);
+        }
+  CHECK(feasible > compared / 4);
+}
+
 TEST_CASE("study C with the temperature-dependent pack runs and keeps the bounds", "[study]") {
   StudySettings st = fx().st;
   st.coupled_battery = true;

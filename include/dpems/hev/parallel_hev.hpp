@@ -212,11 +212,11 @@ struct BatteryFlow {
   bool feasible;
 };
 
-/// The battery at a point for the motor power of a prepared control: the same formulas as
-/// `ParallelHev::finish`, written flat (no table look-up, no division, no struct copies) so that
-/// the engine's per-point loop vectorises.
-inline BatteryFlow battery_at(const ParallelHev& h, const BatteryPointData& d,
-                              double P_W) noexcept {
+/// The battery at a point for the motor power of a prepared control, with the pack's charge
+/// efficiency and current limits: the same formulas as `ParallelHev::finish`, written flat (no
+/// table look-up, no division, no struct copies) so that the engine's per-point loop vectorises.
+inline BatteryFlow battery_at(const BatteryPointData& d, double P_W, double efficiency,
+                              double max_dis, double max_chg) noexcept {
   const bool dis = P_W > 0;
   // both values loaded, then picked with a bit mask: a ternary lets GCC turn the pair of
   // loads into a load from a selected address, which its vectoriser rejects
@@ -231,12 +231,16 @@ inline BatteryFlow battery_at(const ParallelHev& h, const BatteryPointData& d,
   const double disc = V * V - 4.0 * R * P_W;
   const bool deliverable = disc >= 0;
   const double current = (V - std::sqrt(deliverable ? disc : 0.0)) * half_inv_r;
-  const BatteryElectric& e = h.battery;  // (loaded unconditionally: no masked loads)
-  const double efficiency = e.charge_efficiency, max_dis = e.max_discharge_A,
-               max_chg = e.max_charge_A;
   const double soc_current = (dis ? 1.0 : efficiency) * current;
   const bool ok = deliverable & (soc_current <= max_dis) & (soc_current >= -max_chg);
   return {soc_current, R * current * current, d.heat_removed_W, ok};
+}
+
+/// The same with the reference pack's efficiency and current limits.
+inline BatteryFlow battery_at(const ParallelHev& h, const BatteryPointData& d,
+                              double P_W) noexcept {
+  const BatteryElectric& e = h.battery;  // (loaded unconditionally: no masked loads)
+  return battery_at(d, P_W, e.charge_efficiency, e.max_discharge_A, e.max_charge_A);
 }
 }  // namespace hev_detail
 
@@ -355,18 +359,30 @@ struct SocTempCoupledModel {
   Prepared prepare(const Control<C>& u, const CycleStage& w, const Stage& s) const noexcept {
     return hev_detail::prepare_powertrain<C>(hev, u, w, s);
   }
-  StepResult<2> step_prepared(const State<2>& x, const Prepared& p, const Stage& s) const noexcept {
+  using PointData = hev_detail::BatteryPointData;
+  /// V_oc, R and 1/(2R) from the pack's (theta, SOC) tables, and the cooling at theta (no
+  /// Stage: the engine computes it once per grid point for the whole solve).
+  PointData point_data(const State<2>& x) const noexcept {
+    const double soc = x[0], theta = x[1];
+    const double rd = pack.r_discharge_ohm.clamped(theta, soc);
+    const double rc = pack.r_charge_ohm.clamped(theta, soc);
+    return {pack.open_circuit_V.clamped(theta, soc), rd, rc, 0.5 / rd, 0.5 / rc,
+            hev.thermal.heat_removed_W(theta)};
+  }
+  StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
+                           const Stage& s) const noexcept {
+    const hev_detail::BatteryFlow b = hev_detail::battery_at(
+        d, p.motor_power_W, pack.charge_efficiency, pack.max_discharge_A, pack.max_charge_A);
     StepResult<2> r;
-    if (!p.feasible) {
-      r.feasible = false;
-      return r;
-    }
-    const BatteryPoint b = battery_point(x[0], x[1], p.motor_power_W);
-    r.feasible = b.feasible;
-    r.next[0] = x[0] - b.soc_current_A * s.dt_s / pack.capacity_As;
-    r.next[1] = hev.thermal.next_temp_C(x[1], b.heat_W, s.dt_s);
+    r.feasible = p.feasible & b.feasible;
+    r.next[0] = x[0] - b.soc_current_A * (s.dt_s / pack.capacity_As);
+    r.next[1] =
+        x[1] + (b.heat_W - b.heat_removed_W) * (s.dt_s / hev.thermal.heat_capacity_J_per_K());
     r.cost = p.fuel_kg;
     return r;
+  }
+  StepResult<2> step_prepared(const State<2>& x, const Prepared& p, const Stage& s) const noexcept {
+    return step_point(x, point_data(x), p, s);
   }
   StepResult<2> step(const State<2>& x, const Control<C>& u, const CycleStage& w,
                      const Stage& s) const noexcept {
