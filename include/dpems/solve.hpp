@@ -733,9 +733,8 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
   if (threads > 1) pool = std::make_unique<detail::ThreadPool>(threads);
 
   const std::size_t n0 = g.extent(0);
-  const std::size_t rows = P / n0;
   const std::size_t seg_per_row = (n0 + detail::segment_length - 1) / detail::segment_length;
-  const std::size_t tasks = rows * seg_per_row;
+  const std::size_t tasks = detail::segments_of(g);
   // stage-free point data: every segment's, computed at the first stage and kept
   std::vector<detail::PointStore<PointData, detail::segment_length>> pd_cache(
       detail::caches_point_data<M>(opt) ? tasks : 0);

@@ -312,7 +312,7 @@ DPEMS_AVX512_TARGET inline void avx512_block(const Avx512Axes<N>& ax, const Avx5
   // The window starts at the cell of the first reachable point; every reachable point must
   // lie at most 14 cells above it (unsigned compare: below it fails) and, with two states, in
   // its row of axis 1. One broadcast-permute per axis instead of horizontal reductions; the
-  // tests count the lanes that fail (a mask test, no transfer of masks to scalar registers).
+  // tests look for lanes that fail (a mask compared with zero).
   const __m512i first = _mm512_set1_epi64(__builtin_ctz(static_cast<unsigned>(ok)));
   const __m512i f0 = _mm512_permutexvar_epi64(first, cell[0]);
   const __m512i rel = _mm512_maskz_sub_epi64(ok, cell[0], f0);

@@ -198,10 +198,17 @@ struct BatteryPointData {
   double heat_removed_W;                           ///< cooling at the point's temperature
 };
 
+/// Point data from a point's V_oc, resistances and cooling (the 1/(2R) are derived here).
+inline BatteryPointData battery_point_data(double voc, double r_dis, double r_chg,
+                                           double heat_removed_W) noexcept {
+  return {voc, r_dis, r_chg, 0.5 / r_dis, 0.5 / r_chg, heat_removed_W};
+}
+
+/// Point data of the reference pack (SOC tables).
 inline BatteryPointData battery_point_data(const ParallelHev& h, double soc,
                                            double heat_removed_W) noexcept {
-  const double rd = h.battery.r_discharge_ohm(soc), rc = h.battery.r_charge_ohm(soc);
-  return {h.battery.open_circuit_V(soc), rd, rc, 0.5 / rd, 0.5 / rc, heat_removed_W};
+  return battery_point_data(h.battery.open_circuit_V(soc), h.battery.r_discharge_ohm(soc),
+                            h.battery.r_charge_ohm(soc), heat_removed_W);
 }
 
 /// What the DP step needs of the battery at a point for the motor power of a prepared control.
@@ -234,6 +241,20 @@ inline BatteryFlow battery_at(const BatteryPointData& d, double P_W, double effi
   const double soc_current = (dis ? 1.0 : efficiency) * current;
   const bool ok = deliverable & (soc_current <= max_dis) & (soc_current >= -max_chg);
   return {soc_current, R * current * current, d.heat_removed_W, ok};
+}
+
+/// The (SOC, theta) step of a prepared control from the battery flow at the point: SOC by the
+/// coulombic current over `capacity_As`, theta by the thermal Euler step (heat generated minus
+/// removed over the pack's heat capacity).
+inline StepResult<2> soc_temp_step(const ParallelHev& h, const State<2>& x, const BatteryFlow& b,
+                                   const PreparedPowertrain& p, const Stage& s,
+                                   double capacity_As) noexcept {
+  StepResult<2> r;
+  r.feasible = p.feasible & b.feasible;
+  r.next[0] = x[0] - b.soc_current_A * (s.dt_s / capacity_As);
+  r.next[1] = x[1] + (b.heat_W - b.heat_removed_W) * (s.dt_s / h.thermal.heat_capacity_J_per_K());
+  r.cost = p.fuel_kg;
+  return r;
 }
 
 /// The same with the reference pack's efficiency and current limits.
@@ -312,14 +333,8 @@ struct SocTempModel {
   }
   StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
-    const hev_detail::BatteryFlow b = hev_detail::battery_at(hev, d, p.motor_power_W);
-    StepResult<2> r;
-    r.feasible = p.feasible & b.feasible;
-    r.next[0] = x[0] - b.soc_current_A * (s.dt_s / hev.battery.capacity_As);
-    r.next[1] =
-        x[1] + (b.heat_W - b.heat_removed_W) * (s.dt_s / hev.thermal.heat_capacity_J_per_K());
-    r.cost = p.fuel_kg;
-    return r;
+    return hev_detail::soc_temp_step(hev, x, hev_detail::battery_at(hev, d, p.motor_power_W), p, s,
+                                     hev.battery.capacity_As);
   }
   StepResult<2> step_prepared(const State<2>& x, const Prepared& p, const Stage& s) const noexcept {
     return step_point(x, point_data(x), p, s);
@@ -364,22 +379,15 @@ struct SocTempCoupledModel {
   /// Stage: the engine computes it once per grid point for the whole solve).
   PointData point_data(const State<2>& x) const noexcept {
     const double soc = x[0], theta = x[1];
-    const double rd = pack.r_discharge_ohm.clamped(theta, soc);
-    const double rc = pack.r_charge_ohm.clamped(theta, soc);
-    return {pack.open_circuit_V.clamped(theta, soc), rd, rc, 0.5 / rd, 0.5 / rc,
-            hev.thermal.heat_removed_W(theta)};
+    return hev_detail::battery_point_data(
+        pack.open_circuit_V.clamped(theta, soc), pack.r_discharge_ohm.clamped(theta, soc),
+        pack.r_charge_ohm.clamped(theta, soc), hev.thermal.heat_removed_W(theta));
   }
   StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
     const hev_detail::BatteryFlow b = hev_detail::battery_at(
         d, p.motor_power_W, pack.charge_efficiency, pack.max_discharge_A, pack.max_charge_A);
-    StepResult<2> r;
-    r.feasible = p.feasible & b.feasible;
-    r.next[0] = x[0] - b.soc_current_A * (s.dt_s / pack.capacity_As);
-    r.next[1] =
-        x[1] + (b.heat_W - b.heat_removed_W) * (s.dt_s / hev.thermal.heat_capacity_J_per_K());
-    r.cost = p.fuel_kg;
-    return r;
+    return hev_detail::soc_temp_step(hev, x, b, p, s, pack.capacity_As);
   }
   StepResult<2> step_prepared(const State<2>& x, const Prepared& p, const Stage& s) const noexcept {
     return step_point(x, point_data(x), p, s);
