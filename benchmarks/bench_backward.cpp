@@ -34,10 +34,10 @@ void report(benchmark::State& state, const dpems::Diagnostics& d, std::size_t ev
   state.counters["control_map_bytes"] = static_cast<double>(d.control_map_bytes);
   state.counters["peak_bytes_estimate"] = static_cast<double>(d.memory.total());
   // AVX-512 kernel: share of 8-point blocks served by contiguous windows instead of gathers
-  if (d.window_blocks + d.gather_blocks > 0) {
-    const double blocks = static_cast<double>(d.window_blocks + d.gather_blocks);
-    state.counters["window_share"] = static_cast<double>(d.window_blocks) / blocks;
-    state.counters["consecutive_share"] = static_cast<double>(d.consecutive_blocks) / blocks;
+  if (d.kernel_paths.window + d.kernel_paths.gather > 0) {
+    const double blocks = static_cast<double>(d.kernel_paths.window + d.kernel_paths.gather);
+    state.counters["window_share"] = static_cast<double>(d.kernel_paths.window) / blocks;
+    state.counters["consecutive_share"] = static_cast<double>(d.kernel_paths.consecutive) / blocks;
   }
 }
 

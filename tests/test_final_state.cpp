@@ -47,9 +47,10 @@ TEST_CASE("boundary line on the toy problems", "[final_state]") {
   const auto b = dpems::solve(two, {0.0}, {.final_state = FinalStateMethod::boundary_line});
   REQUIRE(b.ok());
   CHECK(b.total_cost == Approx(0.5).margin(1e-9));
-  // the lines: at stage 1 only x = 0..1 with a reachable step, at stage 2 the target itself
+  // the lines: at stage 1 only x = 0..1 with a reachable step, at stage 2 the target band (the
+  // point target widened to the grid cell at it, within the grid: [0.95, 1])
   REQUIRE(b.diagnostics.boundary_lo.size() == 3);
-  CHECK(b.diagnostics.boundary_lo[2] == Approx(1.0));
+  CHECK(b.diagnostics.boundary_lo[2] == Approx(0.95));
   CHECK(b.diagnostics.boundary_hi[2] == Approx(1.0));
   CHECK(b.diagnostics.boundary_lo[1] == Approx(0.0).margin(1e-9));
   // an unreachable target: a status and no trajectory
@@ -117,11 +118,12 @@ TEST_CASE("reference HEV study A: boundary line within 1 % of the converged opti
   const std::string data = DPEMS_DATA_DIR;
   const auto hev = ParallelHev::load(data);
   const auto cyc = load_cycle(data + "/cycles/jn1015_with_gears.csv");
-  auto fuel = [&](std::size_t n, std::size_t nu, FinalStateMethod m) {
+  auto fuel = [&](std::size_t n, std::size_t nu, FinalStateMethod m, double inf_cost = 0.0) {
     StudySettings st;
     st.soc_points = n;
     st.control_points = nu;
     st.options.final_state = m;
+    st.options.infeasible_cost = inf_cost;
     st.accurate_final_state = false;
     const auto r = run_study_a(hev, cyc, st);
     REQUIRE(r.status == dpems::Status::optimal);
@@ -133,9 +135,15 @@ TEST_CASE("reference HEV study A: boundary line within 1 % of the converged opti
   const double bl = fuel(61, 21, FinalStateMethod::boundary_line);
   const double ls = fuel(61, 21, FinalStateMethod::level_set);
   const double pen = fuel(61, 21, FinalStateMethod::penalty);
+  const double pen_1e10 = fuel(61, 21, FinalStateMethod::penalty, 1e10);
   INFO("reference " << ref << " kg; at 61 x 21: boundary line " << bl << ", level set " << ls
-                    << ", penalty " << pen);
+                    << ", penalty " << pen << " (automatic infeasible cost), " << pen_1e10
+                    << " (1e10)");
   CHECK(std::abs(bl - ref) / ref < 0.01);
   CHECK(std::abs(ls - ref) / ref < 0.03);
-  CHECK((pen - ref) / ref > 0.10);  // the penalty's interpolation bias
+  // the penalty's interpolation bias: more than 10 % with DPM's huge MyInf, less with the
+  // automatic infeasible cost scaled to the problem, and still more than the other methods
+  CHECK((pen_1e10 - ref) / ref > 0.10);
+  CHECK(pen < pen_1e10);
+  CHECK((pen - ref) / ref > 0.03);
 }

@@ -147,7 +147,10 @@ TEST_CASE("the split HEV model equals its monolithic evaluation", "[study]") {
   for (std::size_t k = 0; k < p.stages(); ++k)
     for (std::size_t q = 0; q < p.states.size(); ++q)
       REQUIRE(split.control_index(k, q) == mono.control_index(k, q));
-  CHECK(split.diagnostics.evaluations < mono.diagnostics.evaluations);  // vetoed controls
+  // the prepared part's veto holds in the plain evaluation too: the same arcs are evaluated
+  CHECK(split.diagnostics.evaluations == mono.diagnostics.evaluations);
+  CHECK(split.diagnostics.model_form == dpems::ModelForm::point_split);
+  CHECK(mono.diagnostics.model_form == dpems::ModelForm::plain);
 }
 
 TEST_CASE("gear as a second, discrete control: the DP picks gears and uses less fuel", "[study]") {

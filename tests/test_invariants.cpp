@@ -1,6 +1,7 @@
 // Invariants: thread count, split vs monolithic, control vetoes, reuse of one backward pass.
 
 #include <catch2/catch.hpp>
+#include <limits>
 
 #include <dpems/eigen.hpp>
 
@@ -133,8 +134,8 @@ TEST_CASE("stage-free point data, computed once per point, equal per-stage ones 
     require_identical(a, b);
     REQUIRE(a.diagnostics.kernel == b.diagnostics.kernel);
     // the kept point data are counted
-    CHECK(b.diagnostics.memory.other >=
-          a.diagnostics.memory.other + 601 * 5 * sizeof(PointBase::PointData));
+    CHECK(b.diagnostics.memory.workspace >=
+          a.diagnostics.memory.workspace + 601 * 5 * sizeof(PointBase::PointData));
   }
 }
 
@@ -236,11 +237,27 @@ TEST_CASE("a kept tail of cost tables makes the forward pass value-based over it
   REQUIRE(dpems::estimate_memory(p, tail10).cost_tables -
               dpems::estimate_memory(p, none).cost_tables ==
           10 * table);
-  // the last 10 controls are the value-based choices from where the policy path left off
+  // the last 10 controls are the value-based choices from where the policy path left off:
+  // recomputed here from the kept tables (level set: strictly inside, then within the
+  // tolerance, then the smallest level)
+  constexpr double kInf = std::numeric_limits<double>::infinity();
   for (std::size_t k = K - 10; k < K; ++k) {
-    dpems::Control<2> u{};
-    REQUIRE(dpems::detail::value_control(p, b10, tail10, k, s10.states[k], u));
-    REQUIRE(u == s10.controls[k]);
+    double best[3] = {kInf, kInf, kInf};
+    std::size_t arg[3] = {0, 0, 0};
+    bool have[3] = {false, false, false};
+    for (std::size_t c = 0; c < p.controls.size(); ++c) {
+      const auto r = p.model.step(s10.states[k], p.controls.control(c), None{}, p.stage(k));
+      if (!r.feasible || !p.states.axis(0).contains(r.next[0]) ||
+          !p.states.axis(1).contains(r.next[1]))
+        continue;
+      const double j = r.cost + dpems::interpolate(p.states, b10.cost[k + 1].data(), r.next);
+      const double l = dpems::interpolate(p.states, b10.level[k + 1].data(), r.next);
+      const double key[3] = {l <= 0 ? j : kInf, l <= b10.target_tolerance ? j : kInf, l};
+      for (int t = 0; t < 3; ++t)
+        if (key[t] < best[t]) best[t] = key[t], arg[t] = c, have[t] = true;
+    }
+    const std::size_t want = have[0] ? arg[0] : (have[1] ? arg[1] : arg[2]);
+    REQUIRE(p.controls.control(want) == s10.controls[k]);
   }
 
   // solve() with a memory limit that holds only part of the tables keeps a tail by itself

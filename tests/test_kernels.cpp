@@ -209,16 +209,16 @@ TEST_CASE("the engine reports its kernel and takes the window path on the HEV", 
 #if defined(DPEMS_HAVE_AVX512_PASS2)
   if (!dpems::detail::avx512_available()) {
     REQUIRE_FALSE(avx512_expected());
-    REQUIRE(d.kernel == "portable");
+    REQUIRE(std::string(dpems::to_string(d.kernel)) == "portable");
     return;
   }
-  REQUIRE(d.kernel == "avx512-fused");
+  REQUIRE(std::string(dpems::to_string(d.kernel)) == "avx512-fused");
   // the window path carries most blocks on physical dynamics
-  CHECK(d.window_blocks > 4 * d.gather_blocks);
+  CHECK(d.kernel_paths.window > 4 * d.kernel_paths.gather);
 #else
   REQUIRE_FALSE(avx512_expected());
-  REQUIRE(d.kernel == "portable");
-  REQUIRE(d.window_blocks + d.gather_blocks == 0);
+  REQUIRE(std::string(dpems::to_string(d.kernel)) == "portable");
+  REQUIRE(d.kernel_paths.window + d.kernel_paths.gather == 0);
 #endif
 }
 
@@ -237,11 +237,11 @@ void kernels_agree(const dpems::Problem<Model>& p, const char* fused_name, dpems
   o.use_split = true;
   o.kernel = dpems::Kernel::portable;
   const auto c = dpems::backward(p, o);
-  REQUIRE(c.diagnostics.kernel == "portable");
+  REQUIRE(std::string(dpems::to_string(c.diagnostics.kernel)) == "portable");
 #if defined(DPEMS_HAVE_AVX512_PASS2)
   if (dpems::detail::avx512_available()) {
-    REQUIRE(a.diagnostics.kernel == fused_name);
-    REQUIRE(b.diagnostics.kernel == "avx512");
+    REQUIRE(std::string(dpems::to_string(a.diagnostics.kernel)) == fused_name);
+    REQUIRE(std::string(dpems::to_string(b.diagnostics.kernel)) == "avx512");
   } else {
     REQUIRE_FALSE(avx512_expected());
   }

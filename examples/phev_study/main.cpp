@@ -239,10 +239,12 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
       << ", \"threads\": " << r.diagnostics.threads
       << ", \"infeasible_share\": " << fmt(r.diagnostics.infeasible_share, "null")
       << ", \"peak_bytes_estimate\": " << r.diagnostics.memory.total()
-      << ", \"kernel\": " << quote(r.diagnostics.kernel)
-      << ", \"window_blocks\": " << r.diagnostics.window_blocks
-      << ", \"gather_blocks\": " << r.diagnostics.gather_blocks
-      << ", \"consecutive_blocks\": " << r.diagnostics.consecutive_blocks << "}"
+      << ", \"kernel\": " << quote(dpems::to_string(r.diagnostics.kernel))
+      << ", \"model_form\": " << quote(dpems::to_string(r.diagnostics.model_form))
+      << ", \"infeasible_cost\": " << fmt(r.diagnostics.infeasible_cost)
+      << ", \"window_blocks\": " << r.diagnostics.kernel_paths.window
+      << ", \"gather_blocks\": " << r.diagnostics.kernel_paths.gather
+      << ", \"consecutive_blocks\": " << r.diagnostics.kernel_paths.consecutive << "}"
       << (i + 1 < rs.size() ? "," : "") << "\n";
   }
   o << "  ]\n}\n";

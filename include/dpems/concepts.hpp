@@ -21,8 +21,9 @@
 /// - split model (`SplitModel`): `using Prepared = ...;`, `Prepared prepare(u, w, s) const` for
 ///   the state-independent part, computed once per (stage, control), and
 ///   `StepResult<N> step_prepared(x, const Prepared&, s) const` for the per-state remainder.
-///   If `Prepared` has a `bool feasible` member, a control with `feasible == false` is skipped for
-///   every state. `step_prepared(x, prepare(u, w, s), s)` must equal `step(x, u, w, s)`.
+///   If `Prepared` has a `bool feasible` member, a control with `feasible == false` is infeasible
+///   for every state, in every pass (backward, forward, simulate), whatever `step` says.
+///   `step_prepared(x, prepare(u, w, s), s)` must equal `step(x, u, w, s)`.
 /// - point split (`PointSplitModel`): a split model may also compute a per-state-point part
 ///   once per (stage, point), reused for every control (`point_data` / `step_point`); once per
 ///   point for the whole solve when `point_data(x)` takes no stage (`StageFreePointData`).
@@ -139,20 +140,132 @@ concept HasSignals = Model<M> && requires {
   { m.signals(x, u, w, s) } -> std::same_as<std::array<double, M::signal_names.size()>>;
 };
 
-/// Number of signals of a model (0 without signals).
-template <class M>
-constexpr std::size_t signal_count() {
-  if constexpr (HasSignals<M>)
-    return M::signal_names.size();
-  else
-    return 0;
-}
-
 /// True when a prepared value can veto its control for all states.
 template <class P>
 concept HasPreparedFeasible = requires(const P& p) {
   { p.feasible } -> std::convertible_to<bool>;
 };
+
+/// The form in which the engine evaluates a model (docs/concepts.md).
+enum class ModelForm {
+  plain,        ///< `step(x, u, w, s)` for every (stage, point, control)
+  split,        ///< `prepare` once per (stage, control), `step_prepared` per point
+  point_split,  ///< `prepare` per (stage, control), `point_data` per point, `step_point` per arc
+};
+
+inline const char* to_string(ModelForm f) noexcept {
+  return f == ModelForm::plain ? "plain" : (f == ModelForm::split ? "split" : "point_split");
+}
+
+/// A model that opts out of the split forms although it has members named like them:
+/// `static constexpr bool plain_model = true;`.
+template <class M>
+concept PlainOptOut = requires {
+  { M::plain_model } -> std::convertible_to<bool>;
+}
+&&static_cast<bool>(M::plain_model);
+
+/// The richest form a model offers (plain for an opted-out model).
+template <class M>
+constexpr ModelForm form_of() noexcept {
+  if constexpr (PlainOptOut<M>)
+    return ModelForm::plain;
+  else if constexpr (PointSplitModel<M>)
+    return ModelForm::point_split;
+  else if constexpr (SplitModel<M>)
+    return ModelForm::split;
+  else
+    return ModelForm::plain;
+}
+
+namespace concepts_detail {
+// Members named like the split forms: a model that has any of them means to be split, and gets
+// a message naming the broken requirement instead of a silent (and slower) plain evaluation.
+template <class M>
+concept NamesSplit = requires {
+  typename M::Prepared;
+}
+|| requires { &M::prepare; }
+|| requires { &M::step_prepared; };
+template <class M>
+concept NamesPointSplit = requires {
+  typename M::PointData;
+}
+|| requires { &M::point_data; }
+|| requires { &M::step_point; };
+template <class T>
+concept Storable = std::is_default_constructible_v<T> && std::is_copy_constructible_v<T> &&
+    std::is_copy_assignable_v<T>;
+template <class M>
+concept HasPrepare = requires(const M& m, const Control<M::control_dim>& u,
+                              const typename M::Exogenous& w, const Stage& s) {
+  { m.prepare(u, w, s) } -> std::same_as<typename M::Prepared>;
+};
+template <class M>
+concept HasStepPrepared = requires(const M& m, const State<M::state_dim>& x, const Stage& s,
+                                   const typename M::Prepared& p) {
+  { m.step_prepared(x, p, s) } -> std::same_as<StepResult<M::state_dim>>;
+};
+template <class M>
+concept HasPointData = requires(const M& m, const State<M::state_dim>& x, const Stage& s) {
+  { m.point_data(x, s) } -> std::same_as<typename M::PointData>;
+}
+|| requires(const M& m, const State<M::state_dim>& x) {
+  { m.point_data(x) } -> std::same_as<typename M::PointData>;
+};
+template <class M>
+concept HasStepPoint = requires(const M& m, const State<M::state_dim>& x, const Stage& s,
+                                const typename M::Prepared& p, const typename M::PointData& d) {
+  { m.step_point(x, d, p, s) } -> std::same_as<StepResult<M::state_dim>>;
+};
+
+/// The split and point-split requirements, one message each (a model of the Model concept).
+template <class M>
+constexpr bool check_split() {
+  if constexpr (NamesSplit<M> || NamesPointSplit<M>) {
+    static_assert(
+        requires { typename M::Prepared; },
+        "dpems::SplitModel: the model has split members (prepare, step_prepared, "
+        "PointData, point_data or step_point) but no type `Prepared` (the "
+        "per-(stage, control) part); add it, or declare `static constexpr bool "
+        "plain_model = true;` to be evaluated through `step` alone");
+    if constexpr (requires { typename M::Prepared; }) {
+      static_assert(Storable<typename M::Prepared>,
+                    "dpems::SplitModel: `Prepared` must be default-constructible and copyable "
+                    "(the engine keeps one per control)");
+      static_assert(HasPrepare<M>,
+                    "dpems::SplitModel: the model needs `Prepared prepare(const "
+                    "Control<control_dim>&, const Exogenous&, const Stage&) const` (is it "
+                    "const? are the argument types and their order right?)");
+      static_assert(HasStepPrepared<M>,
+                    "dpems::SplitModel: the model needs `StepResult<state_dim> step_prepared(const "
+                    "State<state_dim>&, const Prepared&, const Stage&) const` (is it const? are "
+                    "the argument types and their order right?)");
+    }
+  }
+  if constexpr (NamesPointSplit<M>) {
+    static_assert(
+        requires { typename M::PointData; },
+        "dpems::PointSplitModel: the model has `point_data` or `step_point` but no "
+        "type `PointData` (the per-state-point part)");
+    if constexpr (
+        requires { typename M::PointData; } && requires { typename M::Prepared; }) {
+      static_assert(Storable<typename M::PointData>,
+                    "dpems::PointSplitModel: `PointData` must be default-constructible and "
+                    "copyable (the engine keeps one per grid point of a segment)");
+      static_assert(HasPointData<M>,
+                    "dpems::PointSplitModel: the model needs `PointData point_data(const "
+                    "State<state_dim>&, const Stage&) const` or `PointData point_data(const "
+                    "State<state_dim>&) const`");
+      static_assert(HasStepPoint<M>,
+                    "dpems::PointSplitModel: the model needs `StepResult<state_dim> "
+                    "step_point(const State<state_dim>&, const PointData&, const Prepared&, const "
+                    "Stage&) const` (is it const? are the argument types and their order right?)");
+    }
+  }
+  return true;
+}
+}  // namespace concepts_detail
 
 /// Compile-time check with one plain-English message per broken requirement. Used by `Problem`
 /// so that a wrong model fails to compile with a message naming what is missing.
@@ -173,6 +286,8 @@ constexpr bool check_model() {
                   "dpems::Model: the model needs `StepResult<state_dim> step(const "
                   "State<state_dim>&, const Control<control_dim>&, const Exogenous&, const "
                   "Stage&) const`");
+    if constexpr (concepts_detail::HasStep<M> && !PlainOptOut<M>)
+      (void)concepts_detail::check_split<M>();
   }
   return Model<M>;
 }

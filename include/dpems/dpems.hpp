@@ -1,9 +1,10 @@
 #pragma once
 /// \file dpems.hpp
-/// Umbrella header of dpems: dynamic programming over N-dimensional state grids.
+/// Umbrella header of dpems: dynamic programming over N-dimensional state grids. The Eigen
+/// views of results are in <dpems/eigen.hpp> (not included here: a program that uses no Eigen
+/// needs none).
 
 #include "dpems/concepts.hpp"
-#include "dpems/eigen.hpp"
 #include "dpems/error.hpp"
 #include "dpems/grid.hpp"
 #include "dpems/interpolation.hpp"

@@ -47,19 +47,22 @@ enum class ForwardMode {
   value,
 };
 
-/// Which inner loop the backward pass runs.
+/// Which inner loop the backward pass runs (`Diagnostics::kernel` tells which ran).
 enum class Kernel {
-  /// The AVX-512 kernel where the CPU has AVX-512 F and DQ and the grid has one or two uniform
-  /// axes (for point-split models with the model pass fused in), the portable one otherwise.
-  /// Default. `Diagnostics::kernel` tells which ran.
+  /// The fastest the CPU, the grid and the final-state method allow: the AVX-512 kernel where
+  /// the CPU has AVX-512 F and DQ, the grid one or two uniform axes and the method is the level
+  /// set or the penalty (fused with the model pass for point-split models), the portable loops
+  /// otherwise. Default.
   automatic,
   /// The portable loops on every CPU: results that do not depend on the machine's vector
   /// instructions (the kernels agree to rounding: fused multiply-adds), e.g. for comparisons.
   portable,
+  /// The AVX-512 kernel, or an InvalidInput naming why it cannot run (CPU, grid or method).
+  avx512,
 };
 
 inline const char* to_string(Kernel k) noexcept {
-  return k == Kernel::portable ? "portable" : "automatic";
+  return k == Kernel::portable ? "portable" : (k == Kernel::avx512 ? "avx512" : "automatic");
 }
 
 inline const char* to_string(FinalStateMethod m) noexcept {
@@ -81,26 +84,27 @@ inline const char* to_string(ForwardMode m) noexcept {
 struct Options {
   /// Final-state handling; level set by default.
   FinalStateMethod final_state = FinalStateMethod::level_set;
-  /// Finite cost of infeasible arcs and of target misses with the penalty method (DPM's MyInf).
-  /// The cost-to-go is clipped at this value. Must exceed any real total cost.
-  double infeasible_cost = 1e10;
+  /// Penalty method: the finite cost of unreachable grid points (DPM's MyInf); the cost-to-go
+  /// is clipped at it. 0 (default) = automatic: twice an upper bound of any path's cost,
+  /// estimated from the stage costs of every control at a sample of grid points per stage
+  /// (docs/final-state.md: a huge value such as 1e10 biases the interpolation next to
+  /// unreachable points). An explicit value must exceed any real total cost.
+  double infeasible_cost = 0.0;
   /// Next states outside the grid: infeasible (default) or clamped.
   OutOfGrid out_of_grid = OutOfGrid::infeasible;
-  /// Level set: a grid point counts as reaching the target when its level-set value is at most
-  /// this fraction of the smallest grid cell (the level set is normalised by the grid span).
-  /// Reaching a target across a cell takes several stages, and linear interpolation of the level
-  /// set leaves tiny positive values behind (numerical diffusion); without this slack a target
-  /// one or two cells wide looks unreachable on coarse grids. Controls strictly inside the level
-  /// set are preferred; a final state counts as inside the target when it misses it by at most
-  /// this much (0.1 % of a cell by default). 0 = strict.
-  double level_set_tolerance = 1e-3;
+  /// The one target tolerance, as a fraction of the smallest grid cell (docs/theory.md,
+  /// "Targets"), used by every final-state method in the backward and the forward pass: a grid
+  /// point or a final state counts as inside the target when it misses it by at most this much.
+  /// With the level set it is also the reachability threshold of the level-set values (linear
+  /// interpolation leaves tiny positive values behind). 0 = strict.
+  double target_tolerance = 1e-3;
   /// Forward simulation mode.
   ForwardMode forward = ForwardMode::automatic;
   /// Worker threads for the backward pass; 0 = all hardware threads. Results are bit-identical
   /// for every thread count.
   unsigned threads = 0;
   /// Keep the cost-to-go table of every stage (needed for value-based forward and for
-  /// `Backward::cost_to_go(k)`, k > 0). Costs (stages+1) x points x 8 bytes (x2 with level set).
+  /// `BackwardResult::cost[k]`, k > 0). Costs (stages+1) x points x 8 bytes (x2 with level set).
   bool keep_cost_to_go = false;
   /// Keep the cost-to-go tables of the last this many stages (all with keep_cost_to_go). With
   /// ForwardMode::automatic the forward simulation is value-based wherever the next stage's
@@ -122,14 +126,15 @@ struct Options {
 
   /// Throws InvalidInput when a field is out of range.
   void validate() const {
-    if (!(level_set_tolerance >= 0 && level_set_tolerance < 1))
-      detail::fail_input("Options::level_set_tolerance", "a fraction of a grid cell in [0, 1)",
-                         detail::num(level_set_tolerance),
+    if (!(target_tolerance >= 0 && target_tolerance < 1))
+      detail::fail_input("Options::target_tolerance", "a fraction of a grid cell in [0, 1)",
+                         detail::num(target_tolerance),
                          "the default 1e-3 suits most grids; 0 is strict");
-    if (!std::isfinite(infeasible_cost) || !(infeasible_cost > 0))
-      detail::fail_input("Options::infeasible_cost", "a positive finite cost",
+    if (!std::isfinite(infeasible_cost) || !(infeasible_cost >= 0))
+      detail::fail_input("Options::infeasible_cost", "a positive finite cost, or 0 (automatic)",
                          detail::num(infeasible_cost),
-                         "use a value far above any real total cost, e.g. 1e10 (DPM's MyInf)");
+                         "leave it at 0 (automatic), or use a value above any real total cost "
+                         "(DPM's MyInf)");
   }
 };
 

@@ -10,9 +10,9 @@
 #include <string>
 #include <vector>
 
-#include "dpems/detail/boundary_line.hpp"
 #include "dpems/grid.hpp"
 #include "dpems/options.hpp"
+#include "dpems/problem.hpp"
 
 namespace dpems {
 
@@ -41,41 +41,67 @@ inline const char* to_string(Status s) noexcept {
   return "unknown";
 }
 
-/// Byte estimate of a solve, computed before anything is allocated.
+/// Byte estimate of a solve, computed before anything is allocated. Every part that grows with
+/// the stages, the grid points or the controls is counted (docs/results.md).
 struct MemoryEstimate {
   std::size_t control_maps = 0;  ///< argmin indices of every stage
   std::size_t reachability = 0;  ///< one bit per grid point and stage
   std::size_t cost_tables = 0;   ///< working cost-to-go / level-set tables, plus kept stages
-  std::size_t other = 0;         ///< prepared controls, per-thread scratch
-  std::size_t total() const noexcept { return control_maps + reachability + cost_tables + other; }
+  /// Per-stage records (reachable shares and ranges, boundary lines) and the forward trajectory
+  /// (states, controls, stage costs, signals).
+  std::size_t per_stage = 0;
+  /// Prepared controls, per-thread scratch and kept point data.
+  std::size_t workspace = 0;
+  std::size_t total() const noexcept {
+    return control_maps + reachability + cost_tables + per_stage + workspace;
+  }
+};
+
+/// The inner loop that ran the backward pass.
+enum class KernelUsed {
+  portable,      ///< the portable loops (any CPU, any grid, every final-state method)
+  avx512,        ///< AVX-512 pass 2 (one or two uniform axes), the model pass separate
+  avx512_fused,  ///< AVX-512 with a point-split model's pass fused in
+};
+
+inline const char* to_string(KernelUsed k) noexcept {
+  return k == KernelUsed::portable ? "portable"
+                                   : (k == KernelUsed::avx512 ? "avx512" : "avx512-fused");
+}
+
+/// How the AVX-512 kernel read the corners of its blocks of 8 points (zero for the portable one).
+struct KernelPaths {
+  std::size_t window = 0;       ///< blocks within 16 cells of one row: two loads per table row
+  std::size_t consecutive = 0;  ///< of those, blocks in 8 consecutive cells: plain loads
+  std::size_t gather = 0;       ///< blocks whose corners were gathered
 };
 
 /// What the solver measured.
 struct Diagnostics {
-  std::size_t evaluations =
-      0;  ///< model steps in the backward pass (points x controls x stages, minus vetoed)
-  std::size_t infeasible_arcs = 0;                 ///< of those, infeasible or leaving the bounds
-  double infeasible_share = 0.0;                   ///< infeasible_arcs / evaluations
-  double backward_s = 0.0;                         ///< wall time of the backward pass
-  double forward_s = 0.0;                          ///< wall time of the forward simulation
-  unsigned threads = 1;                            ///< threads used by the backward pass
+  /// Model evaluations of the backward pass: (stage, point, control) triples with the point
+  /// inside the stage's bounds and the control not vetoed by its prepared part.
+  std::size_t evaluations = 0;
+  std::size_t infeasible_arcs = 0;  ///< of those, infeasible or leaving the next stage's bounds
+  double infeasible_share = 0.0;    ///< infeasible_arcs / evaluations
+  double backward_s = 0.0;          ///< wall time of the backward pass
+  double forward_s = 0.0;           ///< wall time of the forward simulation
+  unsigned threads = 1;             ///< threads that ran the backward pass
+  /// Threads asked for (Options::threads, or the automatic choice). More than `threads` when the
+  /// system refused to start some (a process limit): the pass ran on those it got.
+  unsigned threads_requested = 1;
+  ModelForm model_form = ModelForm::plain;         ///< the form the model was evaluated in
+  KernelUsed kernel = KernelUsed::portable;        ///< the inner loop of the backward pass
+  KernelPaths kernel_paths{};                      ///< AVX-512 kernel: how corners were read
   ForwardMode forward_mode = ForwardMode::policy;  ///< forward mode that ran
-  /// The inner loop of the backward pass: "avx512-fused" (AVX-512, one or two uniform axes,
-  /// a point-split model's pass fused in), "avx512" (the same for other models) or "portable"
-  /// (Options::kernel).
-  std::string kernel = "portable";
-  /// AVX-512 kernel: blocks of 8 points whose corners came from contiguous windows / gathers.
-  std::size_t window_blocks = 0, gather_blocks = 0;
-  /// AVX-512 kernel: window blocks whose eight points lie in consecutive cells (plain loads).
-  std::size_t consecutive_blocks = 0;
   /// Forward simulation: stages whose control was chosen value-based (all with
   /// ForwardMode::value, the kept tail with ForwardMode::automatic, none with policy).
   std::size_t value_forward_stages = 0;
+  double infeasible_cost = 0.0;       ///< penalty method: the infeasible cost used
   std::size_t control_map_bytes = 0;  ///< bytes of the stored control maps
   std::size_t index_bytes = 0;        ///< bytes per stored control index (1, 2 or 4)
   MemoryEstimate memory{};            ///< estimate made before allocating
-  std::vector<double>
-      reachable_share;  ///< per stage 0..N: share of grid points that reach the target
+  /// Per stage 0..N: share of grid points that reach the target.
+  std::vector<double> reachable_share;
   /// Per stage 0..N: the smallest / largest axis-0 coordinate of a reachable grid point (NaN
   /// when none is reachable): the reachable interval of a one-state problem.
   std::vector<double> reachable_lo, reachable_hi;
@@ -83,20 +109,23 @@ struct Diagnostics {
   std::vector<double> boundary_lo, boundary_hi;
 };
 
-namespace detail {
-/// Argmin control indices of every stage, stored with the smallest unsigned width that fits.
-class IndexMap {
+/// Argmin control indices of every stage and grid point, stored with the smallest unsigned
+/// width that fits the number of controls (1, 2 or 4 bytes).
+class ControlMap {
  public:
-  IndexMap() = default;
-  IndexMap(std::size_t stages, std::size_t points, std::size_t controls)
-      : points_(points), width_(controls <= 256 ? 1 : (controls <= 65536 ? 2 : 4)) {
+  ControlMap() = default;
+  /// A map of `stages` x `points` indices into a grid of `controls` controls.
+  ControlMap(std::size_t stages, std::size_t points, std::size_t controls)
+      : points_(points), width_(width_for(controls)) {
     bytes_.resize(stages * points * width_);
   }
+  /// Bytes per index for a grid of `controls` controls.
   static std::size_t width_for(std::size_t controls) noexcept {
     return controls <= 256 ? 1 : (controls <= 65536 ? 2 : 4);
   }
-  std::size_t width() const noexcept { return width_; }
-  std::size_t bytes() const noexcept { return bytes_.size(); }
+  std::size_t width() const noexcept { return width_; }         ///< bytes per index
+  std::size_t bytes() const noexcept { return bytes_.size(); }  ///< bytes of the whole map
+  /// Stores control index `c` for (stage, point).
   void set(std::size_t stage, std::size_t point, std::uint32_t c) noexcept {
     unsigned char* p = bytes_.data() + (stage * points_ + point) * width_;
     if (width_ == 1) {
@@ -108,6 +137,7 @@ class IndexMap {
       std::memcpy(p, &c, 4);
     }
   }
+  /// The control index of (stage, point).
   std::uint32_t get(std::size_t stage, std::size_t point) const noexcept {
     const unsigned char* p = bytes_.data() + (stage * points_ + point) * width_;
     if (width_ == 1) return *p;
@@ -126,7 +156,48 @@ class IndexMap {
   std::size_t width_ = 1;
   std::vector<unsigned char> bytes_;
 };
-}  // namespace detail
+
+/// Which grid points reach the target, per stage: one bit per (stage, point) in one flat array
+/// (a vector per stage would cost about 70 bytes of overhead per stage on long horizons).
+class ReachableMap {
+ public:
+  ReachableMap() = default;
+  /// Stages 0..`stages` of `points` bits each, all false.
+  ReachableMap(std::size_t stages, std::size_t points)
+      : points_(points), words_(words_for(stages, points), 0) {}
+  /// True when grid point `point` reaches the target from stage k.
+  bool operator()(std::size_t k, std::size_t point) const noexcept {
+    const std::size_t i = k * points_ + point;
+    return (words_[i / 64] >> (i % 64)) & 1U;
+  }
+  /// Marks (k, point) reachable.
+  void set(std::size_t k, std::size_t point) noexcept {
+    const std::size_t i = k * points_ + point;
+    words_[i / 64] |= std::uint64_t{1} << (i % 64);
+  }
+  /// Bytes of the map.
+  std::size_t bytes() const noexcept { return words_.size() * sizeof(std::uint64_t); }
+  /// Bytes of a map of (stages + 1) x points bits.
+  static std::size_t bytes_for(std::size_t stages, std::size_t points) noexcept {
+    return words_for(stages, points) * sizeof(std::uint64_t);
+  }
+  bool operator==(const ReachableMap&) const = default;
+
+ private:
+  static std::size_t words_for(std::size_t stages, std::size_t points) noexcept {
+    return ((stages + 1) * points + 63) / 64;
+  }
+  std::size_t points_ = 0;
+  std::vector<std::uint64_t> words_;
+};
+
+/// Boundary-line method: the two lines of one stage.
+struct BoundaryLine {
+  double lo = 0, hi = 0;                         ///< lowest / highest state that reaches the target
+  double cost_lo = 0, cost_hi = 0;               ///< optimal cost-to-go at the lines
+  std::uint32_t control_lo = 0, control_hi = 0;  ///< the control index that realises each line
+  bool empty = false;                            ///< no state of this stage reaches the target
+};
 
 /// Result of the backward pass: everything the forward simulation needs, reusable for any x0.
 template <std::size_t N, std::size_t M>
@@ -135,15 +206,19 @@ struct BackwardResult {
   ControlGrid<M> controls;  ///< the control grid
   std::size_t stages = 0;   ///< horizon
   FinalStateMethod method = FinalStateMethod::level_set;
-  double infeasible_cost = 1e10;
-  double level_tolerance = 0.0;                 ///< level-set values <= this count as reachable
-  detail::IndexMap control_map;                 ///< argmin control index per stage and grid point
-  std::vector<std::vector<bool>> reachable;     ///< per stage 0..N: grid point can reach the target
-  std::vector<double> cost0;                    ///< cost-to-go at stage 0
-  std::vector<double> level0;                   ///< level-set function at stage 0 (level set only)
-  std::vector<std::vector<double>> cost;        ///< cost-to-go of every stage 0..N (if kept)
-  std::vector<std::vector<double>> level;       ///< level-set function of every stage (if kept)
-  std::vector<detail::BoundaryStage> boundary;  ///< boundary lines, stage 0..N (boundary line)
+  double infeasible_cost = 1e10;  ///< penalty method: cost of unreachable points (as used)
+  /// The target as every pass sees it (docs/theory.md, "Targets"): the problem's target,
+  /// widened on each axis to at least one grid cell, and the tolerance band around it in
+  /// normalised units (level-set values at or below it count as inside).
+  Box<N> target{};
+  double target_tolerance = 0.0;           ///< in units of the normalised level set
+  ControlMap control_map;                  ///< argmin control index per stage and grid point
+  ReachableMap reachable;                  ///< per stage 0..N: grid point reaches the target
+  std::vector<double> cost0;               ///< cost-to-go at stage 0
+  std::vector<double> level0;              ///< level-set function at stage 0 (level set only)
+  std::vector<std::vector<double>> cost;   ///< cost-to-go of every stage 0..N (if kept)
+  std::vector<std::vector<double>> level;  ///< level-set function of every stage (if kept)
+  std::vector<BoundaryLine> boundary;      ///< boundary lines, stage 0..N (boundary line)
   Diagnostics diagnostics;
 
   /// Optimal control index at stage k and grid point `point`.
@@ -185,5 +260,12 @@ struct Solution {
 
   bool ok() const noexcept { return status == Status::optimal; }
 };
+
+/// The backward-pass result type of model M.
+template <class M>
+using BackwardOf = BackwardResult<M::state_dim, M::control_dim>;
+/// The solution type of model M.
+template <class M>
+using SolutionOf = Solution<M::state_dim, M::control_dim>;
 
 }  // namespace dpems

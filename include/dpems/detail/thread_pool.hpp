@@ -11,6 +11,7 @@
 #include <exception>
 #include <functional>
 #include <mutex>
+#include <system_error>
 #include <thread>
 #include <vector>
 
@@ -18,10 +19,24 @@ namespace dpems::detail {
 
 class ThreadPool {
  public:
-  /// `threads` is the total number of threads including the caller (at least 1).
-  explicit ThreadPool(unsigned threads) : size_(std::max(1U, threads)) {
-    workers_.reserve(size_ - 1);
-    for (unsigned w = 1; w < size_; ++w) workers_.emplace_back([this, w] { loop(w); });
+  /// `threads` is the total number of threads including the caller (at least 1). When the
+  /// system refuses to start a thread (a process limit), the pool runs with those it got:
+  /// `size()` tells how many.
+  explicit ThreadPool(unsigned threads) {
+    const unsigned want = std::max(1U, threads);
+    try {
+      workers_.reserve(want - 1);
+    } catch (const std::exception&) {
+      // an absurd count: start what we can one by one below
+    }
+    for (unsigned w = 1; w < want; ++w) {
+      try {
+        workers_.emplace_back([this, w] { loop(w); });
+      } catch (const std::exception&) {  // std::system_error (EAGAIN) or std::bad_alloc
+        break;
+      }
+    }
+    size_ = static_cast<unsigned>(workers_.size()) + 1;
   }
   ThreadPool(const ThreadPool&) = delete;
   ThreadPool& operator=(const ThreadPool&) = delete;
@@ -93,7 +108,7 @@ class ThreadPool {
     }
   }
 
-  unsigned size_;
+  unsigned size_ = 1;
   std::vector<std::thread> workers_;
   std::mutex mutex_;
   std::condition_variable wake_, done_;

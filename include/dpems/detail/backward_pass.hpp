@@ -1,0 +1,522 @@
+#pragma once
+/// \file detail/backward_pass.hpp
+/// The DP recursion of one final-state method: the terminal tables, then one stage at a time
+/// from N-1 down to 0, each stage a set of independent segment tasks run on the thread pool.
+/// A segment's controls run through the one kernel chosen for the pass; the method chooses each
+/// point's cost-to-go and control from the running minima (docs/architecture.md).
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dpems/concepts.hpp"
+#include "dpems/detail/admission.hpp"
+#include "dpems/detail/forms.hpp"
+#include "dpems/detail/kernels/fused_avx512.hpp"
+#include "dpems/detail/kernels/portable.hpp"
+#include "dpems/detail/methods/boundary_line.hpp"
+#include "dpems/detail/methods/common.hpp"
+#include "dpems/detail/thread_pool.hpp"
+#include "dpems/detail/workspace.hpp"
+#include "dpems/options.hpp"
+#include "dpems/problem.hpp"
+#include "dpems/solution.hpp"
+
+namespace dpems::detail {
+
+inline double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Stages (of 0..K) whose cost-to-go tables a backward pass with `opt` keeps: all, or the tail.
+inline std::size_t kept_stages(const Options& opt, std::size_t K) noexcept {
+  if (opt.keep_cost_to_go || opt.forward == ForwardMode::value) return K + 1;
+  return std::min(opt.keep_last_stages, K + 1);
+}
+
+/// Whether the backward pass keeps every grid point's point data for the whole solve.
+template <class M>
+bool caches_point_data(const Options& opt) noexcept {
+  return StageFreePointData<M> && form_for<M>(opt) == ModelForm::point_split;
+}
+
+template <class M, class Method>
+class BackwardPass {
+  static constexpr std::size_t N = M::state_dim, Mc = M::control_dim, L = segment_length;
+  using PD = PointDataT<M>;
+  using Prep = PreparedT<M>;
+  using Work = Scratch<N, PD, Prep>;
+
+  /// What every segment task of one stage reads.
+  struct StageView {
+    std::size_t k;
+    Stage st;
+    const typename M::Exogenous* w;
+    Box<N> cur;
+    Admission<N> admit;
+    const double *jn, *ln;
+  };
+  /// One segment: row `row` of the contiguous axis, points [i0, i0 + len).
+  struct Segment {
+    std::size_t task, base, i0, len, active;
+    State<N> x;
+    PointStore<PD, L>* pd;
+  };
+  using SegmentFn = void (BackwardPass::*)(const StageView&, std::size_t, unsigned);
+
+ public:
+  BackwardPass(const Problem<M>& p, const Options& opt, Method method, BackwardOf<M>& r)
+      : p_(p),
+        opt_(opt),
+        m_(method),
+        r_(r),
+        g_(p.states),
+        fg_(p.states),
+        form_(form_for<M>(opt)),
+        kernel_(choose_kernel(p.states, opt, form_)) {
+    if constexpr (Method::id == FinalStateMethod::boundary_line) m_.lines = &r_.boundary;
+  }
+
+  void run() {
+    allocate();
+    terminal();
+    for (std::size_t k = K(); k-- > 0;) {
+      if (opt_.cancel && opt_.cancel->load())
+        throw Cancelled(std::string("dpems: backward: cancelled at stage ") + std::to_string(k));
+      stage(k);
+      if (opt_.progress) opt_.progress(K() - k, K());
+    }
+    finish();
+  }
+
+ private:
+  std::size_t K() const noexcept { return p_.stages(); }
+  std::size_t P() const noexcept { return g_.size(); }
+  std::size_t C() const noexcept { return p_.controls.size(); }
+
+  void allocate() {
+    r_.control_map = ControlMap(K(), P(), C());
+    r_.reachable = ReachableMap(K(), P());
+    for (auto* v : {&r_.diagnostics.reachable_share, &r_.diagnostics.reachable_lo,
+                    &r_.diagnostics.reachable_hi})
+      v->assign(K() + 1, 0.0);
+    first_kept_ = K() + 1 - kept_stages(opt_, K());
+    if (first_kept_ <= K()) {
+      r_.cost.assign(K() + 1, {});
+      if (Method::level) r_.level.assign(K() + 1, {});
+    }
+    cvals_.resize(C());
+    for (std::size_t c = 0; c < C(); ++c) cvals_[c] = p_.controls.control(c);
+    Jn_.assign(P(), 0.0);
+    Jc_.assign(P(), 0.0);
+    if (Method::level) Ln_.assign(P(), 0.0), Lc_.assign(P(), 0.0);
+    if (form_ != ModelForm::plain) prepared_.resize(C());
+    veto_.assign(C(), 0);
+    pd_cache_.resize(caches_point_data<M>(opt_) ? segments_of(g_) : 0);
+    start_threads();
+    select_segment_fn();
+  }
+
+  void start_threads() {
+    const unsigned want = threads_for(opt_, P(), C());
+    if (want > 1) pool_ = std::make_unique<ThreadPool>(want);
+    const unsigned got = pool_ ? pool_->size() : 1U;
+    r_.diagnostics.threads_requested = want;
+    r_.diagnostics.threads = got;
+    for (unsigned t = 0; t < got; ++t) work_.push_back(std::make_unique<Work>());
+  }
+
+  /// Stage N: terminal cost and target, per the method.
+  void terminal() {
+    const Box<N> bN = p_.bounds_at(K());
+    if constexpr (requires { m_.start(p_); }) m_.start(p_);
+    for (std::size_t q = 0; q < P(); ++q) {
+      const State<N> x = g_.point(q);
+      double tc = 0.0;
+      if constexpr (HasTerminalCost<M>) tc = static_cast<double>(p_.model.terminal_cost(x));
+      if (!std::isfinite(tc))
+        throw RuntimeFailure(message("terminal_cost", "a finite terminal cost",
+                                     num(tc) + " at state " + state_str(x),
+                                     "return a finite value everywhere on the grid"));
+      double L = 0.0;
+      m_.terminal(x, tc, inside(x, bN, m_.s.slack), Jn_[q], Method::level ? Ln_[q] : L);
+    }
+    record(K());
+  }
+
+  /// One stage: the controls' prepared parts, the method's stage set-up, every segment, then
+  /// the non-finite check and the record.
+  void stage(std::size_t k) {
+    StageView v{k,
+                p_.stage(k),
+                &p_.exogenous[k],
+                p_.bounds_at(k),
+                admission_into(p_, k, opt_.out_of_grid),
+                Jn_.data(),
+                Method::level ? Ln_.data() : nullptr};
+    if constexpr (form_of<M>() != ModelForm::plain) {
+      if (form_ != ModelForm::plain)
+        for (std::size_t c = 0; c < C(); ++c)
+          prepared_[c] = p_.model.prepare(cvals_[c], *v.w, v.st);
+      // the veto holds in every form: a plain evaluation of a split model honours it too
+      if constexpr (HasPreparedFeasible<Prep>)
+        for (std::size_t c = 0; c < C(); ++c)
+          veto_[c] = vetoed(form_ != ModelForm::plain ? prepared_[c]
+                                                      : p_.model.prepare(cvals_[c], *v.w, v.st));
+    }
+    if constexpr (requires { m_.begin_stage(p_, form_, k, Jn_); })
+      m_.begin_stage(p_, form_, k, Jn_);
+    const auto job = [&](std::size_t task, unsigned worker) {
+      (this->*segment_fn_)(v, task, worker);
+    };
+    const std::size_t tasks = segments_of(g_);
+    if (pool_)
+      pool_->run(tasks, job);
+    else
+      for (std::size_t t = 0; t < tasks; ++t) job(t, 0);
+    report_bad(k);
+    Jn_.swap(Jc_);
+    if (Method::level) Ln_.swap(Lc_);
+    record(k);
+  }
+
+  // ---- segments -------------------------------------------------------------------------
+
+  void select_segment_fn() {
+    const bool avx = kernel_ != KernelUsed::portable;
+    if (form_ == ModelForm::point_split) {
+      if constexpr (form_of<M>() == ModelForm::point_split)
+        segment_fn_ = avx ? &BackwardPass::segment<ModelForm::point_split, true>
+                          : &BackwardPass::segment<ModelForm::point_split, false>;
+    } else if (form_ == ModelForm::split) {
+      if constexpr (form_of<M>() != ModelForm::plain)
+        segment_fn_ = avx ? &BackwardPass::segment<ModelForm::split, true>
+                          : &BackwardPass::segment<ModelForm::split, false>;
+    } else {
+      segment_fn_ = avx ? &BackwardPass::segment<ModelForm::plain, true>
+                        : &BackwardPass::segment<ModelForm::plain, false>;
+    }
+  }
+
+  template <ModelForm F, bool Avx>
+  void segment(const StageView& v, std::size_t task, unsigned worker) {
+    Work& s = *work_[worker];
+    Segment seg = begin_segment<F>(v, task, s);
+    if (seg.active != 0) {
+      if constexpr (Avx && avx512_capable())
+        avx512_controls<F>(v, seg, s);
+      else
+        portable_controls<F>(v, seg, s);
+    }
+    write_back(v, seg, s);
+  }
+
+  static constexpr bool avx512_capable() noexcept {
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+    return N <= 2 && Method::id != FinalStateMethod::boundary_line;
+#else
+    return false;
+#endif
+  }
+
+  /// Bounds flags, reset minima and (once, or per stage) point data of a segment.
+  template <ModelForm F>
+  Segment begin_segment(const StageView& v, std::size_t task, Work& s) {
+    const std::size_t n0 = g_.extent(0), per_row = (n0 + L - 1) / L;
+    const std::size_t i0 = (task % per_row) * L, base = (task / per_row) * n0;
+    Segment seg{task,
+                base,
+                i0,
+                std::min(n0, i0 + L) - i0,
+                0,
+                g_.point(base),
+                pd_cache_.empty() ? &s.pd : &pd_cache_[task]};
+    const bool fill_pd = pd_cache_.empty() || v.k + 1 == K();
+    const std::vector<double>& ax0 = g_.axis(0).points();
+    for (std::size_t t = 0; t < seg.len; ++t) {
+      seg.x[0] = ax0[i0 + t];
+      s.inb[t] = inside(seg.x, v.cur, m_.s.slack) ? 1.0 : 0.0;
+      seg.active += s.inb[t] != 0.0 ? 1 : 0;
+      s.bJ[t] = s.bJt[t] = s.bL[t] = std::numeric_limits<double>::infinity();
+      s.jL[t] = m_.s.inf_cost;
+      s.aJ[t] = s.aJt[t] = s.aL[t] = -1.0;
+      if constexpr (F == ModelForm::point_split)
+        if (fill_pd) seg.pd->set(t, point_data_of(p_.model, seg.x, v.st));
+    }
+    return seg;
+  }
+
+  /// Pass 1: the model for every point of the segment and control c, into (nx, cost, feas)
+  /// with rows L apart (a loop the compiler vectorises when the model's code is branch-free).
+  template <ModelForm F>
+  void model_pass(const StageView& v, const Segment& seg, const Work& s, std::size_t c, double* nx,
+                  double* cost, double* feas) const {
+    const double* x0 = g_.axis(0).points().data() + seg.i0;
+    if constexpr (F == ModelForm::point_split) {
+      pass1_point(p_.model, x0, seg.x, *seg.pd, prepared_[c], v.st, seg.len, nx, cost, feas, s.inb);
+    } else {
+      State<N> x = seg.x;
+      for (std::size_t t = 0; t < seg.len; ++t) {
+        x[0] = x0[t];
+        const Prep& prep = F == ModelForm::plain ? none_ : prepared_[c];
+        const StepResult<N> res =
+            step_in_form<F>(p_.model, x, cvals_[c], *v.w, v.st, prep, none_pd_);
+        for (std::size_t d = 0; d < N; ++d) nx[d * L + t] = res.next[d];
+        cost[t] = res.cost;
+        feas[t] = (res.feasible & (s.inb[t] != 0.0)) ? 1.0 : 0.0;
+      }
+    }
+  }
+
+  /// The portable kernel: pass 1 and pass 2 (the method's) per control.
+  template <ModelForm F>
+  void portable_controls(const StageView& v, const Segment& seg, Work& s) {
+    const bool uniform = all_uniform();
+    for (std::size_t c = 0; c < C(); ++c) {
+      if (veto_[c]) continue;
+      s.evals += seg.active;
+      model_pass<F>(v, seg, s, c, &s.nx[0][0], s.cost, s.feas);
+      const double cv = static_cast<double>(c);
+      if constexpr (Method::id == FinalStateMethod::boundary_line) {
+        boundary_pass2(g_.axis(0), r_.boundary[v.k + 1], v.admit, m_.s.slack[0], &s.nx[0][0],
+                       s.cost, s.feas, seg.len, v.jn, cv, s.bJ, s.aJ, s.okv, s.nfv);
+      } else {
+        State<N> nlo = v.admit.lo, nhi = v.admit.hi;
+        const bool clamp = opt_.out_of_grid == OutOfGrid::clamp;
+        const double tol = m_.s.tolerance;
+        (uniform ? pass2<N, Method::level, true>
+                 : pass2<N, Method::level, false>)(fg_, nlo, nhi, clamp, &s.nx[0][0], s.cost,
+                                                   s.feas, seg.len, v.jn, v.ln, tol, cv, s.bJ, s.aJ,
+                                                   s.bJt, s.aJt, s.bL, s.aL, s.jL, s.okv, s.nfv);
+      }
+      double infeasible = 0, bad_here = 0;
+      for (std::size_t t = 0; t < seg.len; ++t) {
+        infeasible += s.inb[t] - s.okv[t];
+        bad_here += s.nfv[t];
+      }
+      s.infeasible += static_cast<std::size_t>(infeasible);
+      if (bad_here != 0.0) find_bad(seg, s, c, &s.nx[0][0], s.cost, s.feas);
+    }
+  }
+
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+  /// The AVX-512 kernel: batches of 8 controls, pass 1 per control then pass 2 over the batch,
+  /// or (point split) both fused per block of 8 points.
+  template <ModelForm F>
+  void avx512_controls(const StageView& v, const Segment& seg, Work& s) {
+    if constexpr (avx512_capable()) {
+      constexpr bool fused = F == ModelForm::point_split;
+      Avx512Axes<N> ax = avx_axes_;
+      for (std::size_t d = 0; d < N; ++d)
+        ax.next_lo[d] = v.admit.lo[d], ax.next_hi[d] = v.admit.hi[d];
+      const double* ax0 = g_.axis(0).points().data() + seg.i0;
+      if constexpr (fused)
+        for (std::size_t t = 0; t < L; ++t) s.x0s[t] = ax0[std::min(t, seg.len - 1)];
+      std::size_t nb = 0;
+      const auto flush = [&] {
+        opt_.out_of_grid == OutOfGrid::clamp ? avx512_flush<F, true>(v, seg, s, ax, nb)
+                                             : avx512_flush<F, false>(v, seg, s, ax, nb);
+        nb = 0;
+      };
+      for (std::size_t c = 0; c < C(); ++c) {
+        if (veto_[c]) continue;
+        s.evals += seg.active;
+        if constexpr (fused) {
+          s.batch_preps[nb] = &prepared_[c];
+        } else {
+          double* slot = s.batch[nb];
+          model_pass<F>(v, seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
+        }
+        s.batch_controls[nb++] = static_cast<double>(c);
+        if (nb == control_batch) flush();
+      }
+      if (nb != 0) flush();
+    }
+  }
+
+  /// Pass 2 over a batch (fused: passes 1 and 2), counts, and the non-finite search.
+  template <ModelForm F, bool Clamp>
+  void avx512_flush(const StageView& v, const Segment& seg, Work& s, const Avx512Axes<N>& ax,
+                    std::size_t nb) {
+    if constexpr (avx512_capable()) {
+      constexpr bool Lv = Method::level;
+      Avx512PathCounts paths;
+      const Avx512Minima mins{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL};
+      if constexpr (F == ModelForm::point_split)
+        fused_avx512<N, Lv, Clamp>(ax, p_.model, s.x0s, seg.x, *seg.pd, s.batch_preps,
+                                   s.batch_controls, nb, v.st, seg.len, s.inb, v.jn, v.ln,
+                                   m_.s.tolerance, mins, paths);
+      else
+        pass2_avx512<N, Lv, Clamp, L>(ax, &s.batch[0][0], s.batch_controls, nb, seg.len, v.jn, v.ln,
+                                      m_.s.tolerance, mins, nullptr, nullptr, paths);
+      s.paths.window += paths.window;
+      s.paths.gather += paths.gather;
+      s.paths.consecutive += paths.consecutive;
+      s.infeasible += nb * seg.active - paths.reachable;
+      if (paths.nonfinite != 0)
+        for (std::size_t b = 0; b < nb; ++b) {
+          const auto c = static_cast<std::size_t>(s.batch_controls[b]);
+          double* slot = s.batch[b];
+          if constexpr (F == ModelForm::point_split)
+            model_pass<F>(v, seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
+          find_bad(seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
+        }
+    }
+  }
+#else
+  template <ModelForm F>
+  void avx512_controls(const StageView&, const Segment&, Work&) {}
+#endif
+
+  /// Rare: the first feasible point of control c with a non-finite result, for the message.
+  void find_bad(const Segment& seg, Work& s, std::size_t c, const double* nx, const double* cost,
+                const double* feas) const {
+    for (std::size_t t = 0; t < seg.len; ++t) {
+      StepResult<N> r;
+      for (std::size_t d = 0; d < N; ++d) r.next[d] = nx[d * L + t];
+      r.cost = cost[t];
+      r.feasible = feas[t] != 0.0;
+      if (Admission<N>{}(r) != ArcVerdict::bad) continue;
+      const BadArc<N> b{seg.task, c, seg.i0 + t, r};
+      if (b.before(s.bad)) s.bad = b;
+      return;
+    }
+  }
+
+  /// The method's choice per point from the running minima, into the stage's tables.
+  void write_back(const StageView& v, const Segment& seg, const Work& s) {
+    const std::vector<double>& ax0 = g_.axis(0).points();
+    for (std::size_t t = 0; t < seg.len; ++t) {
+      const std::size_t q = seg.base + seg.i0 + t;
+      Choice ch{m_.s.inf_cost, m_.s.inf_cost, 0};
+      if (s.inb[t] != 0.0) {
+        const Minima mn{s.bJ[t], s.aJ[t], s.bJt[t], s.aJt[t], s.bL[t], s.aL[t], s.jL[t]};
+        if constexpr (Method::id == FinalStateMethod::boundary_line)
+          ch = m_.choose(mn, v.k, ax0[seg.i0 + t]);
+        else
+          ch = m_.choose(mn);
+      }
+      Jc_[q] = ch.J;
+      if (Method::level) Lc_[q] = ch.L;
+      r_.control_map.set(v.k, q, ch.arg);
+    }
+  }
+
+  // ---- between stages -------------------------------------------------------------------
+
+  void report_bad(std::size_t k) const {
+    const BadArc<N>* worst = nullptr;
+    for (const auto& w : work_)
+      if (w->bad.task != std::numeric_limits<std::size_t>::max() &&
+          (!worst || w->bad.before(*worst)))
+        worst = &w->bad;
+    if (!worst) return;
+    const std::size_t n0 = g_.extent(0), per_row = (n0 + L - 1) / L;
+    State<N> x = g_.point((worst->task / per_row) * n0);
+    x[0] = g_.axis(0)[worst->i];
+    fail_non_finite(std::string("model step at stage ") + std::to_string(k) + ", state " +
+                        state_str(x) + ", control " + vec_str(cvals_[worst->c].data(), Mc),
+                    worst->res.cost, state_str(worst->res.next));
+  }
+
+  /// Reachability, its share and axis-0 range, and the kept tables of stage k (one pass; this
+  /// runs on one thread between the stages).
+  void record(std::size_t k) {
+    const std::size_t n0 = g_.extent(0);
+    std::size_t n = 0, ilo = n0, ihi = 0;
+    for (std::size_t q0 = 0; q0 < P(); q0 += n0)
+      for (std::size_t i = 0; i < n0; ++i) {
+        const std::size_t q = q0 + i;
+        if (!m_.reached(Jn_[q], Method::level ? Ln_[q] : 0.0)) continue;
+        r_.reachable.set(k, q);
+        ++n;
+        ilo = std::min(ilo, i);
+        ihi = std::max(ihi, i);
+      }
+    Diagnostics& d = r_.diagnostics;
+    d.reachable_share[k] = static_cast<double>(n) / static_cast<double>(P());
+    d.reachable_lo[k] = n ? g_.axis(0)[ilo] : std::numeric_limits<double>::quiet_NaN();
+    d.reachable_hi[k] = n ? g_.axis(0)[ihi] : std::numeric_limits<double>::quiet_NaN();
+    if (k >= first_kept_) {
+      r_.cost[k] = Jn_;
+      if (Method::level) r_.level[k] = Ln_;
+    }
+  }
+
+  void finish() {
+    r_.cost0 = Jn_;
+    if (Method::level) r_.level0 = Ln_;
+    Diagnostics& d = r_.diagnostics;
+    for (const auto& w : work_) {
+      d.evaluations += w->evals;
+      d.infeasible_arcs += w->infeasible;
+      d.kernel_paths.window += w->paths.window;
+      d.kernel_paths.gather += w->paths.gather;
+      d.kernel_paths.consecutive += w->paths.consecutive;
+    }
+    d.infeasible_share =
+        d.evaluations ? static_cast<double>(d.infeasible_arcs) / static_cast<double>(d.evaluations)
+                      : 0.0;
+    for (const BoundaryLine& b : r_.boundary) {
+      d.boundary_lo.push_back(b.empty ? std::numeric_limits<double>::quiet_NaN() : b.lo);
+      d.boundary_hi.push_back(b.empty ? std::numeric_limits<double>::quiet_NaN() : b.hi);
+    }
+    d.model_form = form_;
+    d.kernel = kernel_;
+    d.control_map_bytes = r_.control_map.bytes();
+    d.index_bytes = r_.control_map.width();
+  }
+
+  bool all_uniform() const noexcept {
+    for (std::size_t d = 0; d < N; ++d)
+      if (!g_.axis(d).is_uniform()) return false;
+    return true;
+  }
+
+  const Problem<M>& p_;
+  const Options& opt_;
+  Method m_;
+  BackwardOf<M>& r_;
+  const Grid<N>& g_;
+  const FastGrid<N> fg_;
+  const ModelForm form_;
+  const KernelUsed kernel_;
+  SegmentFn segment_fn_ = nullptr;
+  std::size_t first_kept_ = 0;
+  std::vector<Control<Mc>> cvals_;
+  std::vector<double> Jn_, Ln_, Jc_, Lc_;
+  std::vector<Prep> prepared_;
+  const Prep none_{};
+  const PD none_pd_{};
+  std::vector<unsigned char> veto_;
+  std::vector<PointStore<PD, L>> pd_cache_;
+  std::unique_ptr<ThreadPool> pool_;
+  std::vector<std::unique_ptr<Work>> work_;
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+  Avx512Axes<(N <= 2 ? N : 1)> avx_axes_ = make_avx_axes();
+  Avx512Axes<(N <= 2 ? N : 1)> make_avx_axes() const {
+    Avx512Axes<(N <= 2 ? N : 1)> a{};
+    if constexpr (N <= 2) {
+      const bool clamp = opt_.out_of_grid == OutOfGrid::clamp;
+      for (std::size_t d = 0; d < N; ++d) {
+        a.lo[d] = fg_.lo[d];
+        a.inv_step[d] = fg_.inv_step[d];
+        a.max_cell[d] = fg_.max_cell[d];
+        a.clamp_lo[d] = clamp ? g_.axis(d).lo() : -std::numeric_limits<double>::infinity();
+        a.clamp_hi[d] = clamp ? g_.axis(d).hi() : std::numeric_limits<double>::infinity();
+      }
+      a.stride1 = N == 2 ? static_cast<std::int64_t>(g_.stride(N - 1)) : 0;
+      a.table_size = static_cast<std::int64_t>(P());
+    }
+    return a;
+  }
+#endif
+};
+
+}  // namespace dpems::detail

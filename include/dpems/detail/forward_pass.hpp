@@ -1,0 +1,271 @@
+#pragma once
+/// \file detail/forward_pass.hpp
+/// The forward simulation of one final-state method from x0 over a backward result: at each
+/// stage the control comes from the stored control map (policy) or from re-minimising stage
+/// cost + next cost-to-go (value); every arc goes through the one arc evaluation and admission.
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "dpems/concepts.hpp"
+#include "dpems/detail/admission.hpp"
+#include "dpems/detail/backward_pass.hpp"
+#include "dpems/detail/forms.hpp"
+#include "dpems/detail/methods/common.hpp"
+#include "dpems/interpolation.hpp"
+#include "dpems/options.hpp"
+#include "dpems/problem.hpp"
+#include "dpems/solution.hpp"
+
+namespace dpems::detail {
+
+/// Fills signal names and sizes for a trajectory of K stages.
+template <class M>
+void init_signals(SolutionOf<M>& s, std::size_t K) {
+  if constexpr (HasSignals<M>) {
+    for (const auto& n : M::signal_names) s.signal_names.emplace_back(n);
+    s.signals.assign(M::signal_names.size(), std::vector<double>(K, 0.0));
+  } else {
+    (void)s, (void)K;
+  }
+}
+
+template <class M>
+void record_signals(SolutionOf<M>& s, const M& m, std::size_t k, const State<M::state_dim>& x,
+                    const Control<M::control_dim>& u, const typename M::Exogenous& w,
+                    const Stage& st) {
+  if constexpr (HasSignals<M>) {
+    const auto v = m.signals(x, u, w, st);
+    for (std::size_t j = 0; j < v.size(); ++j) s.signals[j][k] = v[j];
+  } else {
+    (void)s, (void)m, (void)k, (void)x, (void)u, (void)w, (void)st;
+  }
+}
+
+/// Policy-based candidates at (k, x), best first: the stored controls of the corners blended
+/// (over the reachable corners when any is; nearest corner on discrete axes), exactly the
+/// corners' control when they all hold the same one; then each corner's own control by
+/// decreasing weight.
+template <std::size_t N, std::size_t Mc>
+std::vector<Control<Mc>> policy_candidates(const BackwardResult<N, Mc>& b, std::size_t k,
+                                           const State<N>& x) {
+  constexpr std::size_t corners = std::size_t{1} << N;
+  const Stencil<N> st = stencil(b.states, x);
+  std::array<double, corners> wt{};
+  std::array<std::uint32_t, corners> idx{};
+  std::array<bool, corners> reach{};
+  bool any_reach = false;
+  for (std::size_t corner = 0; corner < corners; ++corner) {
+    const auto [w, o] = corner_of(b.states, st, corner);
+    wt[corner] = w;
+    idx[corner] = b.control_index(k, o);
+    reach[corner] = b.reachable(k, o);
+    any_reach = any_reach || (w > 0 && reach[corner]);
+  }
+  double sum = 0.0;
+  std::array<std::size_t, corners> order{};
+  for (std::size_t corner = 0; corner < corners; ++corner) {
+    if (any_reach && !reach[corner]) wt[corner] = 0.0;
+    order[corner] = corner;
+    sum += wt[corner];
+  }
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t l, std::size_t r) { return wt[l] > wt[r]; });
+  const Control<Mc> uh = b.controls.control(idx[order[0]]);
+  bool same = true;
+  for (std::size_t corner = 0; corner < corners; ++corner)
+    same = same && (!(wt[corner] > 0.0) || idx[corner] == idx[order[0]]);
+  Control<Mc> u{};
+  if (same || !(sum > 0)) {
+    u = uh;
+  } else {
+    for (std::size_t corner = 0; corner < corners; ++corner) {
+      if (!(wt[corner] > 0.0)) continue;
+      const Control<Mc> uc = b.controls.control(idx[corner]);
+      for (std::size_t d = 0; d < Mc; ++d) u[d] += wt[corner] / sum * uc[d];
+    }
+    for (std::size_t d = 0; d < Mc; ++d)
+      if (b.controls.is_discrete(d)) u[d] = uh[d];
+  }
+  std::vector<Control<Mc>> out;
+  out.reserve(corners + 3);
+  out.push_back(u);
+  for (std::size_t i = 0; i < corners; ++i)
+    if (wt[order[i]] > 0.0 || (i == 0 && !(sum > 0)))
+      out.push_back(b.controls.control(idx[order[i]]));
+  return out;
+}
+
+template <class M, class Method>
+class ForwardPass {
+  static constexpr std::size_t N = M::state_dim, Mc = M::control_dim;
+
+ public:
+  ForwardPass(const Problem<M>& p, const BackwardOf<M>& b, const Options& opt, Method m)
+      : p_(p),
+        b_(b),
+        opt_(opt),
+        m_(m),
+        form_(form_for<M>(opt)),
+        value_(opt.forward == ForwardMode::value ||
+               (opt.forward == ForwardMode::automatic && b.has_cost_tables())) {}
+
+  SolutionOf<M> run(const State<N>& x0) {
+    SolutionOf<M> s;
+    s.diagnostics = b_.diagnostics;
+    s.diagnostics.forward_mode = value_ ? ForwardMode::value : ForwardMode::policy;
+    init_signals<M>(s, K());
+    if (!inside(x0, p_.bounds_at(0), m_.s.slack)) {
+      s.status = Status::infeasible_start;
+      s.message = std::string("x0 = ") + state_str(x0) + " violates the state bounds of stage 0";
+      s.signals.assign(s.signals.size(), {});
+      return s;
+    }
+    const bool reachable = m_.start_reachable(b_, x0);
+    simulate_from(x0, s);
+    if (!reachable) return unreachable(x0, s);
+    return s;
+  }
+
+ private:
+  std::size_t K() const noexcept { return p_.stages(); }
+  bool value_at(std::size_t k) const noexcept {
+    return value_ || (opt_.forward == ForwardMode::automatic && b_.has_cost_table(k + 1));
+  }
+
+  /// The arc (x, u) at stage k and its verdict; a non-finite feasible result is a model bug.
+  bool try_arc(std::size_t k, const State<N>& x, const Control<Mc>& u, StepResult<N>& r) const {
+    const Stage st = p_.stage(k);
+    r = evaluate_arc(p_.model, form_, x, u, p_.exogenous[k], st);
+    const ArcVerdict v = admission_into(p_, k, opt_.out_of_grid)(r);
+    if (v == ArcVerdict::bad)
+      fail_non_finite(std::string("model step at stage ") + std::to_string(k) + ", state " +
+                          state_str(x) + ", control " + vec_str(u.data(), Mc),
+                      r.cost, state_str(r.next));
+    return v == ArcVerdict::admissible;
+  }
+
+  /// Value-based: the control minimising stage cost + J_{k+1}, chosen as the backward pass
+  /// chooses (the method's offer and pick).
+  bool value_choice(std::size_t k, const State<N>& x, Control<Mc>& u, StepResult<N>& res) const {
+    Minima mn;
+    for (std::size_t c = 0; c < p_.controls.size(); ++c) {
+      StepResult<N> r;
+      if (!try_arc(k, x, p_.controls.control(c), r)) continue;
+      m_.offer(b_, k + 1, r.next, r.cost, static_cast<double>(c), mn);
+    }
+    if (!mn.any()) return false;
+    u = p_.controls.control(mn.best(Method::level));
+    return try_arc(k, x, u, res);
+  }
+
+  /// Policy-based: the blended control, then the corners' own; the candidate that keeps the
+  /// target most reachable wins (the first that keeps it fully).
+  bool policy_choice(std::size_t k, const State<N>& x, Control<Mc>& u, StepResult<N>& res) const {
+    std::vector<Control<Mc>> cands = policy_candidates(b_, k, x);
+    if constexpr (requires { m_.add_candidates(b_, k, x, cands); })
+      m_.add_candidates(b_, k, x, cands);
+    return best_of(k, x, cands, u, res);
+  }
+
+  /// Best effort where neither choice has an admissible control: every control of the grid,
+  /// scored by the method (the path heads for the reachable set and breaks only where no
+  /// control is admissible).
+  bool best_effort(std::size_t k, const State<N>& x, Control<Mc>& u, StepResult<N>& res) const {
+    std::vector<Control<Mc>> all(p_.controls.size());
+    for (std::size_t c = 0; c < all.size(); ++c) all[c] = p_.controls.control(c);
+    return best_of(k, x, all, u, res);
+  }
+
+  bool best_of(std::size_t k, const State<N>& x, const std::vector<Control<Mc>>& cands,
+               Control<Mc>& u, StepResult<N>& res) const {
+    double best = -std::numeric_limits<double>::infinity();
+    bool ok = false;
+    for (const Control<Mc>& cand : cands) {
+      StepResult<N> r;
+      if (!try_arc(k, x, cand, r)) continue;
+      const double score = m_.score(b_, k + 1, r.next);
+      if (!ok || score > best) {
+        best = score;
+        u = cand;
+        res = r;
+        ok = true;
+      }
+      if (score >= 1.0) break;
+    }
+    return ok;
+  }
+
+  void simulate_from(const State<N>& x0, SolutionOf<M>& s) {
+    s.states.reserve(K() + 1);
+    s.controls.reserve(K());
+    s.stage_costs.reserve(K());
+    s.states.push_back(x0);
+    State<N> x = x0;
+    for (std::size_t k = 0; k < K(); ++k) {
+      Control<Mc> u{};
+      StepResult<N> res;
+      const bool value = value_at(k);
+      if (value) ++s.diagnostics.value_forward_stages;
+      if (!(value ? value_choice(k, x, u, res) : policy_choice(k, x, u, res)) &&
+          !best_effort(k, x, u, res)) {
+        s.status = Status::trajectory_infeasible;
+        s.lost_at_stage = k;
+        s.message = std::string("no admissible control at stage ") + std::to_string(k) +
+                    ", state " + state_str(x);
+        s.total_cost = std::numeric_limits<double>::infinity();
+        return;
+      }
+      record_signals(s, p_.model, k, x, u, p_.exogenous[k], p_.stage(k));
+      s.controls.push_back(u);
+      s.stage_costs.push_back(res.cost);
+      x = res.next;
+      s.states.push_back(x);
+    }
+    double total = 0.0;
+    for (double c : s.stage_costs) total += c;
+    if constexpr (HasTerminalCost<M>) total += static_cast<double>(p_.model.terminal_cost(x));
+    s.total_cost = total;
+    if (in_target(m_.s, x)) {
+      s.status = Status::optimal;
+      s.message = "optimal";
+    } else {
+      s.status = Status::target_missed;
+      s.lost_at_stage = K();
+      s.message = std::string("the trajectory ends at ") + state_str(x) +
+                  ", outside the target (by more than the target tolerance)";
+    }
+  }
+
+  /// No fabricated trajectory from an x0 that cannot reach the target: where the best-effort
+  /// path broke or ended, and nothing else.
+  SolutionOf<M> unreachable(const State<N>& x0, const SolutionOf<M>& tried) const {
+    SolutionOf<M> s;
+    s.diagnostics = tried.diagnostics;
+    s.status = Status::target_unreachable;
+    const bool broke = tried.status == Status::trajectory_infeasible;
+    s.lost_at_stage = broke ? tried.lost_at_stage : K();
+    s.message = std::string("the final-state target cannot be reached from x0 = ") + state_str(x0) +
+                " (the best-effort path " +
+                (broke ? "breaks at stage " + std::to_string(tried.lost_at_stage)
+                       : "ends at " + state_str(tried.states.back())) +
+                ")";
+    init_signals<M>(s, 0);
+    return s;
+  }
+
+  const Problem<M>& p_;
+  const BackwardOf<M>& b_;
+  const Options& opt_;
+  Method m_;
+  const ModelForm form_;
+  const bool value_;
+};
+
+}  // namespace dpems::detail

@@ -1,0 +1,104 @@
+#pragma once
+/// \file detail/memory.hpp
+/// The memory a solve will take, estimated before anything is allocated, and the limit it is
+/// checked against.
+
+#include <cstddef>
+#include <limits>
+#include <string>
+
+#if defined(__unix__) || defined(__APPLE__)
+#include <unistd.h>
+#endif
+
+#include "dpems/concepts.hpp"
+#include "dpems/detail/backward_pass.hpp"
+#include "dpems/detail/forms.hpp"
+#include "dpems/detail/workspace.hpp"
+#include "dpems/error.hpp"
+#include "dpems/options.hpp"
+#include "dpems/problem.hpp"
+#include "dpems/solution.hpp"
+
+namespace dpems::detail {
+
+/// Physical memory in bytes (0 when unknown).
+inline std::size_t physical_memory_bytes() noexcept {
+#if defined(_SC_PHYS_PAGES) && defined(_SC_PAGE_SIZE)
+  const long pages = sysconf(_SC_PHYS_PAGES);
+  const long page = sysconf(_SC_PAGE_SIZE);
+  if (pages > 0 && page > 0)
+    return static_cast<std::size_t>(pages) * static_cast<std::size_t>(page);
+#endif
+  return 0;
+}
+
+/// The memory limit of a solve: Options::memory_limit_bytes, or 3/4 of the physical memory (0:
+/// unknown, no limit).
+inline std::size_t memory_limit(const Options& opt) {
+  if (opt.memory_limit_bytes) return opt.memory_limit_bytes;
+  const std::size_t phys = physical_memory_bytes();
+  return phys ? phys / 4 * 3 : std::size_t{0};
+}
+
+/// Sums and products of sizes, or an InvalidInput when one overflows std::size_t.
+struct Bytes {
+  std::size_t v = 0;
+  static std::size_t mul(std::size_t a, std::size_t b, const char* what) {
+    if (a != 0 && b > std::numeric_limits<std::size_t>::max() / a)
+      fail_input("memory estimate", std::string("a ") + what + " that fits in 64 bits",
+                 std::string("an overflow (") + std::to_string(a) + " x " + std::to_string(b) + ")",
+                 "reduce the number of grid points, controls or stages");
+    return a * b;
+  }
+  static std::size_t add(std::size_t a, std::size_t b) {
+    if (b > std::numeric_limits<std::size_t>::max() - a)
+      fail_input("memory estimate", "a total that fits in 64 bits", "an overflow",
+                 "reduce the number of grid points, controls or stages");
+    return a + b;
+  }
+};
+
+/// Bytes of a vector of n elements of `each` bytes.
+inline std::size_t heap(std::size_t n, std::size_t each, const char* what) {
+  return Bytes::mul(n, each, what);
+}
+
+template <class M>
+MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
+  constexpr std::size_t N = M::state_dim, Mc = M::control_dim;
+  const std::size_t P = p.states.size(), C = p.controls.size(), K = p.stages();
+  const bool level = opt.final_state == FinalStateMethod::level_set;
+  const std::size_t table = heap(P, sizeof(double) * (level ? 2 : 1), "cost table");
+  MemoryEstimate e;
+  e.control_maps = heap(Bytes::mul(K, P, "control map"), ControlMap::width_for(C), "control map");
+  e.reachability = ReachableMap::bytes_for(K, P);
+  // current + next stage, the stage-0 copy in the result, the kept stages
+  e.cost_tables = Bytes::add(Bytes::mul(3, table, "cost table"),
+                             Bytes::mul(kept_stages(opt, K), table, "kept cost-to-go tables"));
+  // per stage: reachable share, lo, hi (in the backward result and the solution's copy), the
+  // boundary lines and their diagnostics; the trajectory: states, controls, stage costs, signals
+  std::size_t per_stage = 3 * 2 * sizeof(double);
+  if (opt.final_state == FinalStateMethod::boundary_line)
+    per_stage += sizeof(BoundaryLine) + 2 * 2 * sizeof(double);
+  std::size_t signals = 0;
+  if constexpr (HasSignals<M>) signals = M::signal_names.size();
+  per_stage += (N + Mc + 1 + signals) * sizeof(double);
+  e.per_stage = heap(K + 1, per_stage, "per-stage record");
+  // the grid's axes (the problem's and the result's copy), prepared controls and controls,
+  // per-thread scratch, kept point data
+  std::size_t axes = 0;
+  for (std::size_t d = 0; d < N; ++d) axes += 2 * heap(p.states.axis(d).size(), 8, "axis");
+  const std::size_t per_control = sizeof(Control<Mc>) + 1 + sizeof(PreparedT<M>);
+  const std::size_t threads = threads_for(opt, P, C);
+  using Work = Scratch<N, PointDataT<M>, PreparedT<M>>;
+  e.workspace = Bytes::add(axes, heap(C, per_control, "prepared controls"));
+  e.workspace = Bytes::add(e.workspace, Bytes::mul(threads, sizeof(Work), "scratch"));
+  if (caches_point_data<M>(opt))
+    e.workspace = Bytes::add(
+        e.workspace, heap(segments_of(p.states), sizeof(PointStore<PointDataT<M>, segment_length>),
+                          "point data"));
+  return e;
+}
+
+}  // namespace dpems::detail

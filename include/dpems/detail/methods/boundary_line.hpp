@@ -1,0 +1,242 @@
+#pragma once
+/// \file detail/methods/boundary_line.hpp
+/// The boundary-line method for one-state problems (Sundström, Ambühl & Guzzella 2010): the
+/// lowest and highest state from which the target can still be reached, per stage, found by
+/// inverting the dynamics, and interpolation of the cost-to-go that uses the exact cost at a
+/// line instead of an infeasible neighbour. Assumes that the next state increases with the state
+/// (as SOC and other storage dynamics do).
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "dpems/detail/forms.hpp"
+#include "dpems/detail/methods/common.hpp"
+#include "dpems/options.hpp"
+#include "dpems/problem.hpp"
+#include "dpems/solution.hpp"
+
+namespace dpems::detail {
+
+/// Cost-to-go at x in [b.lo, b.hi] on a 1-D grid whose points outside the lines are replaced by
+/// the lines themselves (their exact cost).
+inline double boundary_interp(const Axis& ax, const double* J, const BoundaryLine& b,
+                              double x) noexcept {
+  const Axis::Cell c = ax.locate(x);
+  double xa = ax[c.index], xb = ax[c.index + 1];
+  double va = J[c.index], vb = J[c.index + 1];
+  if (xa < b.lo) {
+    xa = b.lo;
+    va = b.cost_lo;
+  }
+  if (xb > b.hi) {
+    xb = b.hi;
+    vb = b.cost_hi;
+  }
+  if (!(xb - xa > 0)) return x - xa < xb - x ? va : vb;  // the lines meet inside one cell
+  const double w = std::min(std::max((x - xa) / (xb - xa), 0.0), 1.0);
+  return va + w * (vb - va);
+}
+
+/// True when x lies between the lines (with the rounding slack).
+inline bool between(const BoundaryLine& b, double x, double slack) noexcept {
+  return !b.empty && x >= b.lo - slack && x <= b.hi + slack;
+}
+
+/// Bisection steps when inverting the dynamics; the interval also stops shrinking at
+/// `boundary_tolerance` x the grid span.
+inline constexpr int boundary_iterations = 60;
+inline constexpr double boundary_tolerance = 1e-12;
+
+/// Pass 2 for the boundary-line method (scalar): admission, next states between the next
+/// stage's lines, interpolation next to a line with the line's exact cost.
+inline void boundary_pass2(const Axis& ax, const BoundaryLine& bl, const Admission<1>& admit,
+                           double slack, const double* nx, const double* cost, const double* feas,
+                           std::size_t len, const double* jn, double c, double* bJ, double* aJ,
+                           double* okv, double* nfv) {
+  for (std::size_t t = 0; t < len; ++t) {
+    StepResult<1> r{{nx[t]}, cost[t], feas[t] != 0.0};
+    const ArcVerdict v = admit(r);
+    nfv[t] = v == ArcVerdict::bad ? 1.0 : 0.0;
+    const bool ok = v == ArcVerdict::admissible && between(bl, r.next[0], slack);
+    okv[t] = ok ? 1.0 : 0.0;
+    if (!ok) continue;
+    const double j =
+        cost[t] + boundary_interp(ax, jn, bl, std::min(std::max(r.next[0], bl.lo), bl.hi));
+    if (j < bJ[t]) {
+      bJ[t] = j;
+      aJ[t] = c;
+    }
+  }
+}
+
+/// Lines of stage k from those of stage k+1 (`cost_next`: the stage-(k+1) cost-to-go table).
+template <class M>
+BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
+                            const BoundaryLine& next, const std::vector<double>& cost_next,
+                            double slack) {
+  const Axis& ax = p.states.axis(0);
+  const Box<1> box = p.bounds_at(k);
+  const Stage st = p.stage(k);
+  const typename M::Exogenous& w = p.exogenous[k];
+  BoundaryLine out;
+  out.empty = true;
+  if (next.empty) return out;
+  // where x goes with control u: feasible and finite (or not), and whether it lands between
+  // the next stage's lines
+  struct Where {
+    bool feasible, reaches;
+    double next, cost;
+  };
+  const auto go = [&](double x, const Control<M::control_dim>& u) {
+    const StepResult<1> r = evaluate_arc(p.model, form, {x}, u, w, st);
+    const bool f = r.feasible && std::isfinite(r.cost) && std::isfinite(r.next[0]);
+    return Where{r.feasible, f && between(next, r.next[0], slack), r.next[0], r.cost};
+  };
+  // Along x the step first undershoots the lower line, then reaches, then overshoots the upper
+  // one: "too low" (infeasible or undershooting) is monotone in x.
+  const double lo = box.lo[0], hi = box.hi[0];
+  const double span = ax.hi() - ax.lo();
+  double best_lo = std::numeric_limits<double>::infinity(), best_hi = -best_lo;
+  for (std::size_t c = 0; c < p.controls.size(); ++c) {
+    const auto u = p.controls.control(c);
+    const auto too_low = [&](double x) {
+      const Where g = go(x, u);
+      return !g.reaches && (!g.feasible || !(g.next > next.hi + slack));
+    };
+    const auto too_high = [&](double x) {
+      const Where g = go(x, u);
+      return !g.reaches && (!g.feasible || !(g.next < next.lo - slack));
+    };
+    // lower line for this control: the smallest x that is not too low
+    double a = lo, b = hi;
+    if (!too_low(a)) {
+      b = a;
+    } else if (too_low(b)) {
+      continue;  // this control cannot reach from anywhere in the box
+    } else {
+      for (int it = 0; it < boundary_iterations && b - a > boundary_tolerance * span; ++it) {
+        const double m = 0.5 * (a + b);
+        (too_low(m) ? a : b) = m;
+      }
+    }
+    if (go(b, u).reaches && b < best_lo) best_lo = b;
+    // upper line: the largest x that is not too high
+    a = lo;
+    b = hi;
+    if (!too_high(b)) {
+      a = b;
+    } else if (too_high(a)) {
+      continue;
+    } else {
+      for (int it = 0; it < boundary_iterations && b - a > boundary_tolerance * span; ++it) {
+        const double m = 0.5 * (a + b);
+        (too_high(m) ? b : a) = m;
+      }
+    }
+    if (go(a, u).reaches && a > best_hi) best_hi = a;
+  }
+  if (!(best_lo <= best_hi)) return out;
+  out.empty = false;
+  out.lo = best_lo;
+  out.hi = best_hi;
+  // the optimal cost-to-go and control at each line, over the controls that reach from it
+  const auto best_at = [&](double x, double& J, std::uint32_t& arg) {
+    J = std::numeric_limits<double>::infinity();
+    for (std::size_t c = 0; c < p.controls.size(); ++c) {
+      const Where g = go(x, p.controls.control(c));
+      if (!g.reaches) continue;
+      const double nx = std::min(std::max(g.next, next.lo), next.hi);
+      const double v = g.cost + boundary_interp(ax, cost_next.data(), next, nx);
+      if (v < J) {
+        J = v;
+        arg = static_cast<std::uint32_t>(c);
+      }
+    }
+  };
+  best_at(out.lo, out.cost_lo, out.control_lo);
+  best_at(out.hi, out.cost_hi, out.control_hi);
+  return out;
+}
+
+template <std::size_t N>
+requires(N == 1) struct BoundaryLineMethod {
+  static constexpr FinalStateMethod id = FinalStateMethod::boundary_line;
+  static constexpr bool level = false;
+  MethodSetting<1> s;
+  std::vector<BoundaryLine>* lines = nullptr;  ///< stage 0..N (the backward result's)
+
+  /// Stage N: the lines are the target band within the final bounds; the grid points inside
+  /// it carry the terminal cost.
+  template <class M>
+  void start(const Problem<M>& p) {
+    BoundaryLine b;
+    const Box<1> bN = p.bounds_at(p.stages());
+    b.lo = std::max(bN.lo[0], s.band.lo[0]);
+    b.hi = std::min(bN.hi[0], s.band.hi[0]);
+    b.empty = !(b.lo <= b.hi);
+    if constexpr (HasTerminalCost<M>) {
+      b.cost_lo = static_cast<double>(p.model.terminal_cost({b.lo}));
+      b.cost_hi = static_cast<double>(p.model.terminal_cost({b.hi}));
+    }
+    lines->assign(p.stages() + 1, {});
+    lines->back() = b;
+  }
+  void terminal(const State<1>& x, double tc, bool in_bounds, double& J, double& L) const {
+    J = (in_bounds && in_target(s, x)) ? std::min(tc, s.inf_cost) : s.inf_cost;
+    L = 0.0;
+  }
+  /// Before stage k's pass: its lines, from those of k+1 and the stage-(k+1) table.
+  template <class M>
+  void begin_stage(const Problem<M>& p, ModelForm form, std::size_t k,
+                   const std::vector<double>& cost_next) {
+    (*lines)[k] = boundary_stage(p, form, k, (*lines)[k + 1], cost_next, s.slack[0]);
+  }
+  bool reached(double J, double) const noexcept { return J < s.inf_cost; }
+  /// Outside the lines nothing reaches the target (the control index stays the best effort).
+  Choice choose(const Minima& m, std::size_t k, double x) const noexcept {
+    Choice ch = m.pick(s.inf_cost);
+    if (!between((*lines)[k], x, s.slack[0])) ch.J = s.inf_cost;
+    return ch;
+  }
+
+  // forward pass
+  template <std::size_t Mc>
+  bool start_reachable(const BackwardResult<1, Mc>& b, const State<1>& x0) const {
+    return between(b.boundary[0], x0[0], s.slack[0]);
+  }
+  /// Policy-based forward: 1 between the next stage's lines, minus the distance to them
+  /// outside (the best effort heads for the lines).
+  template <std::size_t Mc>
+  double score(const BackwardResult<1, Mc>& b, std::size_t k1, const State<1>& next) const {
+    const BoundaryLine& bl = b.boundary[k1];
+    if (bl.empty) return -std::numeric_limits<double>::infinity();
+    if (between(bl, next[0], s.slack[0])) return 1.0;
+    return -std::max(bl.lo - next[0], next[0] - bl.hi);
+  }
+  /// At or beyond a line the line's own control comes first (Sundström et al.).
+  template <std::size_t Mc>
+  void add_candidates(const BackwardResult<1, Mc>& b, std::size_t k, const State<1>& x,
+                      std::vector<Control<Mc>>& cands) const {
+    const BoundaryLine& bl = b.boundary[k];
+    if (bl.empty) return;
+    const auto ulo = b.controls.control(bl.control_lo), uhi = b.controls.control(bl.control_hi);
+    if (x[0] <= bl.lo + s.slack[0]) cands.insert(cands.begin(), ulo);
+    if (x[0] >= bl.hi - s.slack[0]) cands.insert(cands.begin(), uhi);
+    cands.push_back(ulo);
+    cands.push_back(uhi);
+  }
+  template <std::size_t Mc>
+  void offer(const BackwardResult<1, Mc>& b, std::size_t k1, const State<1>& next, double cost,
+             double c, Minima& m) const {
+    const BoundaryLine& bl = b.boundary[k1];
+    if (!between(bl, next[0], s.slack[0])) return;
+    const double v = std::min(std::max(next[0], bl.lo), bl.hi);
+    m.offer(cost + boundary_interp(b.states.axis(0), b.cost[k1].data(), bl, v), c);
+  }
+};
+
+}  // namespace dpems::detail
