@@ -4,6 +4,7 @@ option(DPEMS_BENCHMARK_SMOKE_TEST "Run every benchmark once, briefly, from ctest
 add_executable(bench_dpems bench_interpolation.cpp bench_backward.cpp baseline.cpp)
 target_link_libraries(bench_dpems PRIVATE dpems_dev benchmark::benchmark benchmark::benchmark_main)
 target_compile_definitions(bench_dpems PRIVATE DPEMS_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+target_include_directories(bench_dpems PRIVATE ${PROJECT_SOURCE_DIR}/examples)  # phev_study/studies.hpp
 
 if(DPEMS_BUILD_TESTS AND DPEMS_BENCHMARK_SMOKE_TEST)
   # Smoke mode: every benchmark once with 2 stages, so that they cannot rot. Never a timing test.

@@ -6,7 +6,7 @@
 #include <vector>
 
 #include <dpems/hev/parallel_hev.hpp>
-#include <dpems/hev/studies.hpp>
+#include <phev_study/studies.hpp>
 
 namespace bench {
 

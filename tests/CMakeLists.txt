@@ -20,6 +20,8 @@ foreach(t IN LISTS DPEMS_TESTS)
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE dpems_dev Catch2::Catch2WithMain)
   target_compile_definitions(${t} PRIVATE DPEMS_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+  # the study program's headers (phev_study/studies.hpp, ...) are not part of the library
+  target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR}/examples)
   catch_discover_tests(${t} TEST_PREFIX "${t}: " PROPERTIES TIMEOUT 900)
 endforeach()
 

@@ -5,7 +5,7 @@
 
 #include <cmath>
 
-#include <dpems/hev/studies.hpp>
+#include <phev_study/studies.hpp>
 
 #include "models.hpp"
 

@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include <dpems/hev/studies.hpp>
+#include <phev_study/studies.hpp>
 
 using namespace dpems::hev;
 

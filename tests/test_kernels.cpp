@@ -7,7 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include <cstdlib>
-#include <dpems/hev/studies.hpp>
+#include <phev_study/studies.hpp>
 #include <random>
 
 using dpems::Axis;

@@ -17,7 +17,7 @@
 #include <vector>
 
 #include <dpems/dpems.hpp>
-#include <dpems/hev/studies.hpp>
+#include "studies.hpp"
 
 #include "output.hpp"
 

@@ -1,7 +1,7 @@
 // One translation unit that includes every public header and instantiates the engine for a 1-,
 // 2- and 3-state model and the HEV models, so that clang-tidy sees the template code.
 #include <dpems/dpems.hpp>
-#include <dpems/hev/studies.hpp>
+#include <phev_study/studies.hpp>
 
 #include "../models.hpp"
 

@@ -1,8 +1,10 @@
 #pragma once
-/// \file hev/studies.hpp
+/// \file examples/phev_study/studies.hpp
 /// The paper's three studies on the reference parallel HEV (docs/paper-reproduction.md):
 /// A — DP with state SOC; B — battery temperature simulated along A's optimum; C — DP with
-/// states (SOC, theta). Used by the `phev_study` program and the tests.
+/// states (SOC, theta). Used by the `phev_study` program, its tests and the benchmarks; not part
+/// of the installed library (one paper's studies). Include it as <phev_study/studies.hpp> with
+/// examples/ on the include path.
 
 #include <algorithm>
 #include <atomic>
