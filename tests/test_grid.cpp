@@ -78,3 +78,28 @@ TEST_CASE("control grid with a discrete axis", "[grid]") {
   CHECK(u[0] == 0.0);
   CHECK(u[1] == 2.0);
 }
+
+TEST_CASE("axis edge cases: overflowing range, subnormal spacing, NaN lookup (issue 13)",
+          "[grid]") {
+  using Catch::Matchers::Contains;
+  // the width 2e308 overflows: a clear message, not "got nan at index 0"
+  CHECK_THROWS_WITH(Axis::uniform(-1e308, 1e308, 3),
+                    Contains("a range hi - lo that is a finite double") && Contains("overflows"));
+  CHECK_THROWS_WITH(Axis::breakpoints({-1e308, 0.0, 1e308}), Contains("overflows"));
+  // a subnormal spacing has no finite 1/step (UBSan float-cast-overflow in locate before)
+  CHECK_THROWS_WITH(Axis::uniform(0, 1e-310, 5), Contains("smallest normal double"));
+  CHECK_THROWS_WITH(Axis::breakpoints({0.0, 1e-310}), Contains("a spacing of"));
+  CHECK_THROWS_WITH(Axis::with_step(1, 0, 0.25), Contains("lo <= hi"));
+  CHECK(Axis::with_step(0, 0, 0.25).size() == 1);
+  // locate(NaN) is defined: cell 0 with a NaN weight (NaN propagates through interpolation)
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const Axis& a : {Axis::uniform(0, 1, 11), Axis::breakpoints({0.0, 1.0, 3.0})}) {
+    const auto c = a.locate(nan);
+    CHECK(c.index <= a.size() - 2);
+    CHECK(std::isnan(c.weight));
+    CHECK(a.locate(std::numeric_limits<double>::infinity()).index == a.size() - 2);
+    CHECK(a.locate(-std::numeric_limits<double>::infinity()).index == 0);
+  }
+  // normal tiny spacings still work
+  CHECK(Axis::uniform(0, 1e-300, 3).locate(0.5e-300).weight == Approx(1.0));
+}

@@ -2,7 +2,12 @@
 
 #include <catch2/catch.hpp>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 
 #include <dpems/hev/components.hpp>
 #include <dpems/hev/csv.hpp>
@@ -235,4 +240,142 @@ TEST_CASE("fuzz regressions: every input libFuzzer found is rejected with Invali
 TEST_CASE("speed-trace errors name the file line", "[cycle]") {
   const auto t = parse_csv("time_s,speed_mps\n0,0\n1,2\n1,3\n", "trace.csv");
   CHECK_THROWS_WITH(speed_trace_from_table(t), Contains("at trace.csv:4"));
+}
+
+// ---- issue 13: endless and blocking inputs, weak answers of the readers ---------------------
+
+namespace {
+std::string scratch_dir() {
+  const std::string d = std::string("/tmp/dpems-test-hev-") + std::to_string(::getpid());
+  std::filesystem::create_directories(d);
+  return d;
+}
+}  // namespace
+
+TEST_CASE("read_csv rejects directories, devices and FIFOs without blocking, and bounds the size",
+          "[csv][issue13]") {
+  const std::string dir = scratch_dir();
+  // a directory was "an empty file"
+  CHECK_THROWS_WITH(read_csv(dir), Contains("expected a regular file, got a directory"));
+  // /dev/zero read until std::bad_alloc
+  CHECK_THROWS_WITH(read_csv("/dev/zero"),
+                    Contains("expected a regular file, got a character device"));
+  // a FIFO with no writer blocked forever (opened with O_NONBLOCK and rejected by type now)
+  const std::string fifo = dir + "/fifo.csv";
+  ::unlink(fifo.c_str());
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  CHECK_THROWS_WITH(read_csv(fifo), Contains("got a FIFO (named pipe)"));
+  ::unlink(fifo.c_str());
+  // a file above the limit is refused with the limit named
+  const std::string big = dir + "/big.csv";
+  {
+    std::ofstream o(big);
+    o << "a\n";
+    for (int i = 0; i < 2000; ++i) o << "1\n";
+  }
+  CHECK_THROWS_WITH(read_csv(big, 1024), Contains("expected a file of at most 1024 bytes") &&
+                                             Contains("got 4002 bytes"));
+  CHECK(read_csv(big).rows.size() == 2000);
+  CHECK_THROWS_WITH(read_csv(dir + "/missing.csv"),
+                    Contains("expected a readable file") && Contains("No such file"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("csv weak answers: BOM, subnormals, hex floats, duplicate names, huge cells",
+          "[csv][issue13]") {
+  // a UTF-8 BOM before the header is skipped (it made the first column unfindable)
+  const auto bom = parse_csv("\xEF\xBB\xBFtime_s,speed_mps\n0,1\n", "bom.csv");
+  CHECK(bom.header[0] == "time_s");
+  CHECK(bom.values("time_s").size() == 1);
+  // a BOM anywhere else is shown, not invisible
+  CHECK_THROWS_WITH(parse_csv("a\n\xEF\xBB\xBF"
+                              "1\n",
+                              "b.csv")
+                        .values("a"),
+                    Contains("'\\xEF\\xBB\\xBF1'"));
+  // subnormals are numbers (they were "not finite"); underflow gives the nearest double
+  const auto sub = parse_csv("a,b\n1e-310,1e-400\n", "s.csv");
+  CHECK(sub.rows[0][0] == 1e-310);
+  CHECK(sub.rows[0][1] == 0.0);
+  CHECK_THROWS_WITH(parse_csv("a\n1e400\n", "o.csv"), Contains("beyond the double range"));
+  // hex floats, inf and nan are not plain decimals
+  for (const char* cell : {"0x1p3", "1e", ".", "+", "1.2.3", "0x10", "0X1P-2"}) {
+    INFO(cell);
+    CHECK_THROWS_WITH(parse_csv(std::string("a\n") + cell + "\n", "h.csv"),
+                      Contains("expected a number in column 'a'"));
+  }
+  for (const char* cell : {"inf", "-nan", "Infinity"})
+    CHECK_THROWS_WITH(parse_csv(std::string("a\n") + cell + "\n", "h.csv"),
+                      Contains("expected a finite number in column 'a'"));
+  CHECK(parse_csv("a\n-.5e+2\n", "ok.csv").rows[0][0] == -50.0);
+  CHECK(parse_csv("a\n5.\n", "ok.csv").rows[0][0] == 5.0);
+  // duplicate column names were resolved to the first silently
+  CHECK_THROWS_WITH(
+      parse_csv("time_s,speed_mps,time_s\n0,1,2\n", "d.csv"),
+      Contains("d.csv:1: expected distinct column names, got 'time_s' in columns 1 and 3"));
+  // a 10 MB cell is not echoed whole
+  const std::string huge(10'000'000, 'x');
+  try {
+    (void)parse_csv("a\n" + huge + "\n", "huge.csv");
+    FAIL("accepted");
+  } catch (const dpems::InvalidInput& e) {
+    const std::string m = e.what();
+    CHECK(m.size() < 400);
+    CHECK_THAT(m, Contains("(10000000 bytes)"));
+  }
+}
+
+TEST_CASE("map axes name the file: unsorted or NaN breakpoints", "[table][issue13]") {
+  CHECK_THROWS_WITH(
+      Table2D({0, 2, 1}, {0, 1}, {1, 1, 1, 1, 1, 1}, "motor.csv"),
+      Contains("dpems: motor.csv first-axis breakpoints: expected strictly increasing"));
+  CHECK_THROWS_WITH(Table2D({0, 1}, {0, std::nan("")}, {1, 1, 1, 1}, "motor.csv"),
+                    Contains("motor.csv second-axis breakpoints: expected finite breakpoints"));
+  CHECK_THROWS_WITH(
+      Table1D({1, 0}, {1, 1}, "engine.csv T_max_Nm"),
+      Contains("dpems: engine.csv T_max_Nm breakpoints: expected strictly increasing"));
+  const std::string cells = "temp_C,soc,voc_V,r_dis_15Ah_ohm,r_chg_15Ah_ohm\n";
+  CHECK_THROWS_WITH(
+      BatteryElectricByTemp::from_table(
+          parse_csv(cells + "20,0.4,3.5,0.002,0.002\n20,0.8,3.7,0.002,0.002\n"
+                            "10,0.4,3.5,0.002,0.002\n10,0.8,3.7,0.002,0.002\n",
+                    "cell.csv")),
+      Contains("cell.csv voc_V first-axis breakpoints: expected strictly increasing"));
+}
+
+TEST_CASE("the temperature-dependent cell table is validated (R > 0, V > 0)", "[hev][issue13]") {
+  const std::string head = "temp_C,soc,voc_V,r_dis_15Ah_ohm,r_chg_15Ah_ohm\n";
+  auto table = [&](const char* bad_row) {
+    return parse_csv(head + "10,0.4,3.5,0.002,0.002\n10,0.8,3.7,0.002,0.002\n" +
+                         "20,0.4,3.5,0.002,0.002\n" + bad_row + "\n",
+                     "cell.csv");
+  };
+  CHECK_NOTHROW(BatteryElectricByTemp::from_table(table("20,0.8,3.7,0.002,0.002")));
+  CHECK_THROWS_WITH(
+      BatteryElectricByTemp::from_table(table("20,0.8,3.7,-0.002,0.002")),
+      Contains("cell.csv:5: expected positive resistances") && Contains("got -0.002 and 0.002"));
+  CHECK_THROWS_WITH(BatteryElectricByTemp::from_table(table("20,0.8,3.7,0.002,0")),
+                    Contains("expected positive resistances"));
+  CHECK_THROWS_WITH(
+      BatteryElectricByTemp::from_table(table("20,0.8,-3.7,0.002,0.002")),
+      Contains("cell.csv:5: expected a positive open-circuit voltage voc_V, got -3.7"));
+}
+
+TEST_CASE("cycles: implausible accelerations and speeds are rejected", "[cycle][issue13]") {
+  // accel -1e300 was accepted and "optimal" with a 5.9e301 N m brake torque
+  const std::string head = "stage,speed_mps,accel_mps2,gear\n";
+  CHECK_THROWS_WITH(stage_table_from_table(parse_csv(head + "0,0,0,1\n1,5,-1e300,1\n", "g.csv")),
+                    Contains("g.csv:3: expected an acceleration within +-20 m/s^2, got -1e+300"));
+  CHECK_THROWS_WITH(stage_table_from_table(parse_csv(head + "0,1000,0,1\n", "g.csv")),
+                    Contains("expected a speed <= 150 m/s, got 1000"));
+  CHECK_THROWS_WITH(
+      speed_trace_from_table(parse_csv("time_s,speed_mps\n0,0\n1,50\n", "t.csv")),
+      Contains("expected accelerations within +-20 m/s^2, got 50 m/s^2") && Contains("t.csv:3"));
+  CHECK_THROWS_WITH(speed_trace_from_table(parse_csv("time_s,speed_mps\n0,0\n1,200\n", "t.csv")),
+                    Contains("expected speeds <= 150 m/s"));
+  for (const char* f :
+       {"ftp75", "hwfet", "jn1015", "nedc", "udds", "wltc3b", "jn1015_with_gears"}) {
+    INFO(f);
+    CHECK_NOTHROW(load_cycle(data + "/cycles/" + f + ".csv"));
+  }
 }

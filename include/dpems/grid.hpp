@@ -60,6 +60,11 @@ class Axis {
       detail::fail_input("Axis::uniform", "lo < hi",
                          std::string("lo = ") + detail::num(lo) + ", hi = " + detail::num(hi),
                          "swap the bounds");
+    if (!std::isfinite(hi - lo))
+      detail::fail_input(
+          "Axis::uniform", "a range hi - lo that is a finite double",
+          std::string("[") + detail::num(lo) + ", " + detail::num(hi) + "], whose width overflows",
+          "rescale the variable (e.g. other units)");
     std::vector<double> p(n);
     const double step = (hi - lo) / static_cast<double>(n - 1);
     for (std::size_t i = 0; i < n; ++i) p[i] = lo + step * static_cast<double>(i);
@@ -76,6 +81,10 @@ class Axis {
                          "pass the grid spacing, e.g. 0.001 for SOC");
     const double n_real = (hi - lo) / step;
     const double n_round = std::round(n_real);
+    if (!(n_round >= 0 && n_round < 1e12))
+      detail::fail_input("Axis::with_step", "lo <= hi and fewer than 1e12 steps",
+                         std::string("(hi - lo)/step = ") + detail::num(n_real),
+                         "check lo, hi and step");
     if (!(std::abs(n_real - n_round) <= 1e-9 * std::max(1.0, n_round)))
       detail::fail_input("Axis::with_step", "(hi - lo) to be a whole multiple of step",
                          std::string("(hi - lo)/step = ") + detail::num(n_real),
@@ -106,8 +115,9 @@ class Axis {
     if (n == 1) return {0, 0.0};
     if (uniform_) {
       const double t = (x - points_[0]) * inv_step_;
-      double fl = std::floor(t);
-      fl = std::clamp(fl, 0.0, static_cast<double>(n - 2));
+      // NaN (from x = NaN) takes cell 0 with weight NaN: interpolation then gives NaN, never an
+      // out-of-range cast (std::clamp passes NaN through, and casting NaN is undefined)
+      const double fl = t >= 0 ? std::min(std::floor(t), static_cast<double>(n - 2)) : 0.0;
       const auto i = static_cast<std::size_t>(fl);
       return {i, t - fl};
     }
@@ -142,6 +152,24 @@ class Axis {
     }
     const std::size_t n = points_.size();
     if (n >= 2) {
+      // the range and every spacing must be normal doubles: a range that overflows (-1e308 to
+      // 1e308) or a spacing below 2.2e-308 (0 to 1e-310) has no finite 1/step for the lookup
+      const double range = points_[n - 1] - points_[0];
+      if (!std::isfinite(range))
+        detail::fail_input("Axis", "a range hi - lo that is a finite double",
+                           std::string("[") + detail::num(points_[0]) + ", " +
+                               detail::num(points_[n - 1]) + "], whose width overflows",
+                           "rescale the variable (e.g. other units)");
+      for (std::size_t i = 1; i < n; ++i)
+        if (!(points_[i] - points_[i - 1] >= std::numeric_limits<double>::min()))
+          detail::fail_input("Axis",
+                             std::string("breakpoints at least ") +
+                                 detail::num(std::numeric_limits<double>::min()) +
+                                 " apart (the smallest normal double)",
+                             std::string("a spacing of ") +
+                                 detail::num(points_[i] - points_[i - 1]) + " at index " +
+                                 detail::num(i),
+                             "rescale the variable (e.g. other units)");
       step_ = (points_[n - 1] - points_[0]) / static_cast<double>(n - 1);
       inv_step_ = 1.0 / step_;
       uniform_ = true;

@@ -256,6 +256,18 @@ struct BatteryElectricByTemp {
         detail::fail_input(path + ":" + std::to_string(t.line[i]),
                            "soc " + detail::num(socs[i % socs.size()]), detail::num(soc[i]),
                            "every temperature group needs the same SOC breakpoints");
+    // the cell chemistry must be physical: a resistance <= 0 would make heat negative and an
+    // "optimal" result meaningless, a voltage <= 0 would reverse the power flow
+    for (std::size_t i = 0; i < temp.size(); ++i) {
+      const std::string where = path + ":" + std::to_string(t.line[i]);
+      if (!(voc[i] > 0))
+        detail::fail_input(where, "a positive open-circuit voltage voc_V", detail::num(voc[i]),
+                           "cell voltages are in V and must be > 0");
+      if (!(rd[i] > 0) || !(rc[i] > 0))
+        detail::fail_input(where, "positive resistances r_dis_15Ah_ohm and r_chg_15Ah_ohm",
+                           detail::num(rd[i]) + " and " + detail::num(rc[i]),
+                           "resistances are in ohm and must be > 0");
+    }
     const double n = cells;
     std::vector<double> v(voc), a(rd), c(rc);
     for (auto& x : v) x *= n;

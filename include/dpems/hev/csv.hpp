@@ -2,12 +2,21 @@
 /// \file hev/csv.hpp
 /// A strict reader for the numeric CSV files of the domain layer: one header line, then rows of
 /// comma-separated finite numbers, all of the header's width. Errors name the file and line.
+/// A leading UTF-8 byte order mark is skipped; numbers are plain decimals (no hex floats, inf or
+/// nan); values below the smallest normal double are kept as the nearest double (subnormal or 0).
+/// Files are read only when they are regular files of at most `csv_max_bytes` (a FIFO, a device
+/// such as /dev/zero or a directory is rejected without blocking).
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
-#include <fstream>
-#include <sstream>
+#include <cstring>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -15,6 +24,10 @@
 #include "dpems/error.hpp"
 
 namespace dpems::hev {
+
+namespace csv_detail {
+inline std::string shown(std::string_view s);
+}
 
 /// A parsed numeric CSV table.
 struct CsvTable {
@@ -28,7 +41,8 @@ struct CsvTable {
     for (std::size_t i = 0; i < header.size(); ++i)
       if (header[i] == name) return i;
     std::string have;
-    for (const auto& h : header) have += (have.empty() ? "" : ", ") + h;
+    for (const auto& h : header) have += (have.empty() ? "" : ", ") + csv_detail::shown(h);
+    if (have.size() > 400) have = have.substr(0, 400) + " ...";
     detail::fail_input(source, std::string("a column named '") + std::string(name) + "'",
                        "columns " + have, "check the header line of the file");
   }
@@ -42,7 +56,55 @@ struct CsvTable {
   }
 };
 
+/// Largest file `read_csv` reads (64 MiB; the bundled files are a few kB).
+inline constexpr std::size_t csv_max_bytes = std::size_t{64} << 20;
+
 namespace csv_detail {
+/// A cell or name as shown in a message: at most 40 bytes, control and non-ASCII bytes as \xNN,
+/// with the full length when it was cut (a 10 MB cell is not echoed whole).
+inline std::string shown(std::string_view s) {
+  constexpr std::size_t keep = 40;
+  std::string o;
+  for (std::size_t i = 0; i < s.size() && i < keep; ++i) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    if (c < 0x20 || c >= 0x7f) {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\x%02X", static_cast<unsigned>(c));
+      o += b;
+    } else {
+      o += static_cast<char>(c);
+    }
+  }
+  if (s.size() > keep) o += "... (" + std::to_string(s.size()) + " bytes)";
+  return o;
+}
+/// True for a plain decimal number: [+-] digits [. digits] [e [+-] digits], at least one digit
+/// in the mantissa (strtod alone would also take hex floats, inf and nan).
+inline bool plain_decimal(std::string_view c) {
+  std::size_t i = 0, n = c.size(), digits = 0;
+  if (i < n && (c[i] == '+' || c[i] == '-')) ++i;
+  while (i < n && c[i] >= '0' && c[i] <= '9') ++i, ++digits;
+  if (i < n && c[i] == '.') {
+    ++i;
+    while (i < n && c[i] >= '0' && c[i] <= '9') ++i, ++digits;
+  }
+  if (digits == 0) return false;
+  if (i < n && (c[i] == 'e' || c[i] == 'E')) {
+    ++i;
+    if (i < n && (c[i] == '+' || c[i] == '-')) ++i;
+    std::size_t ed = 0;
+    while (i < n && c[i] >= '0' && c[i] <= '9') ++i, ++ed;
+    if (ed == 0) return false;
+  }
+  return i == n;
+}
+/// True for nan, inf or infinity in any case, with an optional sign.
+inline bool nan_or_inf(std::string_view c) {
+  if (!c.empty() && (c[0] == '+' || c[0] == '-')) c.remove_prefix(1);
+  std::string l(c);
+  for (auto& ch : l) ch = static_cast<char>(ch >= 'A' && ch <= 'Z' ? ch - 'A' + 'a' : ch);
+  return l == "nan" || l == "inf" || l == "infinity";
+}
 inline std::string trim(std::string_view s) {
   std::size_t a = 0, b = s.size();
   while (a < b && (s[a] == ' ' || s[a] == '\t' || s[a] == '\r')) ++a;
@@ -69,6 +131,8 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
   t.source = source;
   std::size_t pos = 0, lineno = 0;
   bool have_header = false;
+  // a UTF-8 byte order mark (as spreadsheet programs write) is not part of the first name
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") pos = 3;
   while (pos <= text.size()) {
     const std::size_t nl = text.find('\n', pos);
     const std::string_view raw =
@@ -85,6 +149,13 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
           detail::fail_input(source + ":" + std::to_string(lineno), "a header of column names",
                              "an empty name in column " + std::to_string(i + 1),
                              "the first non-empty line must name every column");
+      for (std::size_t i = 0; i < cells.size(); ++i)
+        for (std::size_t j = 0; j < i; ++j)
+          if (cells[i] == cells[j])
+            detail::fail_input(source + ":" + std::to_string(lineno), "distinct column names",
+                               "'" + csv_detail::shown(cells[i]) + "' in columns " +
+                                   std::to_string(j + 1) + " and " + std::to_string(i + 1),
+                               "rename or remove one of the two columns");
       have_header = true;
       continue;
     }
@@ -96,17 +167,25 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
     std::vector<double> row(cells.size());
     for (std::size_t i = 0; i < cells.size(); ++i) {
       const std::string& c = cells[i];
-      char* end = nullptr;
-      errno = 0;
-      const double v = c.empty() ? 0.0 : std::strtod(c.c_str(), &end);
-      if (c.empty() || end != c.c_str() + c.size())
+      if (csv_detail::nan_or_inf(c))
         detail::fail_input(source + ":" + std::to_string(lineno),
-                           "a number in column '" + t.header[i] + "'", "'" + c + "'",
+                           "a finite number in column '" + csv_detail::shown(t.header[i]) + "'",
+                           "'" + csv_detail::shown(c) + "'", "replace NaN/inf values");
+      if (!csv_detail::plain_decimal(c))
+        detail::fail_input(source + ":" + std::to_string(lineno),
+                           "a number in column '" + csv_detail::shown(t.header[i]) + "'",
+                           "'" + csv_detail::shown(c) + "'",
                            "use plain decimal numbers such as 12.5 or 1e-3");
-      if (!std::isfinite(v) || errno == ERANGE)
-        detail::fail_input(source + ":" + std::to_string(lineno),
-                           "a finite number in column '" + t.header[i] + "'", "'" + c + "'",
-                           "replace NaN/inf or out-of-range values");
+      errno = 0;
+      const double v = std::strtod(c.c_str(), nullptr);
+      // ERANGE also flags results below the smallest normal double, which are kept (subnormal
+      // or 0); only an overflow to +-HUGE_VAL is out of range
+      if (!std::isfinite(v) || (errno == ERANGE && std::abs(v) == HUGE_VAL))
+        detail::fail_input(
+            source + ":" + std::to_string(lineno),
+            "a finite number in column '" + csv_detail::shown(t.header[i]) + "'",
+            "'" + csv_detail::shown(c) + "' (beyond the double range, about 1.8e308)",
+            "replace out-of-range values");
       row[i] = v;
     }
     t.rows.push_back(std::move(row));
@@ -121,15 +200,70 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
   return t;
 }
 
-/// Reads and parses a CSV file.
-inline CsvTable read_csv(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    detail::fail_input(path, "a readable file", "one that cannot be opened",
+/// Reads a file's text for `read_csv`: a regular file of at most `max_bytes` bytes. A FIFO, a
+/// device (/dev/zero, a terminal), a socket or a directory is rejected without reading or
+/// blocking (the file is opened with O_NONBLOCK and its type checked before the first read).
+inline std::string read_text_file(const std::string& path, std::size_t max_bytes = csv_max_bytes) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0)
+    detail::fail_input(path, "a readable file",
+                       std::string("one that cannot be opened (") + std::strerror(errno) + ")",
                        "check the path (relative paths are taken from the working directory)");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_csv(ss.str(), path);
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0)
+    detail::fail_input(path, "a readable file",
+                       std::string("one whose type cannot be read (") + std::strerror(errno) + ")",
+                       "check the path");
+  if (!S_ISREG(st.st_mode)) {
+    const char* kind = S_ISDIR(st.st_mode)    ? "a directory"
+                       : S_ISFIFO(st.st_mode) ? "a FIFO (named pipe)"
+                       : S_ISCHR(st.st_mode)  ? "a character device"
+                       : S_ISBLK(st.st_mode)  ? "a block device"
+                       : S_ISSOCK(st.st_mode) ? "a socket"
+                                              : "not a regular file";
+    detail::fail_input(path, "a regular file", kind,
+                       "pass the path of a CSV file; pipes and devices are not read");
+  }
+  const auto limit_text = [&] {
+    return std::to_string(max_bytes) + " bytes (" + std::to_string(max_bytes >> 20) + " MiB)";
+  };
+  if (static_cast<std::size_t>(st.st_size) > max_bytes)
+    detail::fail_input(path, "a file of at most " + limit_text(),
+                       std::to_string(st.st_size) + " bytes",
+                       "pass the CSV file itself; dpems' data files are a few kB");
+  std::string text;
+  text.resize(static_cast<std::size_t>(st.st_size));
+  std::size_t have = 0;
+  for (;;) {
+    if (have == text.size()) {
+      if (have > max_bytes)
+        detail::fail_input(path, "a file of at most " + limit_text(),
+                           "a file that grew beyond it while being read", "");
+      text.resize(std::min(max_bytes + 1, have + 65536));
+    }
+    const ssize_t n = ::read(fd, text.data() + have, text.size() - have);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      detail::fail_input(path, "a readable file",
+                         std::string("a read error (") + std::strerror(errno) + ")", "");
+    }
+    if (n == 0) break;
+    have += static_cast<std::size_t>(n);
+  }
+  if (have > max_bytes)
+    detail::fail_input(path, "a file of at most " + limit_text(),
+                       "a file that grew beyond it while being read", "");
+  text.resize(have);
+  return text;
+}
+
+/// Reads and parses a CSV file (see `read_text_file` for what is read).
+inline CsvTable read_csv(const std::string& path, std::size_t max_bytes = csv_max_bytes) {
+  return parse_csv(read_text_file(path, max_bytes), path);
 }
 
 }  // namespace dpems::hev

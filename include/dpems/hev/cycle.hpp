@@ -20,6 +20,11 @@
 
 namespace dpems::hev {
 
+/// Plausibility limits of a road vehicle's cycle: beyond them a number is a unit or sign error
+/// (a 5.9e301 N m brake torque is not an optimum). Both loaders reject them.
+inline constexpr double cycle_max_speed_mps = 150.0;  ///< 540 km/h
+inline constexpr double cycle_max_accel_mps2 = 20.0;  ///< about 2 g
+
 /// One stage of a drive cycle (the exogenous input of the HEV models).
 struct CycleStage {
   double speed_mps = 0.0;   ///< mean vehicle speed over the stage
@@ -92,6 +97,10 @@ inline DriveCycle from_speed_trace(const std::vector<double>& time_s,
     if (speed_mps[i] < 0)
       detail::fail_input(name, "speeds >= 0", detail::num(speed_mps[i]) + " m/s" + at(i),
                          "dpems drives forward only; check the sign and the unit (m/s)");
+    if (speed_mps[i] > cycle_max_speed_mps)
+      detail::fail_input(name, "speeds <= " + detail::num(cycle_max_speed_mps) + " m/s",
+                         detail::num(speed_mps[i]) + " m/s" + at(i),
+                         "check the unit: speeds are in m/s (km/h / 3.6)");
     if (i > 0) {
       const double d = time_s[i] - time_s[i - 1];
       if (!(d > 0))
@@ -103,6 +112,15 @@ inline DriveCycle from_speed_trace(const std::vector<double>& time_s,
                            "a step of " + detail::num(d) + " s" + at(i),
                            "resample the trace to a constant step");
     }
+  }
+  for (std::size_t i = 1; i < time_s.size(); ++i) {
+    const double a = (speed_mps[i] - speed_mps[i - 1]) / dt;
+    if (!(std::abs(a) <= cycle_max_accel_mps2))
+      detail::fail_input(name,
+                         "accelerations within +-" + detail::num(cycle_max_accel_mps2) + " m/s^2",
+                         detail::num(a) + " m/s^2 (speed " + detail::num(speed_mps[i - 1]) +
+                             " then " + detail::num(speed_mps[i]) + " m/s)" + at(i),
+                         "check the units (m/s, s) and the time step");
   }
   DriveCycle c;
   c.name = name;
@@ -144,6 +162,13 @@ inline DriveCycle stage_table_from_table(const CsvTable& t, double dt_s = 1.0) {
                          detail::num(r[cs]), "sort the rows by stage and fill gaps");
     if (r[cv] < 0)
       detail::fail_input(where, "a speed >= 0", detail::num(r[cv]), "check the sign and unit");
+    if (r[cv] > cycle_max_speed_mps)
+      detail::fail_input(where, "a speed <= " + detail::num(cycle_max_speed_mps) + " m/s",
+                         detail::num(r[cv]), "check the unit: speeds are in m/s (km/h / 3.6)");
+    if (!(std::abs(r[ca]) <= cycle_max_accel_mps2))
+      detail::fail_input(where,
+                         "an acceleration within +-" + detail::num(cycle_max_accel_mps2) + " m/s^2",
+                         detail::num(r[ca]), "check the unit (m/s^2) and the sign");
     if (!(r[cg] >= 0 && r[cg] <= 99) || r[cg] != std::floor(r[cg]))
       detail::fail_input(where, "a whole gear number in 0..99", detail::num(r[cg]),
                          "gears are 1-based integers, 0 = clutch open");

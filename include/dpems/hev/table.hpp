@@ -13,6 +13,20 @@
 
 namespace dpems::hev {
 
+namespace table_detail {
+/// Axis::breakpoints with `where` (the file and column) in its message instead of "Axis".
+inline Axis named_axis(std::vector<double> x, const std::string& where) {
+  try {
+    return Axis::breakpoints(std::move(x));
+  } catch (const InvalidInput& e) {
+    std::string m = e.what();
+    const std::string prefix = "dpems: Axis: ";
+    if (m.rfind(prefix, 0) == 0) m = m.substr(prefix.size());
+    throw InvalidInput("dpems: " + where + ": " + m);
+  }
+}
+}  // namespace table_detail
+
 /// y(x) by linear interpolation over strictly increasing breakpoints. Uniform breakpoints use
 /// an O(1) lookup.
 class Table1D {
@@ -47,14 +61,11 @@ class Table1D {
 
  private:
   static Axis make_axis(std::vector<double> x, const std::string& name) {
+    using table_detail::named_axis;
     if (x.size() < 2)
       detail::fail_input(name, "at least 2 breakpoints", std::to_string(x.size()),
                          "a table needs two points to interpolate");
-    try {
-      return Axis::breakpoints(std::move(x));
-    } catch (const InvalidInput& e) {
-      throw InvalidInput(name + ": " + e.what());
-    }
+    return named_axis(std::move(x), name + " breakpoints");
   }
   Axis axis_;
   std::vector<double> y_;
@@ -66,7 +77,9 @@ class Table2D {
   Table2D() = default;
   Table2D(std::vector<double> x, std::vector<double> y, std::vector<double> z,
           const std::string& name = "map")
-      : x_(Axis::breakpoints(std::move(x))), y_(Axis::breakpoints(std::move(y))), z_(std::move(z)) {
+      : x_(make_axis(std::move(x), name, "first")),
+        y_(make_axis(std::move(y), name, "second")),
+        z_(std::move(z)) {
     if (x_.size() < 2 || y_.size() < 2)
       detail::fail_input(name, "at least 2 breakpoints on each axis",
                          std::to_string(x_.size()) + " x " + std::to_string(y_.size()),
@@ -102,6 +115,9 @@ class Table2D {
   const Axis& y_axis() const noexcept { return y_; }
 
  private:
+  static Axis make_axis(std::vector<double> v, const std::string& name, const char* which) {
+    return table_detail::named_axis(std::move(v), name + " " + which + "-axis breakpoints");
+  }
   Axis x_, y_;
   std::vector<double> z_;
 };
