@@ -1,191 +1,90 @@
 // phev_study: the paper's three studies on the reference parallel HEV (docs/paper-reproduction.md).
 // With no arguments: studies A, B and C (and C with a temperature-dependent pack) on the bundled
 // JN-1015 cycle with gears, a table beside the paper's figures, and results in results/.
+//
+// Phases of a run: arguments; output folder (locked, files claimed); inputs and every study's
+// settings checked; studies solved (backward, forward); results written into a staging folder;
+// plots drawn there by gnuplot (a child process with an argument vector, never a shell); the
+// result set swapped in. SIGINT, SIGTERM and SIGHUP end the run in any phase with exit status
+// 128 + signal and the earlier result set whole (docs/errors.md).
 
+#include <spawn.h>
+#include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include <dpems/dpems.hpp>
+
+#include "args.hpp"
+#include "output.hpp"
 #include "studies.hpp"
 
-#include "output.hpp"
+extern char** environ;
 
 namespace {
 
-std::atomic<bool> g_interrupted{false};
-extern "C" void on_sigint(int) { g_interrupted.store(true); }
+using phev::Args;
 
-struct Args {
-  std::string study = "all";
-  std::string cycle;
-  std::string data_dir = DPEMS_DATA_DIR;
-  std::string out = "results";
-  std::string battery = "both";
-  bool json = false, plots = true, force = false, quiet = false;
-  dpems::hev::StudySettings st;
+// ---- signals -----------------------------------------------------------------------------------
+std::atomic<bool> g_cancel{false};        // Options::cancel of the backward passes
+volatile std::sig_atomic_t g_signal = 0;  // the first signal received
+extern "C" void on_signal(int sig) {
+  if (g_signal == 0) g_signal = sig;
+  g_cancel.store(true);
+}
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;  // no SA_RESTART: a wait for gnuplot wakes up
+  for (int s : {SIGINT, SIGTERM, SIGHUP}) sigaction(s, &sa, nullptr);
+}
+const char* signal_name(int s) {
+  return s == SIGINT ? "SIGINT" : s == SIGTERM ? "SIGTERM" : s == SIGHUP ? "SIGHUP" : "a signal";
+}
+
+/// Thrown when a signal arrived; main() exits with 128 + the signal.
+struct Interrupted {
+  std::string phase;
 };
-
-const char* usage =
-    "usage: phev_study [options]\n"
-    "Runs the studies of the reference parallel HEV (Mousaei, 'Improving Energy Management of\n"
-    "Hybrid Electric Vehicles by Considering Battery Electric-Thermal Model'):\n"
-    "  A  DP with state SOC            B  battery temperature along A's optimum\n"
-    "  C  DP with states SOC and battery temperature\n"
-    "\n"
-    "options (defaults reproduce the reference):\n"
-    "  --study A|B|C|all        which studies (B needs A and runs it; default all)\n"
-    "  --cycle FILE             drive cycle: per-stage table with gears, or a time_s,speed_mps\n"
-    "                           trace (gears from the speed-based shift rule unless\n"
-    "                           --gear-control); default data/cycles/jn1015_with_gears.csv\n"
-    "  --soc-points N           SOC grid points over [0.4, 0.7] (61)\n"
-    "  --temp-points N          temperature grid points over [10, 30] C (41)\n"
-    "  --control-points N       torque-split points over [-1, 1] (21)\n"
-    "  --soc0 X                 initial SOC (0.55)\n"
-    "  --temp0 X                initial battery temperature in C (20)\n"
-    "  --soc-final LO,HI        final SOC target (0.55,0.56)\n"
-    "  --temp-final LO,HI       final temperature target in C (15,25)\n"
-    "  --final-state auto|level-set|boundary-line|penalty\n"
-    "                           final-state method; auto: boundary line for A (one state),\n"
-    "                           level set for C (two states; boundary-line is for one state)\n"
-    "  --infeasible-cost X      penalty of infeasible arcs, DPM's MyInf (1e10)\n"
-    "  --forward auto|policy|value       forward simulation (auto: value if it fits)\n"
-    "  --threads N              threads of the backward pass (0 = all cores)\n"
-    "  --gear-control           let the DP pick the gear (a second, discrete control)\n"
-    "  --battery reference|temp-dependent|both   pack electrics of study C (both)\n"
-    "  --data-dir DIR           folder with cycles/ and parallel_hev/ (the repository's data/)\n"
-    "  --out DIR                output folder (results)\n"
-    "  --force                  overwrite files in --out that phev_study did not create\n"
-    "  --no-plots               do not run gnuplot\n"
-    "  --json                   print summary.json to stdout\n"
-    "  --quiet                  no table, no progress\n"
-    "  --help                   this text\n"
-    "\n"
-    "outputs in --out: study_<X>.csv trajectories, summary.json, plots (PNG and SVG) when\n"
-    "gnuplot is installed.\n";
-
-[[noreturn]] void bad_arg(const std::string& opt, const std::string& expected,
-                          const std::string& got) {
-  throw dpems::InvalidInput("phev_study: " + opt + ": expected " + expected + ", got '" + got +
-                            "'. Hint: see phev_study --help");
+std::string g_phase = "setup";
+void phase(const std::string& name);
+void check_signal() {
+  if (g_signal) throw Interrupted{g_phase};
 }
 
-double to_double(const std::string& opt, const std::string& s) {
-  char* end = nullptr;
-  const double v = std::strtod(s.c_str(), &end);
-  if (s.empty() || *end != '\0' || !std::isfinite(v)) bad_arg(opt, "a number", s);
-  return v;
-}
-std::size_t to_count(const std::string& opt, const std::string& s, std::size_t min) {
-  char* end = nullptr;
-  const long long v = std::strtoll(s.c_str(), &end, 10);
-  if (s.empty() || *end != '\0' || v < static_cast<long long>(min))
-    bad_arg(opt, "a whole number >= " + std::to_string(min), s);
-  return static_cast<std::size_t>(v);
-}
-std::pair<double, double> to_range(const std::string& opt, const std::string& s) {
-  const auto comma = s.find(',');
-  if (comma == std::string::npos) bad_arg(opt, "LO,HI", s);
-  const double lo = to_double(opt, s.substr(0, comma)), hi = to_double(opt, s.substr(comma + 1));
-  if (lo > hi) bad_arg(opt, "LO <= HI", s);
-  return {lo, hi};
+/// Test hook of the fault-injection suite (tests/phev_study_faults.sh):
+/// PHEV_STUDY_TEST_SIGNAL=<phase>:<INT|TERM|HUP> makes the program send itself that signal when
+/// the phase begins, so that a signal in a phase of a few milliseconds is tested
+/// deterministically. Phases: backward, forward, writing, plotting, commit.
+void phase(const std::string& name) {
+  g_phase = name;
+  const char* hook = std::getenv("PHEV_STUDY_TEST_SIGNAL");
+  if (!hook) return;
+  const std::string h = hook;
+  const auto colon = h.find(':');
+  if (h.substr(0, colon) != name) return;
+  const std::string sig = colon == std::string::npos ? "INT" : h.substr(colon + 1);
+  ::kill(::getpid(), sig == "TERM" ? SIGTERM : sig == "HUP" ? SIGHUP : SIGINT);
 }
 
-Args parse(int argc, char** argv) {
-  Args a;
-  a.st.options.threads = 0;
-  for (int i = 1; i < argc; ++i) {
-    const std::string o = argv[i];
-    auto val = [&]() -> std::string {
-      if (i + 1 >= argc) bad_arg(o, "a value after it", "nothing");
-      return argv[++i];
-    };
-    if (o == "--help" || o == "-h") {
-      std::cout << usage;
-      std::exit(0);
-    } else if (o == "--study") {
-      a.study = val();
-      if (a.study != "A" && a.study != "B" && a.study != "C" && a.study != "all")
-        bad_arg(o, "A, B, C or all", a.study);
-    } else if (o == "--cycle") {
-      a.cycle = val();
-    } else if (o == "--soc-points") {
-      a.st.soc_points = to_count(o, val(), 2);
-    } else if (o == "--temp-points") {
-      a.st.temp_points = to_count(o, val(), 2);
-    } else if (o == "--control-points") {
-      a.st.control_points = to_count(o, val(), 2);
-    } else if (o == "--soc0") {
-      a.st.soc0 = to_double(o, val());
-    } else if (o == "--temp0") {
-      a.st.temp0_C = to_double(o, val());
-    } else if (o == "--soc-final") {
-      std::tie(a.st.soc_final_lo, a.st.soc_final_hi) = to_range(o, val());
-    } else if (o == "--temp-final") {
-      std::tie(a.st.temp_final_lo_C, a.st.temp_final_hi_C) = to_range(o, val());
-    } else if (o == "--final-state") {
-      const std::string v = val();
-      a.st.accurate_final_state = v == "auto";
-      if (v == "level-set" || v == "level_set")
-        a.st.options.final_state = dpems::FinalStateMethod::level_set;
-      else if (v == "boundary-line" || v == "boundary_line")
-        a.st.options.final_state = dpems::FinalStateMethod::boundary_line;
-      else if (v == "penalty")
-        a.st.options.final_state = dpems::FinalStateMethod::penalty;
-      else if (v != "auto")
-        bad_arg(o, "auto, level-set, boundary-line or penalty", v);
-    } else if (o == "--infeasible-cost") {
-      a.st.options.infeasible_cost = to_double(o, val());
-    } else if (o == "--forward") {
-      const std::string v = val();
-      if (v == "auto")
-        a.st.options.forward = dpems::ForwardMode::automatic;
-      else if (v == "policy")
-        a.st.options.forward = dpems::ForwardMode::policy;
-      else if (v == "value")
-        a.st.options.forward = dpems::ForwardMode::value;
-      else
-        bad_arg(o, "auto, policy or value", v);
-    } else if (o == "--threads") {
-      a.st.options.threads = static_cast<unsigned>(to_count(o, val(), 0));
-    } else if (o == "--gear-control") {
-      a.st.gear_control = true;
-    } else if (o == "--battery") {
-      a.battery = val();
-      if (a.battery != "reference" && a.battery != "temp-dependent" && a.battery != "both")
-        bad_arg(o, "reference, temp-dependent or both", a.battery);
-    } else if (o == "--data-dir") {
-      a.data_dir = val();
-    } else if (o == "--out") {
-      a.out = val();
-    } else if (o == "--force") {
-      a.force = true;
-    } else if (o == "--no-plots") {
-      a.plots = false;
-    } else if (o == "--json") {
-      a.json = true;
-    } else if (o == "--quiet") {
-      a.quiet = true;
-    } else {
-      bad_arg("argument", "an option listed by --help", o);
-    }
-  }
-  if (a.cycle.empty()) a.cycle = a.data_dir + "/cycles/jn1015_with_gears.csv";
-  a.st.coupled_cell_csv = a.data_dir + "/parallel_hev/li_ion_cell_by_temperature.csv";
-  a.st.validate();
-  return a;
-}
-
+// ---- results as text ---------------------------------------------------------------------------
 std::string csv_of(const dpems::hev::StudyResult& r) {
   std::ostringstream o;
   for (std::size_t j = 0; j < r.columns.size(); ++j) o << (j ? "," : "") << r.columns[j].name;
@@ -199,56 +98,6 @@ std::string csv_of(const dpems::hev::StudyResult& r) {
   return o.str();
 }
 
-std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& a,
-                    const dpems::hev::DriveCycle& cyc) {
-  using phev::fmt;
-  using phev::quote;
-  std::ostringstream o;
-  o << "{\n  \"dpems_version\": " << quote(dpems::version) << ",\n";
-  o << "  \"cycle\": {\"file\": " << quote(a.cycle) << ", \"stages\": " << cyc.size()
-    << ", \"distance_m\": " << fmt(cyc.distance_m()) << ", \"dt_s\": " << fmt(cyc.dt_s) << "},\n";
-  o << "  \"settings\": {\"final_state\": "
-    << quote(a.st.accurate_final_state ? "auto" : dpems::to_string(a.st.options.final_state))
-    << ", \"forward\": " << quote(dpems::to_string(a.st.options.forward))
-    << ", \"infeasible_cost\": " << fmt(a.st.options.infeasible_cost)
-    << ", \"gear_control\": " << (a.st.gear_control ? "true" : "false")
-    << ", \"soc0\": " << fmt(a.st.soc0) << ", \"temp0_c\": " << fmt(a.st.temp0_C)
-    << ", \"soc_final\": [" << fmt(a.st.soc_final_lo) << ", " << fmt(a.st.soc_final_hi)
-    << "], \"temp_final_c\": [" << fmt(a.st.temp_final_lo_C) << ", " << fmt(a.st.temp_final_hi_C)
-    << "]},\n";
-  o << "  \"paper\": {\"A_fuel_l_per_100km\": 4.3, \"B_peak_temp_c\": 57.2, "
-       "\"C_fuel_l_per_100km\": 5.1, \"C_final_temp_c\": 25.45},\n";
-  o << "  \"studies\": [\n";
-  for (std::size_t i = 0; i < rs.size(); ++i) {
-    const auto& r = rs[i];
-    o << "    {\"study\": " << quote(r.study) << ", \"description\": " << quote(r.description)
-      << ", \"status\": " << quote(dpems::to_string(r.status))
-      << ", \"message\": " << quote(r.message) << ",\n     \"fuel_kg\": " << fmt(r.fuel_kg, "null")
-      << ", \"fuel_l_per_100km\": " << fmt(r.fuel_l_per_100km, "null")
-      << ", \"fuel_density_kg_per_l\": " << fmt(r.fuel_density_kg_per_l)
-      << ", \"final_soc\": " << fmt(r.final_soc, "null")
-      << ", \"peak_temp_c\": " << fmt(r.peak_temp_C, "null")
-      << ", \"final_temp_c\": " << fmt(r.final_temp_C, "null")
-      << ", \"min_temp_c\": " << fmt(r.min_temp_C, "null")
-      << ",\n     \"soc_points\": " << r.soc_points << ", \"temp_points\": " << r.temp_points
-      << ", \"control_points\": " << r.control_points << ", \"stages\": " << r.stages
-      << ", \"evaluations\": " << r.evaluations << ", \"wall_s\": " << fmt(r.wall_s)
-      << ", \"backward_s\": " << fmt(r.diagnostics.backward_s)
-      << ", \"forward\": " << quote(dpems::to_string(r.diagnostics.forward_mode))
-      << ", \"value_forward_stages\": " << r.diagnostics.value_forward_stages
-      << ", \"threads\": " << r.diagnostics.threads
-      << ", \"infeasible_share\": " << fmt(r.diagnostics.infeasible_share, "null")
-      << ", \"peak_bytes_estimate\": " << r.diagnostics.memory.total()
-      << ", \"kernel\": " << quote(r.diagnostics.kernel)
-      << ", \"window_blocks\": " << r.diagnostics.window_blocks
-      << ", \"gather_blocks\": " << r.diagnostics.gather_blocks
-      << ", \"consecutive_blocks\": " << r.diagnostics.consecutive_blocks << "}"
-      << (i + 1 < rs.size() ? "," : "") << "\n";
-  }
-  o << "  ]\n}\n";
-  return o.str();
-}
-
 std::string fixed(double v, int digits) {
   if (!std::isfinite(v)) return "-";
   char b[32];
@@ -256,22 +105,22 @@ std::string fixed(double v, int digits) {
   return b;
 }
 
-void print_table(const std::vector<dpems::hev::StudyResult>& rs) {
-  std::printf("\n%-10s %-9s %13s %7s %9s %8s %7s %8s %7s %7s %8s\n", "study", "status",
-              "fuel L/100km", "paper", "fuel kg", "SOC_N", "peak C", "paper", "final C", "paper",
-              "wall s");
+void print_table(std::FILE* f, const std::vector<dpems::hev::StudyResult>& rs) {
+  std::fprintf(f, "\n%-10s %-9s %13s %7s %9s %8s %7s %8s %7s %7s %8s\n", "study", "status",
+               "fuel L/100km", "paper", "fuel kg", "SOC_N", "peak C", "paper", "final C", "paper",
+               "wall s");
   for (const auto& r : rs) {
     const char* pf = r.study == "A" ? "4.3" : (r.study == "C" ? "5.1" : "");
     const char* pp = r.study == "B" ? "57.2" : "";
     const char* pn = r.study == "C" ? "25.45" : "";
-    std::printf("%-10s %-9s %13s %7s %9s %8s %7s %8s %7s %7s %8.2f\n", r.study.c_str(),
-                r.status == dpems::Status::optimal ? "ok" : dpems::to_string(r.status),
-                fixed(r.fuel_l_per_100km, 3).c_str(), pf, fixed(r.fuel_kg, 4).c_str(),
-                fixed(r.final_soc, 4).c_str(), fixed(r.peak_temp_C, 2).c_str(), pp,
-                fixed(r.final_temp_C, 2).c_str(), pn, r.wall_s);
+    std::fprintf(f, "%-10s %-9s %13s %7s %9s %8s %7s %8s %7s %7s %8.2f\n", r.study.c_str(),
+                 r.status == dpems::Status::optimal ? "ok" : dpems::to_string(r.status),
+                 fixed(r.fuel_l_per_100km, 3).c_str(), pf, fixed(r.fuel_kg, 4).c_str(),
+                 fixed(r.final_soc, 4).c_str(), fixed(r.peak_temp_C, 2).c_str(), pp,
+                 fixed(r.final_temp_C, 2).c_str(), pn, r.wall_s);
   }
-  std::printf("\nfuel density %.3f kg/L (assumed); paper figures from its Section V.\n",
-              rs.empty() ? 0.745 : rs[0].fuel_density_kg_per_l);
+  std::fprintf(f, "\nfuel density %.3f kg/L (assumed); paper figures from its Section V.\n",
+               rs.empty() ? 0.745 : rs[0].fuel_density_kg_per_l);
 }
 
 // gnuplot script for the paper's Figs. 5-10; writes <name>.png/.svg.part, renamed afterwards.
@@ -354,135 +203,338 @@ std::string plot_script(const std::vector<dpems::hev::StudyResult>& rs,
   return g.str();
 }
 
-void make_plots(phev::OutputDir& out, const std::vector<dpems::hev::StudyResult>& rs,
-                const dpems::hev::StudySettings& st, bool quiet) {
-  if (std::system("command -v gnuplot > /dev/null 2>&1") != 0) {
-    std::fprintf(stderr,
-                 "phev_study: gnuplot not found; no plots (the CSV and JSON results are "
-                 "complete). Install it with: apt-get install gnuplot-nox\n");
-    return;
+using json = nlohmann::ordered_json;
+json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+/// summary.json. Strings (paths) that are not UTF-8 are written with U+FFFD in place of the bad
+/// bytes (nlohmann's replace handler), so the file is always valid JSON.
+std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& a,
+                    const dpems::hev::DriveCycle& cyc) {
+  json j;
+  j["dpems_version"] = dpems::version;
+  j["cycle"] = {{"file", a.cycle},
+                {"stages", cyc.size()},
+                {"distance_m", num(cyc.distance_m())},
+                {"dt_s", num(cyc.dt_s)}};
+  j["settings"] = {
+      {"final_state",
+       a.st.accurate_final_state ? "auto" : dpems::to_string(a.st.options.final_state)},
+      {"forward", dpems::to_string(a.st.options.forward)},
+      {"infeasible_cost", num(a.st.options.infeasible_cost)},
+      {"gear_control", a.st.gear_control},
+      {"soc0", num(a.st.soc0)},
+      {"temp0_c", num(a.st.temp0_C)},
+      {"soc_final", {num(a.st.soc_final_lo), num(a.st.soc_final_hi)}},
+      {"temp_final_c", {num(a.st.temp_final_lo_C), num(a.st.temp_final_hi_C)}}};
+  j["paper"] = {{"A_fuel_l_per_100km", 4.3},
+                {"B_peak_temp_c", 57.2},
+                {"C_fuel_l_per_100km", 5.1},
+                {"C_final_temp_c", 25.45}};
+  json studies = json::array();
+  for (const auto& r : rs) {
+    const auto& d = r.diagnostics;
+    studies.push_back({{"study", r.study},
+                       {"description", r.description},
+                       {"status", dpems::to_string(r.status)},
+                       {"message", r.message},
+                       {"fuel_kg", num(r.fuel_kg)},
+                       {"fuel_l_per_100km", num(r.fuel_l_per_100km)},
+                       {"fuel_density_kg_per_l", num(r.fuel_density_kg_per_l)},
+                       {"final_soc", num(r.final_soc)},
+                       {"peak_temp_c", num(r.peak_temp_C)},
+                       {"final_temp_c", num(r.final_temp_C)},
+                       {"min_temp_c", num(r.min_temp_C)},
+                       {"soc_points", r.soc_points},
+                       {"temp_points", r.temp_points},
+                       {"control_points", r.control_points},
+                       {"stages", r.stages},
+                       {"evaluations", r.evaluations},
+                       {"wall_s", num(r.wall_s)},
+                       {"backward_s", num(d.backward_s)},
+                       {"forward", dpems::to_string(d.forward_mode)},
+                       {"value_forward_stages", d.value_forward_stages},
+                       {"threads", d.threads},
+                       {"infeasible_share", num(d.infeasible_share)},
+                       {"peak_bytes_estimate", d.memory.total()},
+                       {"kernel", d.kernel},
+                       {"window_blocks", d.window_blocks},
+                       {"gather_blocks", d.gather_blocks},
+                       {"consecutive_blocks", d.consecutive_blocks}});
   }
+  j["studies"] = studies;
+  return j.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
+}
+
+// ---- plots -------------------------------------------------------------------------------------
+
+/// Outcome of drawing the plots.
+enum class PlotOutcome { drawn, no_gnuplot, failed };
+
+/// Runs gnuplot on plots.gp in the staging folder: posix_spawnp with an argument vector (no
+/// shell, so no path can inject a command), stdin /dev/null, output to plots.log. Waits for it
+/// while watching for signals (a signal stops gnuplot and ends the run).
+PlotOutcome make_plots(phev::OutputDir& out, const std::vector<dpems::hev::StudyResult>& rs,
+                       const dpems::hev::StudySettings& st, bool quiet, std::string& problem) {
   const std::string script = plot_script(rs, st, "pngcairo size 1000,600 font ',10'", "png") +
                              plot_script(rs, st, "svg size 1000,600 dynamic font ',10'", "svg");
   out.write("plots.gp", script);
-  const std::string cmd = "cd '" + out.path().string() + "' && gnuplot plots.gp > plots.log 2>&1";
-  if (std::system(cmd.c_str()) != 0) {
-    std::fprintf(stderr, "phev_study: gnuplot failed; see %s/plots.log\n",
-                 out.path().string().c_str());
-    return;
+  const std::string stage = out.staging().string();
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addchdir_np(&fa, stage.c_str());
+  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 1, "plots.log", O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  sigset_t none, deflt;
+  sigemptyset(&none);
+  sigemptyset(&deflt);
+  for (int s : {SIGINT, SIGTERM, SIGHUP, SIGPIPE}) sigaddset(&deflt, s);
+  posix_spawnattr_setsigmask(&attr, &none);
+  posix_spawnattr_setsigdefault(&attr, &deflt);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
+  char arg0[] = "gnuplot", arg1[] = "plots.gp";
+  char* argv[] = {arg0, arg1, nullptr};
+  pid_t pid = -1;
+  const int rc = posix_spawnp(&pid, "gnuplot", &fa, &attr, argv, environ);
+  posix_spawn_file_actions_destroy(&fa);
+  posix_spawnattr_destroy(&attr);
+  if (rc == ENOENT) {
+    out.unstage("plots.log");
+    std::fprintf(stderr,
+                 "phev_study: warning: gnuplot not found; no plots (the CSV and JSON results are "
+                 "complete). Install it with: apt-get install gnuplot-nox\n");
+    return PlotOutcome::no_gnuplot;
+  }
+  if (rc != 0) {
+    out.unstage("plots.log");
+    problem = std::string("cannot start gnuplot: ") + std::strerror(rc) +
+              (rc == EAGAIN ? " (the process limit, ulimit -u, is reached)" : "");
+    return PlotOutcome::failed;
+  }
+  phase("plotting");
+  int status = 0;
+  for (;;) {
+    const pid_t w = ::waitpid(pid, &status, WNOHANG);
+    if (w == pid) break;
+    if (w < 0 && errno != EINTR) {
+      problem = std::string("cannot wait for gnuplot: ") + std::strerror(errno);
+      return PlotOutcome::failed;
+    }
+    if (g_signal) {
+      ::kill(pid, SIGTERM);
+      while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+      }
+      check_signal();
+    }
+    const timespec ts{0, 10'000'000};
+    ::nanosleep(&ts, nullptr);
+  }
+  check_signal();
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    problem = WIFEXITED(status)
+                  ? "gnuplot failed with exit status " + std::to_string(WEXITSTATUS(status))
+                  : "gnuplot was killed by signal " + std::to_string(WTERMSIG(status));
+    return PlotOutcome::failed;
   }
   for (const char* name : {"cycle", "soc", "split", "temperature"})
     for (const char* ext : {"png", "svg"}) {
       const std::string f = std::string(name) + "." + ext;
-      if (std::filesystem::exists(out.path() / (f + ".part"))) out.adopt_from(f + ".part", f);
+      if (out.staged(f + ".part")) out.adopt_staged(f + ".part", f);
     }
-  std::error_code ec;
-  std::filesystem::remove(out.path() / "plots.log", ec);
+  out.unstage("plots.log");
   if (!quiet)
     std::fprintf(stderr, "plots: cycle, soc, split, temperature (.png, .svg) in %s\n",
                  out.path().string().c_str());
+  return PlotOutcome::drawn;
+}
+
+std::vector<std::string> planned_files(const Args& a) {
+  std::vector<std::string> planned{"summary.json"};
+  if (a.want_a()) planned.push_back("study_A.csv");
+  if (a.want_b()) planned.push_back("study_B.csv");
+  if (a.want_c_reference()) planned.push_back("study_C.csv");
+  if (a.want_c_coupled()) planned.push_back("study_C-coupled.csv");
+  if (a.plots) {
+    planned.push_back("plots.gp");
+    for (const char* n : {"cycle", "soc", "split", "temperature"})
+      for (const char* e : {".png", ".svg"}) planned.push_back(std::string(n) + e);
+  }
+  return planned;
+}
+
+int run(int argc, char** argv) {
+  const Args a = phev::parse_args(std::vector<std::string>(argv + 1, argv + argc));
+  if (a.help) {
+    std::cout << phev::usage;
+    return 0;
+  }
+  phase("output folder");
+  phev::OutputDir out(a.out, a.force);  // locked from here to the end of the run
+  for (const auto& f : planned_files(a)) out.claim(f);
+
+  // Inputs and every study's settings, before the first solve.
+  phase("checking inputs");
+  const auto hev = dpems::hev::ParallelHev::load(a.data_dir);
+  dpems::hev::DriveCycle cyc = dpems::hev::load_cycle(a.cycle);
+  if (!cyc.has_gears && !a.st.gear_control) dpems::hev::ShiftRule{}.apply(cyc);
+  auto settings_c = [&](bool coupled) {
+    auto st = a.st;
+    st.coupled_battery = coupled;
+    return st;
+  };
+  if (a.want_a()) dpems::hev::check_study_a(hev, cyc, a.st);
+  if (a.want_c_reference()) dpems::hev::check_study_c(hev, cyc, settings_c(false));
+  if (a.want_c_coupled()) dpems::hev::check_study_c(hev, cyc, settings_c(true));
+  const double bound = dpems::hev::fuel_cost_bound_kg(hev, cyc);
+  if (a.st.options.infeasible_cost < bound)
+    std::fprintf(stderr,
+                 "phev_study: warning: --infeasible-cost %s is below the cycle's plausible fuel "
+                 "cost (up to %s kg: the engine's full-load fuel rate over %s s); infeasible arcs "
+                 "can then look cheaper than feasible ones and the targets unreachable. Hint: use "
+                 "a value far above it, e.g. the default 1e10\n",
+                 dpems::detail::num(a.st.options.infeasible_cost).c_str(),
+                 dpems::detail::num(bound).c_str(), dpems::detail::num(cyc.duration_s()).c_str());
+  check_signal();
+
+  std::string current;
+  auto t_solve = std::chrono::steady_clock::now();
+  // Progress on stderr for solves longer than a second: a line updated in place on a
+  // terminal (at most 4 times a second), one closing line otherwise. The callback also marks
+  // the phases (the forward simulation starts when the last backward stage is done).
+  const bool tty = ::isatty(2) != 0;
+  double last_shown = 0.0;
+  auto st = a.st;
+  st.options.cancel = &g_cancel;
+  st.options.progress = [&](std::size_t done, std::size_t total) {
+    if (done == 1) phase("backward");
+    if (done == total) phase("forward");
+    if (a.quiet) return;
+    const double el = dpems::detail::seconds_since(t_solve);
+    if (el < 1.0) return;
+    if (done == total) {
+      std::fprintf(stderr, "%s  study %s: backward pass %zu/%zu stages in %.1f s\n",
+                   tty ? "\r" : "", current.c_str(), done, total, el);
+    } else if (tty && el - last_shown >= 0.25) {
+      last_shown = el;
+      std::fprintf(stderr, "\r  study %s: backward pass %zu/%zu stages (%.0f%%, %.1f s)",
+                   current.c_str(), done, total, 100.0 * double(done) / double(total), el);
+    }
+  };
+  auto begin = [&](const std::string& s) {
+    current = s;
+    t_solve = std::chrono::steady_clock::now();
+    last_shown = 0.0;
+    g_phase = "study " + s;
+  };
+
+  std::vector<dpems::hev::StudyResult> rs;
+  if (a.want_a()) {
+    begin("A");
+    rs.push_back(dpems::hev::run_study_a(hev, cyc, st));
+    check_signal();
+  }
+  if (a.want_b()) {
+    rs.push_back(dpems::hev::run_study_b(hev, cyc, st, rs[0]));
+    check_signal();
+  }
+  for (const bool coupled : {false, true}) {
+    if (!(coupled ? a.want_c_coupled() : a.want_c_reference())) continue;
+    begin(coupled ? "C-coupled" : "C");
+    auto sc = st;
+    sc.coupled_battery = coupled;
+    rs.push_back(dpems::hev::run_study_c(hev, cyc, sc));
+    check_signal();
+  }
+
+  phase("writing");
+  for (const auto& r : rs)
+    if (!r.columns.empty()) {
+      out.write("study_" + r.study + ".csv", csv_of(r));
+      check_signal();
+    }
+  const std::string js = json_of(rs, a, cyc);
+  out.write("summary.json", js);
+  check_signal();
+  PlotOutcome plots = PlotOutcome::drawn;
+  std::string plot_problem;
+  if (a.plots) {
+    plots = make_plots(out, rs, a.st, a.quiet, plot_problem);
+    if (plots == PlotOutcome::failed && out.staged("plots.log")) {
+      if (out.can_replace("plots.log")) {
+        out.adopt_staged("plots.log", "plots.log");
+        plot_problem += "; see " + (out.path() / "plots.log").string();
+      } else {
+        plot_problem += " (its messages are not kept: " + (out.path() / "plots.log").string() +
+                        " is a file phev_study did not create)";
+      }
+    }
+    check_signal();
+  }
+  phase("commit");
+  if (!out.commit([] { return g_signal != 0; })) throw Interrupted{"commit"};
+
+  std::FILE* table = a.json ? stderr : stdout;  // with --json, stdout carries only the JSON
+  if (!a.quiet) {
+    std::fprintf(table, "dpems %s — reference parallel HEV on %s (%zu stages, %.1f m)\n",
+                 dpems::version, cyc.name.c_str(), cyc.size(), cyc.distance_m());
+    print_table(table, rs);
+    std::fprintf(table, "results in %s/ (study_*.csv, summary.json)\n",
+                 out.path().string().c_str());
+  }
+  if (a.json) std::cout << js << std::flush;
+  if (g_signal) {  // arrived while the set was being swapped in: the new set is whole
+    std::fprintf(stderr,
+                 "\nphev_study: interrupted by %s after the new results were in place in %s\n",
+                 signal_name(g_signal), out.path().string().c_str());
+    return 128 + g_signal;
+  }
+  if (plots == PlotOutcome::failed) {
+    std::fprintf(stderr,
+                 "phev_study: plotting failed: %s. The CSV and JSON results in %s are complete; "
+                 "hint: check the gnuplot installation (apt-get install gnuplot-nox), or pass "
+                 "--no-plots\n",
+                 plot_problem.c_str(), out.path().string().c_str());
+  }
+  for (const auto& r : rs)
+    if (r.status != dpems::Status::optimal) {
+      std::fprintf(stderr, "phev_study: study %s ended with status %s: %s\n", r.study.c_str(),
+                   dpems::to_string(r.status), r.message.c_str());
+      return 3;
+    }
+  return plots == PlotOutcome::failed ? 4 : 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  install_signal_handlers();
   try {
-    Args a = parse(argc, argv);
-    std::signal(SIGINT, on_sigint);
-    a.st.options.cancel = &g_interrupted;
-    phev::OutputDir out(a.out, a.force);
-
-    // Check every file this run will write before the first solve starts.
-    {
-      std::vector<std::string> planned{"summary.json"};
-      const bool all = a.study == "all";
-      if (all || a.study == "A" || a.study == "B") planned.push_back("study_A.csv");
-      if (all || a.study == "B") planned.push_back("study_B.csv");
-      if (all || a.study == "C") {
-        if (a.battery != "temp-dependent") planned.push_back("study_C.csv");
-        if (a.battery != "reference") planned.push_back("study_C-coupled.csv");
-      }
-      if (a.plots) {
-        planned.push_back("plots.gp");
-        for (const char* n : {"cycle", "soc", "split", "temperature"})
-          for (const char* e : {".png", ".svg"}) planned.push_back(std::string(n) + e);
-      }
-      for (const auto& f : planned) out.claim(f);
-    }
-
-    const auto hev = dpems::hev::ParallelHev::load(a.data_dir);
-    dpems::hev::DriveCycle cyc = dpems::hev::load_cycle(a.cycle);
-    if (!cyc.has_gears && !a.st.gear_control) dpems::hev::ShiftRule{}.apply(cyc);
-
-    std::string current;
-    auto t_solve = std::chrono::steady_clock::now();
-    // Progress on stderr for solves longer than a second: a line updated in place on a
-    // terminal (at most 4 times a second), one closing line otherwise.
-    const bool tty = ::isatty(2) != 0;
-    double last_shown = 0.0;
-    if (!a.quiet)
-      a.st.options.progress = [&](std::size_t done, std::size_t total) {
-        const double el = dpems::detail::seconds_since(t_solve);
-        if (el < 1.0) return;
-        if (done == total) {
-          std::fprintf(stderr, "%s  study %s: backward pass %zu/%zu stages in %.1f s\n",
-                       tty ? "\r" : "", current.c_str(), done, total, el);
-        } else if (tty && el - last_shown >= 0.25) {
-          last_shown = el;
-          std::fprintf(stderr, "\r  study %s: backward pass %zu/%zu stages (%.0f%%, %.1f s)",
-                       current.c_str(), done, total, 100.0 * double(done) / double(total), el);
-        }
-      };
-    auto begin = [&](const std::string& s) {
-      current = s;
-      t_solve = std::chrono::steady_clock::now();
-      last_shown = 0.0;
-    };
-
-    std::vector<dpems::hev::StudyResult> rs;
-    const bool wantA = a.study == "all" || a.study == "A" || a.study == "B";
-    if (wantA) {
-      begin("A");
-      rs.push_back(dpems::hev::run_study_a(hev, cyc, a.st));
-    }
-    if (a.study == "all" || a.study == "B")
-      rs.push_back(dpems::hev::run_study_b(hev, cyc, a.st, rs[0]));
-    if (a.study == "all" || a.study == "C") {
-      if (a.battery != "temp-dependent") {
-        begin("C");
-        auto st = a.st;
-        st.coupled_battery = false;
-        rs.push_back(dpems::hev::run_study_c(hev, cyc, st));
-      }
-      if (a.battery != "reference") {
-        begin("C-coupled");
-        auto st = a.st;
-        st.coupled_battery = true;
-        rs.push_back(dpems::hev::run_study_c(hev, cyc, st));
-      }
-    }
-    for (const auto& r : rs)
-      if (!r.columns.empty()) out.write("study_" + r.study + ".csv", csv_of(r));
-    const std::string js = json_of(rs, a, cyc);
-    out.write("summary.json", js);
-    if (!a.quiet) {
-      std::printf("dpems %s — reference parallel HEV on %s (%zu stages, %.1f m)\n", dpems::version,
-                  cyc.name.c_str(), cyc.size(), cyc.distance_m());
-      print_table(rs);
-      std::printf("results in %s/ (study_*.csv, summary.json)\n", out.path().string().c_str());
-    }
-    if (a.plots) make_plots(out, rs, a.st, a.quiet);
-    if (a.json) std::cout << js;
-    for (const auto& r : rs)
-      if (r.status != dpems::Status::optimal) {
-        std::fprintf(stderr, "phev_study: study %s ended with status %s: %s\n", r.study.c_str(),
-                     dpems::to_string(r.status), r.message.c_str());
-        return 3;
-      }
-    return 0;
+    return run(argc, argv);
+  } catch (const Interrupted& i) {
+    std::fprintf(stderr,
+                 "\nphev_study: interrupted by %s during %s; no partial results were written "
+                 "(the earlier results, if any, are unchanged)\n",
+                 signal_name(g_signal), i.phase.c_str());
+    return 128 + (g_signal ? g_signal : SIGINT);
   } catch (const dpems::Cancelled&) {
-    std::fprintf(stderr, "\nphev_study: interrupted; no partial results were written\n");
-    return 130;
+    std::fprintf(stderr,
+                 "\nphev_study: interrupted by %s during the backward pass; no partial results "
+                 "were written (the earlier results, if any, are unchanged)\n",
+                 signal_name(g_signal));
+    return 128 + (g_signal ? g_signal : SIGINT);
+  } catch (const std::system_error& e) {
+    std::fprintf(stderr,
+                 "phev_study: expected the system resources to run (threads, processes), got: "
+                 "%s. Hint: raise the process limit (ulimit -u), or pass --threads 1\n",
+                 e.what());
+    return 2;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr,
+                 "phev_study: expected enough memory, got an allocation failure. Hint: use fewer "
+                 "grid points (--soc-points, --temp-points, --control-points)\n");
+    return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 2;

@@ -1,17 +1,34 @@
 #pragma once
-// Output folder of phev_study: atomic writes (temporary file + rename), and a manifest of the
-// files this program created so that it never overwrites a file it did not create.
+// Output folder of phev_study (docs/errors.md, "what phev_study guarantees about your files"):
+//  - an advisory lock (flock on the folder itself) so that only one run writes into it; a second
+//    run is refused at start, before any solve;
+//  - a manifest (.phev_study-manifest) of the files of the current result set, the only files
+//    phev_study ever replaces or removes (besides its own staging folders);
+//  - every file of a new result set is written into a staging folder inside the output folder
+//    (.phev_study-staging-XXXXXX, same file system), and the set is swapped in by renames with
+//    SIGINT/SIGTERM/SIGHUP blocked: the old set is moved aside, the new one moved in, and on any
+//    failure the old one is moved back. A failed or interrupted run removes its staging folder
+//    and leaves the earlier set whole; a staging folder left by a killed run (SIGKILL) is
+//    recovered and removed by the next run.
 
+#include <dirent.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <stdio.h>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <set>
-#include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace phev {
 
@@ -21,112 +38,400 @@ class OutputError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+namespace output_detail {
+inline std::string err(int e) { return std::strerror(e); }
+
+/// Names in a folder (without . and ..), or the errno of opendir.
+inline int list(int dirfd, std::vector<std::string>& names) {
+  const int fd = ::openat(dirfd, ".", O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) return errno;
+  DIR* d = ::fdopendir(fd);
+  if (!d) {
+    const int e = errno;
+    ::close(fd);
+    return e;
+  }
+  while (const dirent* e = ::readdir(d)) {
+    const std::string n = e->d_name;
+    if (n != "." && n != "..") names.push_back(n);
+  }
+  ::closedir(d);
+  return 0;
+}
+
+/// renameat without replacing an existing target (renameat2 RENAME_NOREPLACE where the file
+/// system has it; otherwise a check, then renameat).
+inline int rename_noreplace(int from_dir, const std::string& from, int to_dir,
+                            const std::string& to) {
+#ifdef RENAME_NOREPLACE
+  if (::renameat2(from_dir, from.c_str(), to_dir, to.c_str(), RENAME_NOREPLACE) == 0) return 0;
+  if (errno != EINVAL && errno != ENOSYS) return errno;
+#endif
+  struct stat st {};
+  if (::fstatat(to_dir, to.c_str(), &st, AT_SYMLINK_NOFOLLOW) == 0) return EEXIST;
+  return ::renameat(from_dir, from.c_str(), to_dir, to.c_str()) == 0 ? 0 : errno;
+}
+
+/// Blocks SIGINT, SIGTERM and SIGHUP for its lifetime (a signal then waits until the end).
+class BlockSignals {
+ public:
+  BlockSignals() {
+    sigset_t s;
+    sigemptyset(&s);
+    sigaddset(&s, SIGINT);
+    sigaddset(&s, SIGTERM);
+    sigaddset(&s, SIGHUP);
+    sigprocmask(SIG_BLOCK, &s, &old_);
+  }
+  ~BlockSignals() { sigprocmask(SIG_SETMASK, &old_, nullptr); }
+  BlockSignals(const BlockSignals&) = delete;
+  BlockSignals& operator=(const BlockSignals&) = delete;
+
+ private:
+  sigset_t old_{};
+};
+}  // namespace output_detail
+
 class OutputDir {
  public:
   static constexpr const char* manifest_name = ".phev_study-manifest";
+  static constexpr const char* staging_prefix = ".phev_study-staging-";
 
+  /// Creates the folder if needed, locks it, reads the manifest, recovers staging folders of
+  /// killed runs and creates this run's staging folder. Throws OutputError.
   OutputDir(std::filesystem::path dir, bool force) : dir_(std::move(dir)), force_(force) {
+    using output_detail::err;
     std::error_code ec;
     std::filesystem::create_directories(dir_, ec);
-    if (ec || !std::filesystem::is_directory(dir_))
+    dirfd_ = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (dirfd_ < 0) {
+      const int e = errno;
       throw OutputError("phev_study: output folder " + dir_.string() +
                         ": expected a folder that can be created, got: " +
-                        (ec ? ec.message() : std::string("not a folder")) +
-                        ". Hint: choose another --out");
-    std::ifstream in(dir_ / manifest_name);
-    for (std::string line; std::getline(in, line);)
-      if (!line.empty()) owned_.insert(line);
-    // Probe writability now, before any solve runs.
-    write_raw(".phev_study-probe", "");
-    std::filesystem::remove(dir_ / ".phev_study-probe", ec);
+                        (ec ? ec.message() : err(e)) + ". Hint: choose another --out");
+    }
+    if (::flock(dirfd_, LOCK_EX | LOCK_NB) != 0) {
+      const int e = errno;
+      ::close(dirfd_);
+      dirfd_ = -1;
+      if (e == EWOULDBLOCK)
+        throw OutputError("phev_study: output folder " + dir_.string() +
+                          ": expected a folder no other run is writing to, got one in use by "
+                          "another phev_study run (it holds the folder's lock). Hint: wait for "
+                          "that run to finish, or choose another --out");
+      throw OutputError("phev_study: output folder " + dir_.string() +
+                        ": expected a folder that can be locked, got: " + err(e) +
+                        ". Hint: choose another --out (on a local file system)");
+    }
+    try {
+      read_manifest();
+      recover_stale_staging();
+      make_staging();
+    } catch (...) {
+      close_dir();
+      throw;
+    }
   }
+  ~OutputDir() {
+    if (stagefd_ >= 0) discard_staging();
+    close_dir();
+  }
+  OutputDir(const OutputDir&) = delete;
+  OutputDir& operator=(const OutputDir&) = delete;
 
   const std::filesystem::path& path() const { return dir_; }
+  /// This run's staging folder (child programs run in it).
+  std::filesystem::path staging() const { return dir_ / staging_name_; }
+  /// Names of the previous result set (from the manifest).
+  const std::set<std::string>& previous_set() const { return owned_; }
 
-  /// Checks that `name` may be (over)written: it does not exist, or this program created it.
-  void claim(const std::string& name) {
-    const auto p = dir_ / name;
-    if (std::filesystem::exists(p) && !owned_.count(name) && !force_)
-      throw OutputError("phev_study: " + p.string() +
-                        ": expected a file that phev_study created in an earlier run, got a file "
-                        "it did not create. Hint: pass --force to overwrite it, or choose "
-                        "another --out");
+  /// True when `name` may be (over)written: it does not exist, or this program created it, or
+  /// --force; never when it is a folder.
+  bool can_replace(const std::string& name, std::string* why = nullptr) const {
+    struct stat st {};
+    if (::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0) return true;
+    if (S_ISDIR(st.st_mode)) {
+      if (why) *why = "a folder";
+      return false;
+    }
+    if (!owned_.count(name) && !force_) {
+      if (why) *why = "a file it did not create";
+      return false;
+    }
+    return true;
   }
 
-  /// Writes `content` to `name` atomically and records it in the manifest.
+  /// Checks, before any solve, that `name` may be (over)written; throws OutputError if not.
+  void claim(const std::string& name) const {
+    std::string why;
+    if (can_replace(name, &why)) return;
+    const std::string p = (dir_ / name).string();
+    if (why == "a folder")
+      throw OutputError("phev_study: " + p +
+                        ": expected a file that phev_study can replace, got a folder. Hint: "
+                        "move it away, or choose another --out");
+    throw OutputError("phev_study: " + p +
+                      ": expected a file that phev_study created in an earlier run, got a file "
+                      "it did not create. Hint: pass --force to overwrite it, or choose "
+                      "another --out");
+  }
+
+  /// Writes `content` to `name` in the staging folder and adds it to the new result set.
   void write(const std::string& name, const std::string& content) {
     claim(name);
-    write_raw(name, content);
-    adopt(name);
+    write_staged(name, content);
+    set_.insert(name);
   }
 
-  /// Moves a finished file `tmp` (inside the folder) onto `name` atomically.
-  void adopt_from(const std::string& tmp, const std::string& name) {
+  /// Adds a file a child program wrote into the staging folder (renamed from `tmp` there).
+  void adopt_staged(const std::string& tmp, const std::string& name) {
     claim(name);
-    std::error_code ec;
-    std::filesystem::rename(dir_ / tmp, dir_ / name, ec);
-    if (ec)
-      throw OutputError("phev_study: cannot move " + tmp + " to " + name + ": " + ec.message());
-    adopt(name);
+    if (tmp != name && ::renameat(stagefd_, tmp.c_str(), stagefd_, name.c_str()) != 0)
+      throw OutputError("phev_study: cannot rename " + (staging() / tmp).string() + " to " + name +
+                        ": " + output_detail::err(errno));
+    set_.insert(name);
+  }
+  /// True when the staging folder holds `name` (a regular file).
+  bool staged(const std::string& name) const {
+    struct stat st {};
+    return ::fstatat(stagefd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) == 0 && S_ISREG(st.st_mode);
+  }
+  /// Removes a staged file that is not part of the result set.
+  void unstage(const std::string& name) { ::unlinkat(stagefd_, name.c_str(), 0); }
+
+  /// Swaps the new result set in for the previous one, with SIGINT/SIGTERM/SIGHUP blocked.
+  /// `cancelled` is checked once more with the signals blocked: if set, nothing is swapped and
+  /// false is returned. Throws OutputError (the previous set restored) when a rename fails.
+  template <class Cancelled>
+  bool commit(const Cancelled& cancelled) {
+    using output_detail::err;
+    write_staged(manifest_name, manifest_text());
+    const output_detail::BlockSignals block;
+    if (cancelled()) return false;
+    if (::mkdirat(stagefd_, ".old", 0700) != 0)
+      throw OutputError("phev_study: cannot create " + (staging() / ".old").string() + ": " +
+                        err(errno) + ". Hint: check free space; the earlier results are unchanged");
+    // files to move aside: the previous set, and files --force lets this set overwrite
+    std::vector<std::string> aside;
+    for (const auto& n : owned_) aside.push_back(n);
+    for (const auto& n : set_)
+      if (!owned_.count(n)) aside.push_back(n);
+    std::vector<std::string> moved_aside, moved_in;
+    auto fail = [&](const std::string& what, int e) {
+      for (auto it = moved_in.rbegin(); it != moved_in.rend(); ++it)
+        ::renameat(dirfd_, it->c_str(), stagefd_, it->c_str());
+      bool restored = true;
+      for (auto it = moved_aside.rbegin(); it != moved_aside.rend(); ++it)
+        restored =
+            ::renameat(stagefd_, (".old/" + *it).c_str(), dirfd_, it->c_str()) == 0 && restored;
+      keep_old_ = !restored;
+      throw OutputError("phev_study: " + what + ": " + err(e) + ". Hint: " +
+                        (restored
+                             ? "the earlier results in " + dir_.string() + " are unchanged"
+                             : "the earlier results are kept in " + (staging() / ".old").string()));
+    };
+    for (const auto& n : aside) {
+      struct stat st {};
+      if (::fstatat(dirfd_, n.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0) continue;  // gone
+      if (S_ISDIR(st.st_mode)) {
+        if (set_.count(n))
+          fail("cannot replace " + (dir_ / n).string() + " (a folder appeared there)", EISDIR);
+        continue;  // never remove a folder
+      }
+      if (::renameat(dirfd_, n.c_str(), stagefd_, (".old/" + n).c_str()) != 0)
+        fail("cannot move " + (dir_ / n).string() + " aside", errno);
+      moved_aside.push_back(n);
+    }
+    for (const auto& n : set_) {
+      const int e = output_detail::rename_noreplace(stagefd_, n, dirfd_, n);
+      if (e) fail("cannot move " + n + " into " + dir_.string(), e);
+      moved_in.push_back(n);
+    }
+    // the manifest last: until here the previous manifest describes the folder
+    if (::renameat(stagefd_, manifest_name, dirfd_, manifest_name) != 0)
+      fail("cannot replace " + (dir_ / manifest_name).string(), errno);
+    owned_ = set_;
+    discard_staging();
+    return true;
   }
 
  private:
-  void adopt(const std::string& name) {
-    if (owned_.insert(name).second) {
-      std::string m;
-      for (const auto& n : owned_) m += n + "\n";
-      write_raw(manifest_name, m);
+  void close_dir() {
+    if (dirfd_ >= 0) ::close(dirfd_);  // releases the lock
+    dirfd_ = -1;
+  }
+
+  std::string manifest_text() const {
+    std::string m;
+    for (const auto& n : set_) m += n + "\n";
+    return m;
+  }
+
+  void read_manifest() {
+    using output_detail::err;
+    const std::string p = (dir_ / manifest_name).string();
+    struct stat st {};
+    if (::fstatat(dirfd_, manifest_name, &st, AT_SYMLINK_NOFOLLOW) != 0) {
+      if (errno == ENOENT) return;  // a new folder
+      throw OutputError("phev_study: " + p + ": expected a readable manifest, got: " + err(errno) +
+                        ". Hint: check the folder's permissions, or choose another --out");
+    }
+    if (!S_ISREG(st.st_mode))
+      throw OutputError("phev_study: " + p +
+                        ": expected the manifest of phev_study (a regular file), got " +
+                        (S_ISDIR(st.st_mode) ? "a folder" : "another kind of file") +
+                        ". Hint: move it away, or choose another --out");
+    if (st.st_size > (1 << 20))
+      throw OutputError("phev_study: " + p + ": expected a manifest of at most 1 MiB, got " +
+                        std::to_string(st.st_size) +
+                        " bytes. Hint: move it away, or choose another --out");
+    const int fd = ::openat(dirfd_, manifest_name, O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+    if (fd < 0)
+      throw OutputError(
+          "phev_study: " + p +
+          ": expected a readable manifest of the files phev_study created, got: " + err(errno) +
+          ". Hint: make it readable (chmod u+r), or choose another --out");
+    std::string text(static_cast<std::size_t>(st.st_size), '\0');
+    std::size_t have = 0;
+    while (have < text.size()) {
+      const ssize_t n = ::read(fd, text.data() + have, text.size() - have);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        const int e = n < 0 ? errno : EIO;
+        ::close(fd);
+        throw OutputError("phev_study: " + p + ": expected a readable manifest, got: " + err(e) +
+                          ". Hint: choose another --out");
+      }
+      have += static_cast<std::size_t>(n);
+    }
+    ::close(fd);
+    std::size_t pos = 0;
+    while (pos < text.size()) {
+      const std::size_t nl = text.find('\n', pos);
+      const std::string line = text.substr(pos, nl == std::string::npos ? nl : nl - pos);
+      pos = nl == std::string::npos ? text.size() : nl + 1;
+      // only plain names: the manifest never makes phev_study touch anything outside the folder
+      if (!line.empty() && line.find('/') == std::string::npos && line != "." && line != ".." &&
+          line != manifest_name && line.rfind(staging_prefix, 0) != 0)
+        owned_.insert(line);
     }
   }
-  void write_raw(const std::string& name, const std::string& content) {
-    const auto final_path = dir_ / name;
-    const auto tmp = dir_ / (name + ".tmp-" + std::to_string(::getpid()));
-    {
-      std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-      out << content;
-      out.flush();
-      if (!out)
-        throw OutputError("phev_study: cannot write " + tmp.string() +
-                          ": expected a writable output folder. Hint: check permissions and "
-                          "free space, or choose another --out");
+
+  /// Staging folders of runs that were killed (we hold the lock, so none is in use): files moved
+  /// aside during a commit that did not finish go back where they are missing; then the folder
+  /// is removed.
+  void recover_stale_staging() {
+    std::vector<std::string> names;
+    if (output_detail::list(dirfd_, names) != 0) return;
+    for (const auto& n : names) {
+      if (n.rfind(staging_prefix, 0) != 0) continue;
+      const int fd = ::openat(dirfd_, n.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC | O_NOFOLLOW);
+      if (fd < 0) continue;
+      const int old = ::openat(fd, ".old", O_RDONLY | O_DIRECTORY | O_CLOEXEC | O_NOFOLLOW);
+      if (old >= 0) {
+        std::vector<std::string> kept;
+        output_detail::list(old, kept);
+        for (const auto& k : kept) {
+          if (output_detail::rename_noreplace(old, k, dirfd_, k) != 0)
+            ::unlinkat(old, k.c_str(), 0);
+        }
+        ::close(old);
+        ::unlinkat(fd, ".old", AT_REMOVEDIR);
+      }
+      std::vector<std::string> files;
+      output_detail::list(fd, files);
+      for (const auto& f : files) ::unlinkat(fd, f.c_str(), 0);
+      ::close(fd);
+      ::unlinkat(dirfd_, n.c_str(), AT_REMOVEDIR);
     }
-    std::error_code ec;
-    std::filesystem::rename(tmp, final_path, ec);
-    if (ec) {
-      std::filesystem::remove(tmp, ec);
-      throw OutputError("phev_study: cannot replace " + final_path.string() + ": " + ec.message());
+  }
+
+  void make_staging() {
+    using output_detail::err;
+    std::string tmpl = (dir_ / (std::string(staging_prefix) + "XXXXXX")).string();
+    if (!::mkdtemp(tmpl.data()))
+      throw OutputError("phev_study: output folder " + dir_.string() +
+                        ": expected a writable folder, got: " + err(errno) +
+                        ". Hint: check permissions and free space, or choose another --out");
+    staging_name_ = std::filesystem::path(tmpl).filename().string();
+    stagefd_ = ::openat(dirfd_, staging_name_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (stagefd_ < 0) {
+      const int e = errno;
+      ::unlinkat(dirfd_, staging_name_.c_str(), AT_REMOVEDIR);
+      throw OutputError("phev_study: cannot open " + staging().string() + ": " + err(e));
     }
+  }
+
+  /// Removes the staging folder and what it holds (files moved aside during a failed commit are
+  /// kept when they could not be restored).
+  void discard_staging() {
+    if (!keep_old_) {
+      const int old = ::openat(stagefd_, ".old", O_RDONLY | O_DIRECTORY | O_CLOEXEC | O_NOFOLLOW);
+      if (old >= 0) {
+        std::vector<std::string> files;
+        output_detail::list(old, files);
+        for (const auto& f : files) ::unlinkat(old, f.c_str(), 0);
+        ::close(old);
+        ::unlinkat(stagefd_, ".old", AT_REMOVEDIR);
+      }
+    }
+    std::vector<std::string> files;
+    output_detail::list(stagefd_, files);
+    for (const auto& f : files)
+      if (f != ".old") ::unlinkat(stagefd_, f.c_str(), 0);
+    ::close(stagefd_);
+    stagefd_ = -1;
+    ::unlinkat(dirfd_, staging_name_.c_str(), AT_REMOVEDIR);
+  }
+
+  void write_staged(const std::string& name, const std::string& content) {
+    using output_detail::err;
+    const std::string shown = (dir_ / name).string();
+    auto fail = [&](int e) {
+      ::unlinkat(stagefd_, name.c_str(), 0);
+      // e was taken before the cleanup call, which may change errno
+      throw OutputError("phev_study: cannot write " + shown +
+                        ": expected a writable output folder with free space, got: " + err(e) +
+                        ". Hint: free space or choose another --out; the earlier results in " +
+                        dir_.string() + " are unchanged");
+    };
+    const int fd = ::openat(stagefd_, name.c_str(),
+                            O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC | O_NOFOLLOW, 0644);
+    if (fd < 0) fail(errno);
+    std::size_t done = 0;
+    while (done < content.size()) {
+      const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        const int e = n < 0 ? errno : EIO;
+        ::close(fd);
+        fail(e);
+      }
+      done += static_cast<std::size_t>(n);
+    }
+    if (::fsync(fd) != 0 && errno != EINVAL && errno != EROFS) {
+      const int e = errno;
+      ::close(fd);
+      fail(e);
+    }
+    if (::close(fd) != 0) fail(errno);
   }
 
   std::filesystem::path dir_;
   bool force_;
-  std::set<std::string> owned_;
+  int dirfd_ = -1, stagefd_ = -1;
+  std::string staging_name_;
+  bool keep_old_ = false;
+  std::set<std::string> owned_;  ///< the previous result set (the manifest)
+  std::set<std::string> set_;    ///< the new result set, in the staging folder
 };
 
-/// Number for CSV/JSON: shortest form that round-trips to 1e-9 relative; NaN becomes `nan_as`.
+/// Number for CSV: shortest form that round-trips to 1e-9 relative; NaN becomes `nan_as`.
 inline std::string fmt(double v, const char* nan_as = "") {
   if (!std::isfinite(v)) return nan_as;
   char buf[40];
   std::snprintf(buf, sizeof buf, "%.10g", v);
   return buf;
-}
-
-/// JSON string literal.
-inline std::string quote(const std::string& s) {
-  std::string o = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      o += '\\';
-      o += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char b[8];
-      std::snprintf(b, sizeof b, "\\u%04x", c);
-      o += b;
-    } else {
-      o += c;
-    }
-  }
-  return o + "\"";
 }
 
 }  // namespace phev

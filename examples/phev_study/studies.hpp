@@ -44,6 +44,8 @@ struct StudySettings {
   bool accurate_final_state = true;
   std::string coupled_cell_csv;  ///< li_ion_cell_by_temperature.csv for coupled_battery
   int coupled_cells_in_series = 70;
+  /// Largest point count of one grid axis `validate` accepts.
+  static constexpr std::size_t max_axis_points = 1'000'000;
 
   /// Throws InvalidInput for settings that cannot describe a study.
   void validate() const {
@@ -51,11 +53,16 @@ struct StudySettings {
                    const std::string& got, const std::string& hint) {
       if (!ok) detail::fail_input(what, expected, got, hint);
     };
-    need(soc_points >= 2, "soc_points", "at least 2", std::to_string(soc_points),
+    // upper bounds keep an absurd count from ending in vector::max_size or bad_alloc when the
+    // axis is built; the memory estimate (check_study_a/c) bounds the grid as a whole
+    need(soc_points >= 2 && soc_points <= max_axis_points, "soc_points",
+         "2 to " + std::to_string(max_axis_points), std::to_string(soc_points),
          "61 reproduces the reference");
-    need(temp_points >= 2, "temp_points", "at least 2", std::to_string(temp_points),
+    need(temp_points >= 2 && temp_points <= max_axis_points, "temp_points",
+         "2 to " + std::to_string(max_axis_points), std::to_string(temp_points),
          "41 reproduces the reference");
-    need(control_points >= 2, "control_points", "at least 2", std::to_string(control_points),
+    need(control_points >= 2 && control_points <= max_axis_points, "control_points",
+         "2 to " + std::to_string(max_axis_points), std::to_string(control_points),
          "21 reproduces the reference");
     need(soc_lo < soc_hi && soc_lo >= 0 && soc_hi <= 1, "SOC grid", "0 <= lo < hi <= 1",
          "[" + detail::num(soc_lo) + ", " + detail::num(soc_hi) + "]", "");
@@ -207,27 +214,128 @@ Problem<Model> soc_temp_problem(const Model& m, const DriveCycle& cyc, const Stu
       .target = {{st.soc_final_lo, st.temp_final_lo_C}, {st.soc_final_hi, st.temp_final_hi_C}}};
 }
 
-inline void check_cycle(const DriveCycle& cyc, bool gear_control) {
+inline void check_cycle(const DriveCycle& cyc, bool gear_control, const ParallelHev& hev) {
   if (cyc.size() == 0)
     detail::fail_input("drive cycle", "at least one stage", "an empty cycle", "");
   if (!gear_control && !cyc.has_gears)
     detail::fail_input("drive cycle " + cyc.name, "a gear per stage", "a cycle without gears",
                        "apply a ShiftRule, or let the DP pick the gear (gear_control)");
+  if (gear_control) return;  // the DP picks the gear; the cycle's gears are not used
+  const int top = hev.transmission.gears();
+  for (std::size_t k = 0; k < cyc.size(); ++k)
+    if (cyc.stages[k].gear < 0 || cyc.stages[k].gear > top)
+      detail::fail_input("drive cycle " + cyc.name + " stage " + std::to_string(k),
+                         "a gear in 0.." + std::to_string(top) + " (the transmission's gears)",
+                         std::to_string(cyc.stages[k].gear),
+                         "use the vehicle's gears (0 = clutch open), or let the DP pick the gear "
+                         "(--gear-control)");
+}
+
+/// Everything `solve(p, x0, opt)` checks before its first backward stage, without solving: the
+/// problem, the options, the final-state method, x0 and the memory estimate (with the tables
+/// solve() would keep). Lets a study program refuse a study before any other study ran.
+template <class M>
+void preflight(const Problem<M>& p, const State<M::state_dim>& x0, Options opt,
+               const std::string& study) {
+  p.validate();
+  opt.validate();
+  if (opt.final_state == FinalStateMethod::boundary_line && M::state_dim != 1)
+    detail::fail_input(
+        "study " + study + ": final-state method", "boundary-line only for one state (study A)",
+        std::to_string(M::state_dim) + " states", "use level-set or auto for study C");
+  detail::check_x0(p, x0);
+  if (resolve_forward_mode(p, opt) == ForwardMode::value) {
+    opt.forward = ForwardMode::value;
+    opt.keep_cost_to_go = true;
+  }
+  const std::size_t limit = detail::memory_limit(opt), mem = estimate_memory(p, opt).total();
+  if (limit && mem > limit)
+    detail::fail_input(
+        "study " + study,
+        "an estimated peak memory within the limit of " + std::to_string(limit) + " bytes",
+        std::to_string(mem) + " bytes for " + std::to_string(p.states.size()) + " grid points x " +
+            std::to_string(p.controls.size()) + " controls x " + std::to_string(p.stages()) +
+            " stages",
+        "use fewer --soc-points, --temp-points or --control-points");
+}
+
+inline Options options_a(const StudySettings& st) {
+  Options opt = st.options;
+  if (st.accurate_final_state) opt.final_state = FinalStateMethod::boundary_line;
+  return opt;
+}
+inline Options options_c(const StudySettings& st) {
+  Options opt = st.options;
+  if (st.accurate_final_state) opt.final_state = FinalStateMethod::level_set;
+  return opt;
+}
+inline BatteryElectricByTemp coupled_pack(const StudySettings& st) {
+  if (st.coupled_cell_csv.empty())
+    detail::fail_input("coupled_cell_csv", "the path of li_ion_cell_by_temperature.csv",
+                       "an empty path", "set StudySettings::coupled_cell_csv");
+  return BatteryElectricByTemp::from_csv(st.coupled_cell_csv, st.coupled_cells_in_series);
 }
 }  // namespace study_detail
+
+/// Checks everything study A needs (settings, cycle, grid, memory) without solving; throws
+/// InvalidInput as run_study_a would, but before any study ran.
+inline void check_study_a(const ParallelHev& hev, const DriveCycle& cyc, const StudySettings& st) {
+  st.validate();
+  study_detail::check_cycle(cyc, st.gear_control, hev);
+  const Options opt = study_detail::options_a(st);
+  auto check = [&](auto model) {
+    study_detail::preflight(study_detail::soc_problem(model, cyc, st, hev), {st.soc0}, opt, "A");
+  };
+  if (st.gear_control)
+    check(SocModel<2>{hev});
+  else
+    check(SocModel<1>{hev});
+}
+
+/// The same for study C (with st.coupled_battery: also reads and validates the cell table).
+inline void check_study_c(const ParallelHev& hev, const DriveCycle& cyc, const StudySettings& st) {
+  st.validate();
+  study_detail::check_cycle(cyc, st.gear_control, hev);
+  const Options opt = study_detail::options_c(st);
+  const std::string name = st.coupled_battery ? "C-coupled" : "C";
+  auto check = [&](auto model) {
+    study_detail::preflight(study_detail::soc_temp_problem(model, cyc, st, hev),
+                            {st.soc0, st.temp0_C}, opt, name);
+  };
+  if (st.coupled_battery) {
+    const BatteryElectricByTemp pack = study_detail::coupled_pack(st);
+    if (st.gear_control)
+      check(SocTempCoupledModel<2>{hev, pack});
+    else
+      check(SocTempCoupledModel<1>{hev, pack});
+  } else if (st.gear_control) {
+    check(SocTempModel<2>{hev});
+  } else {
+    check(SocTempModel<1>{hev});
+  }
+}
+
+/// An upper bound of a feasible total fuel cost over the cycle (kg): the engine's highest
+/// full-load fuel rate over its speed breakpoints, for the whole cycle duration. An
+/// Options::infeasible_cost below it can make infeasible arcs look cheaper than feasible ones.
+inline double fuel_cost_bound_kg(const ParallelHev& hev, const DriveCycle& cyc) {
+  double rate = 0;
+  for (double w : hev.engine.max_torque_Nm.axis().points())
+    rate = std::max(rate, hev.engine.fuel_rate_kg_s(hev.engine.max_torque_Nm(w), w));
+  return rate * cyc.duration_s();
+}
 
 /// Study A: DP with state SOC.
 inline StudyResult run_study_a(const ParallelHev& hev, const DriveCycle& cyc,
                                const StudySettings& st) {
   st.validate();
-  study_detail::check_cycle(cyc, st.gear_control);
+  study_detail::check_cycle(cyc, st.gear_control, hev);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = "A";
   r.description = "DP, state SOC";
   r.fuel_density_kg_per_l = st.fuel_density_kg_per_l;
-  Options opt = st.options;
-  if (st.accurate_final_state) opt.final_state = FinalStateMethod::boundary_line;
+  const Options opt = study_detail::options_a(st);
   r.description += std::string(", ") + to_string(opt.final_state);
   auto run = [&](auto model) {
     const auto p = study_detail::soc_problem(model, cyc, st, hev);
@@ -281,15 +389,14 @@ inline StudyResult run_study_b(const ParallelHev& hev, const DriveCycle& cyc,
 inline StudyResult run_study_c(const ParallelHev& hev, const DriveCycle& cyc,
                                const StudySettings& st) {
   st.validate();
-  study_detail::check_cycle(cyc, st.gear_control);
+  study_detail::check_cycle(cyc, st.gear_control, hev);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = st.coupled_battery ? "C-coupled" : "C";
   r.description = st.coupled_battery ? "DP, states SOC and temperature, V_oc and R(SOC, theta)"
                                      : "DP, states SOC and temperature";
   r.fuel_density_kg_per_l = st.fuel_density_kg_per_l;
-  Options opt = st.options;
-  if (st.accurate_final_state) opt.final_state = FinalStateMethod::level_set;
+  const Options opt = study_detail::options_c(st);
   r.description += std::string(", ") + to_string(opt.final_state);
   auto run = [&](auto model) {
     const auto p = study_detail::soc_temp_problem(model, cyc, st, hev);
@@ -302,11 +409,7 @@ inline StudyResult run_study_c(const ParallelHev& hev, const DriveCycle& cyc,
     r.evaluations = p.states.size() * p.controls.size() * p.stages();
   };
   if (st.coupled_battery) {
-    if (st.coupled_cell_csv.empty())
-      detail::fail_input("coupled_cell_csv", "the path of li_ion_cell_by_temperature.csv",
-                         "an empty path", "set StudySettings::coupled_cell_csv");
-    const BatteryElectricByTemp pack =
-        BatteryElectricByTemp::from_csv(st.coupled_cell_csv, st.coupled_cells_in_series);
+    const BatteryElectricByTemp pack = study_detail::coupled_pack(st);
     if (st.gear_control)
       run(SocTempCoupledModel<2>{hev, pack});
     else

@@ -1,0 +1,276 @@
+#pragma once
+// Command line of phev_study, parsed with CLI11. Every value is taken as text and converted
+// here, so that each bad argument gets the house message "phev_study: --opt: expected ..., got
+// '...'. Hint: see phev_study --help". parse_args never exits and never prints: it returns the
+// arguments, or `help` set, or throws dpems::InvalidInput (tests/fuzz/fuzz_args.cpp relies on
+// that).
+
+#include <CLI/CLI.hpp>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <dpems/error.hpp>
+#include <dpems/hev/csv.hpp>
+
+#include "studies.hpp"
+
+#ifndef DPEMS_DATA_DIR
+#define DPEMS_DATA_DIR "data"
+#endif
+
+namespace phev {
+
+struct Args {
+  std::string study = "all";
+  std::string cycle;
+  std::string data_dir = DPEMS_DATA_DIR;
+  std::string out = "results";
+  std::string battery = "both";
+  bool json = false, plots = true, force = false, quiet = false;
+  bool help = false;  ///< --help was given: print `usage` and stop
+  dpems::hev::StudySettings st;
+
+  bool want_a() const { return study == "all" || study == "A" || study == "B"; }
+  bool want_b() const { return study == "all" || study == "B"; }
+  bool want_c() const { return study == "all" || study == "C"; }
+  bool want_c_reference() const { return want_c() && battery != "temp-dependent"; }
+  bool want_c_coupled() const { return want_c() && battery != "reference"; }
+};
+
+inline const char* usage =
+    "usage: phev_study [options]\n"
+    "Runs the studies of the reference parallel HEV (Mousaei, 'Improving Energy Management of\n"
+    "Hybrid Electric Vehicles by Considering Battery Electric-Thermal Model'):\n"
+    "  A  DP with state SOC            B  battery temperature along A's optimum\n"
+    "  C  DP with states SOC and battery temperature\n"
+    "\n"
+    "options (defaults reproduce the reference):\n"
+    "  --study A|B|C|all        which studies (B needs A and runs it; default all)\n"
+    "  --cycle FILE             drive cycle: per-stage table with gears, or a time_s,speed_mps\n"
+    "                           trace (gears from the speed-based shift rule unless\n"
+    "                           --gear-control); default data/cycles/jn1015_with_gears.csv\n"
+    "  --soc-points N           SOC grid points over [0.4, 0.7] (61)\n"
+    "  --temp-points N          temperature grid points over [10, 30] C (41)\n"
+    "  --control-points N       torque-split points over [-1, 1] (21)\n"
+    "  --soc0 X                 initial SOC (0.55)\n"
+    "  --temp0 X                initial battery temperature in C (20)\n"
+    "  --soc-final LO,HI        final SOC target (0.55,0.56)\n"
+    "  --temp-final LO,HI       final temperature target in C (15,25)\n"
+    "  --final-state auto|level-set|boundary-line|penalty\n"
+    "                           final-state method; auto: boundary line for A (one state),\n"
+    "                           level set for C (two states; boundary-line is for one state)\n"
+    "  --infeasible-cost X      penalty of infeasible arcs, DPM's MyInf (1e10)\n"
+    "  --forward auto|policy|value       forward simulation (auto: value if it fits)\n"
+    "  --threads N              threads of the backward pass (0 = all cores, at most 1024)\n"
+    "  --gear-control           let the DP pick the gear (a second, discrete control)\n"
+    "  --battery reference|temp-dependent|both   pack electrics of study C (both)\n"
+    "  --data-dir DIR           folder with cycles/ and parallel_hev/ (the repository's data/)\n"
+    "  --out DIR                output folder (results)\n"
+    "  --force                  overwrite files in --out that phev_study did not create\n"
+    "  --no-plots               do not run gnuplot\n"
+    "  --json                   print summary.json to stdout (the table then goes to stderr)\n"
+    "  --quiet                  no table, no progress\n"
+    "  --help                   this text\n"
+    "\n"
+    "outputs in --out: study_<X>.csv trajectories, summary.json, plots (PNG and SVG) when\n"
+    "gnuplot is installed. A run replaces the whole result set of the previous run or, when it\n"
+    "fails or is interrupted, leaves it as it was; other files in --out are never touched.\n"
+    "exit status: 0 done, 2 bad input or output folder, 3 a study without optimum, 4 plotting\n"
+    "failed (results complete), 130/143/129 interrupted by SIGINT/SIGTERM/SIGHUP.\n";
+
+namespace args_detail {
+
+[[noreturn]] inline void bad_arg(const std::string& opt, const std::string& expected,
+                                 const std::string& got, const std::string& hint = "") {
+  throw dpems::InvalidInput("phev_study: " + opt + ": expected " + expected + ", got '" +
+                            dpems::hev::csv_detail::shown(got) + "'. Hint: " +
+                            (hint.empty() ? "" : hint + "; ") + "see phev_study --help");
+}
+
+inline double to_double(const std::string& opt, const std::string& s) {
+  if (!dpems::hev::csv_detail::plain_decimal(s)) bad_arg(opt, "a number", s);
+  const double v = std::strtod(s.c_str(), nullptr);
+  if (!std::isfinite(v)) bad_arg(opt, "a finite number", s);
+  return v;
+}
+
+inline std::size_t to_count(const std::string& opt, const std::string& s, std::size_t min,
+                            std::size_t max) {
+  bool digits = !s.empty() && s.size() <= 19;
+  for (char c : s) digits = digits && c >= '0' && c <= '9';
+  const std::string range = std::to_string(min) + " to " + std::to_string(max);
+  if (!digits) {
+    bool all = !s.empty();
+    for (char c : s) all = all && c >= '0' && c <= '9';
+    if (all) bad_arg(opt, "a whole number from " + range, s);  // more than 19 digits
+    bad_arg(opt, "a whole number >= " + std::to_string(min), s);
+  }
+  const unsigned long long v = std::strtoull(s.c_str(), nullptr, 10);
+  if (v < min) bad_arg(opt, "a whole number >= " + std::to_string(min), s);
+  if (v > max) bad_arg(opt, "a whole number from " + range, s);
+  return static_cast<std::size_t>(v);
+}
+
+inline std::pair<double, double> to_range(const std::string& opt, const std::string& s) {
+  const auto comma = s.find(',');
+  if (comma == std::string::npos) bad_arg(opt, "LO,HI", s);
+  const double lo = to_double(opt, s.substr(0, comma)), hi = to_double(opt, s.substr(comma + 1));
+  if (lo > hi) bad_arg(opt, "LO <= HI", s);
+  return {lo, hi};
+}
+
+inline void check_path(const std::string& opt, const std::string& v, const char* what) {
+  if (v.empty()) bad_arg(opt, what, v, "an empty path does not mean the default; omit the option");
+  if (v[0] == '-')
+    bad_arg(opt, what, v,
+            "the value looks like an option (did you forget the value?); write ./" + v +
+                " for a path that starts with '-'");
+  if (v.find('\0') != std::string::npos) bad_arg(opt, what + std::string(" without NUL"), v);
+}
+
+}  // namespace args_detail
+
+/// Parses the arguments after the program name.
+inline Args parse_args(const std::vector<std::string>& args) {
+  using namespace args_detail;
+  Args a;
+  a.st.options.threads = 0;
+
+  CLI::App app{"phev_study"};
+  app.set_help_flag();  // our own --help with the usage text above
+  app.allow_extras();   // unknown arguments are reported below in the house style
+  std::string study, cycle, soc_points, temp_points, control_points, soc0, temp0, soc_final,
+      temp_final, final_state, infeasible, forward, threads, battery, data_dir, out;
+  bool help = false, gear_control = false, force = false, no_plots = false, json = false,
+       quiet = false;
+  const auto last = CLI::MultiOptionPolicy::TakeLast;  // a repeated option: the last one counts
+  // name -> target, in one table so that every option has the same policy
+  const std::vector<std::pair<const char*, std::string*>> values{
+      {"--study", &study},
+      {"--cycle", &cycle},
+      {"--soc-points", &soc_points},
+      {"--temp-points", &temp_points},
+      {"--control-points", &control_points},
+      {"--soc0", &soc0},
+      {"--temp0", &temp0},
+      {"--soc-final", &soc_final},
+      {"--temp-final", &temp_final},
+      {"--final-state", &final_state},
+      {"--infeasible-cost", &infeasible},
+      {"--forward", &forward},
+      {"--threads", &threads},
+      {"--battery", &battery},
+      {"--data-dir", &data_dir},
+      {"--out", &out}};
+  for (const auto& [name, target] : values)
+    app.add_option(name, *target)->multi_option_policy(last);
+  app.add_flag("-h,--help", help);
+  app.add_flag("--gear-control", gear_control);
+  app.add_flag("--force", force);
+  app.add_flag("--no-plots", no_plots);
+  app.add_flag("--json", json);
+  app.add_flag("--quiet", quiet);
+
+  std::vector<const char*> argv{"phev_study"};
+  for (const auto& s : args) argv.push_back(s.c_str());
+  try {
+    app.parse(static_cast<int>(argv.size()), argv.data());
+  } catch (const CLI::Error& e) {
+    // CLI11 says e.g. "--out: 1 required TEXT missing" (an option at the end without value)
+    const std::string w = e.what();
+    const auto colon = w.find(':');
+    const std::string opt = colon != std::string::npos && w.rfind("--", 0) == 0
+                                ? w.substr(0, colon)
+                                : std::string("argument");
+    bad_arg(opt, "a value after it", "nothing");
+  }
+  if (help) {
+    a.help = true;
+    return a;
+  }
+  const auto rest = app.remaining();
+  if (!rest.empty()) bad_arg("argument", "an option listed by --help", rest.front());
+  // CLI11 takes the next argument as the value even when it is an option: --out --force
+  for (const auto& [name, target] : values)
+    if (app.count(name) && target->rfind("--", 0) == 0)
+      bad_arg(name, "a value after it", *target,
+              "the value is an option; give " + std::string(name) + " its value first");
+  auto given = [&](const char* name) { return app.count(name) > 0; };
+
+  if (given("--study")) {
+    a.study = study;
+    if (study != "A" && study != "B" && study != "C" && study != "all")
+      bad_arg("--study", "A, B, C or all", study);
+  }
+  if (given("--cycle")) {
+    check_path("--cycle", cycle, "a file path");
+    a.cycle = cycle;
+  }
+  const std::size_t maxp = dpems::hev::StudySettings::max_axis_points;
+  if (given("--soc-points")) a.st.soc_points = to_count("--soc-points", soc_points, 2, maxp);
+  if (given("--temp-points")) a.st.temp_points = to_count("--temp-points", temp_points, 2, maxp);
+  if (given("--control-points"))
+    a.st.control_points = to_count("--control-points", control_points, 2, maxp);
+  if (given("--soc0")) a.st.soc0 = to_double("--soc0", soc0);
+  if (given("--temp0")) a.st.temp0_C = to_double("--temp0", temp0);
+  if (given("--soc-final"))
+    std::tie(a.st.soc_final_lo, a.st.soc_final_hi) = to_range("--soc-final", soc_final);
+  if (given("--temp-final"))
+    std::tie(a.st.temp_final_lo_C, a.st.temp_final_hi_C) = to_range("--temp-final", temp_final);
+  if (given("--final-state")) {
+    const std::string& v = final_state;
+    a.st.accurate_final_state = v == "auto";
+    if (v == "level-set" || v == "level_set")
+      a.st.options.final_state = dpems::FinalStateMethod::level_set;
+    else if (v == "boundary-line" || v == "boundary_line")
+      a.st.options.final_state = dpems::FinalStateMethod::boundary_line;
+    else if (v == "penalty")
+      a.st.options.final_state = dpems::FinalStateMethod::penalty;
+    else if (v != "auto")
+      bad_arg("--final-state", "auto, level-set, boundary-line or penalty", v);
+  }
+  if (given("--infeasible-cost"))
+    a.st.options.infeasible_cost = to_double("--infeasible-cost", infeasible);
+  if (given("--forward")) {
+    if (forward == "auto")
+      a.st.options.forward = dpems::ForwardMode::automatic;
+    else if (forward == "policy")
+      a.st.options.forward = dpems::ForwardMode::policy;
+    else if (forward == "value")
+      a.st.options.forward = dpems::ForwardMode::value;
+    else
+      bad_arg("--forward", "auto, policy or value", forward);
+  }
+  if (given("--threads"))
+    a.st.options.threads = static_cast<unsigned>(to_count("--threads", threads, 0, 1024));
+  a.st.gear_control = gear_control;
+  if (given("--battery")) {
+    a.battery = battery;
+    if (battery != "reference" && battery != "temp-dependent" && battery != "both")
+      bad_arg("--battery", "reference, temp-dependent or both", battery);
+  }
+  if (given("--data-dir")) {
+    check_path("--data-dir", data_dir, "a folder path");
+    a.data_dir = data_dir;
+  }
+  if (given("--out")) {
+    check_path("--out", out, "a folder path");
+    a.out = out;
+  }
+  a.force = force;
+  a.plots = !no_plots;
+  a.json = json;
+  a.quiet = quiet;
+
+  if (a.cycle.empty()) a.cycle = a.data_dir + "/cycles/jn1015_with_gears.csv";
+  a.st.coupled_cell_csv = a.data_dir + "/parallel_hev/li_ion_cell_by_temperature.csv";
+  a.st.validate();
+  return a;
+}
+
+}  // namespace phev
