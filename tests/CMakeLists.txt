@@ -97,6 +97,22 @@ if(TARGET quick_start)
   add_test(NAME "examples: two states (two tanks)" COMMAND example_two_state)
 endif()
 
+# Fault injection (issue 13): shell metacharacters, files it did not create, gnuplot failing, a
+# full disk (a tmpfs, as root), endless inputs, signals in every phase, two concurrent runs, a
+# process limit, a broken manifest, validation before the first solve. Exit 77 = skipped.
+if(TARGET phev_study)
+  foreach(case shell user-files gnuplot-fails disk-full endless-inputs signals concurrent
+          process-limit manifest validate-first)
+    add_test(NAME "phev_study faults: ${case}"
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/phev_study_faults.sh ${case}
+                     $<TARGET_FILE:phev_study> ${PROJECT_SOURCE_DIR}/data
+                     ${CMAKE_CURRENT_BINARY_DIR}/phev_study_faults)
+    set_tests_properties("phev_study faults: ${case}" PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+  endforeach()
+  # the concurrent case times the refusal of the second run: not beside other heavy tests
+  set_tests_properties("phev_study faults: concurrent" PROPERTIES RUN_SERIAL TRUE)
+endif()
+
 # Ctrl-C during a long solve stops cleanly with a message, a non-zero exit and no output files.
 if(TARGET phev_study)
   add_test(NAME "phev_study: Ctrl-C stops a long solve cleanly"

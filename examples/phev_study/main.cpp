@@ -72,7 +72,8 @@ void check_signal() {
 /// Test hook of the fault-injection suite (tests/phev_study_faults.sh):
 /// PHEV_STUDY_TEST_SIGNAL=<phase>:<INT|TERM|HUP> makes the program send itself that signal when
 /// the phase begins, so that a signal in a phase of a few milliseconds is tested
-/// deterministically. Phases: backward, forward, writing, plotting, commit.
+/// deterministically. Phases: backward, forward, writing, plotting, commit (before the swap),
+/// swap (during it, signals blocked).
 void phase(const std::string& name) {
   g_phase = name;
   const char* hook = std::getenv("PHEV_STUDY_TEST_SIGNAL");
@@ -473,7 +474,8 @@ int run(int argc, char** argv) {
     check_signal();
   }
   phase("commit");
-  if (!out.commit([] { return g_signal != 0; })) throw Interrupted{"commit"};
+  // a signal from here waits until the new set is in place (phase "swap")
+  if (!out.commit([] { return g_signal != 0; }, [] { phase("swap"); })) throw Interrupted{"commit"};
 
   std::FILE* table = a.json ? stderr : stdout;  // with --json, stdout carries only the JSON
   if (!a.quiet) {

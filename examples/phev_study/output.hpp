@@ -201,13 +201,15 @@ class OutputDir {
 
   /// Swaps the new result set in for the previous one, with SIGINT/SIGTERM/SIGHUP blocked.
   /// `cancelled` is checked once more with the signals blocked: if set, nothing is swapped and
-  /// false is returned. Throws OutputError (the previous set restored) when a rename fails.
-  template <class Cancelled>
-  bool commit(const Cancelled& cancelled) {
+  /// false is returned; then `blocked` is called (a test hook). Throws OutputError (the previous
+  /// set restored) when a rename fails.
+  template <class Cancelled, class Blocked>
+  bool commit(const Cancelled& cancelled, const Blocked& blocked) {
     using output_detail::err;
     write_staged(manifest_name, manifest_text());
     const output_detail::BlockSignals block;
     if (cancelled()) return false;
+    blocked();
     if (::mkdirat(stagefd_, ".old", 0700) != 0)
       throw OutputError("phev_study: cannot create " + (staging() / ".old").string() + ": " +
                         err(errno) + ". Hint: check free space; the earlier results are unchanged");

@@ -1,0 +1,363 @@
+#!/usr/bin/env bash
+# Fault-injection suite of phev_study (issue 13): the environment fights back. Each case asserts
+# the exit status, the message and the exact set of files left in the output folder.
+#   tests/phev_study_faults.sh <case> <phev_study> <data-dir> <work-dir>
+# Cases: shell, user-files, gnuplot-fails, disk-full, endless-inputs, signals, concurrent,
+# process-limit, manifest, validate-first. Exit 0 pass, 1 fail, 77 skipped (with a message).
+set -uo pipefail
+case_name="$1"
+exe="$(readlink -f "$2")"
+data="$(readlink -f "$3")"
+work="$4/$case_name"
+rm -rf "$work" && mkdir -p "$work" && work="$(readlink -f "$work")"
+cd "$work" || exit 1
+# a small, fast run: studies A and B, with plots when gnuplot is installed
+small=(--study B --soc-points 11 --control-points 5 --quiet)
+have_gnuplot=0
+command -v gnuplot >/dev/null 2>&1 && have_gnuplot=1
+
+fail() { echo "FAIL [$case_name]: $*" >&2; exit 1; }
+skip() { echo "SKIP [$case_name]: $*" >&2; exit 77; }
+# run <expected-rc> <out-var-prefix> args...: runs phev_study, keeps rc, stdout and stderr
+run() {
+  local want="$1"; shift
+  "$@" >"$work/stdout" 2>"$work/stderr"
+  rc=$?
+  if [ "$want" != "any" ] && [ "$rc" != "$want" ]; then
+    echo "--- stdout"; cat "$work/stdout"; echo "--- stderr"; cat "$work/stderr"
+    fail "expected exit status $want, got $rc from: $*"
+  fi
+}
+expect_msg() {  # expect_msg <extended regex>
+  grep -Eq -- "$1" "$work/stderr" || { cat "$work/stderr"; fail "stderr lacks /$1/"; }
+}
+# the files (and folders) in a folder, sorted, one per line, hidden ones included
+listing() { (cd "$1" && find . -mindepth 1 -printf '%P\n' | LC_ALL=C sort); }
+expect_files() {  # expect_files <dir> <name>...
+  local want have
+  want="$(printf '%s\n' "${@:2}" | LC_ALL=C sort)"
+  have="$(listing "$1")"
+  [ "$want" = "$have" ] || fail "files in $1: expected
+$want
+got
+$have"
+}
+sums() { (cd "$1" && find . -type f -printf '%P\n' | LC_ALL=C sort | xargs -r -d '\n' md5sum); }
+# the result set of a successful small run (with plots when gnuplot is there)
+small_set=(.phev_study-manifest study_A.csv study_B.csv summary.json)
+if [ $have_gnuplot = 1 ]; then
+  small_set+=(plots.gp cycle.png cycle.svg soc.png soc.svg split.png split.svg temperature.png
+              temperature.svg)
+fi
+# an earlier result set of study A only, to check that a failed run leaves it whole
+a_set=(.phev_study-manifest study_A.csv summary.json)
+earlier() {  # earlier <dir>: writes the earlier set (study A, no plots) into dir
+  run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots --out "$1"
+  expect_files "$1" "${a_set[@]}"
+  sums "$1" >"$work/earlier.sums"
+}
+expect_earlier() {  # the earlier set, byte for byte, and nothing else
+  expect_files "$1" "${a_set[@]}" "${@:2}"
+  diff <(sums "$1" | grep -E ' (\.phev_study-manifest|study_A\.csv|summary\.json)$') \
+    "$work/earlier.sums" >/dev/null || fail "the earlier result set in $1 changed"
+}
+
+case "$case_name" in
+
+shell)
+  # shell metacharacters in every path argument: --out, --cycle, --data-dir. With system() the
+  # first ran "touch PWNED" and exited 0; "Bob's results" broke plotting.
+  for name in "x'; touch PWNED; echo '" "Bob's results" '$(touch PWNED)' '`touch PWNED`' \
+              'a b;c|d&e>f<g*h?' '"; touch PWNED; "'; do
+    d="$work/data $name"
+    mkdir -p "$d" && cp -r "$data/cycles" "$data/parallel_hev" "$d/"
+    cp "$data/cycles/jn1015_with_gears.csv" "$work/cycle $name.csv"
+    out="$work/out $name"
+    run 0 "$exe" "${small[@]}" --data-dir "$d" --cycle "$work/cycle $name.csv" --out "$out"
+    [ ! -e PWNED ] && [ ! -e "$out/PWNED" ] && [ ! -e /tmp/PWNED ] || fail "a command ran: $name"
+    expect_files "$out" "${small_set[@]}"
+    [ ! -s "$work/stderr" ] || { cat "$work/stderr"; fail "warnings for '$name'"; }
+  done
+  # a path that is not UTF-8 still gives valid JSON (the bad bytes become U+FFFD)
+  bad="$work/$(printf 'caf\xe9 \xff')"
+  cp "$data/cycles/jn1015_with_gears.csv" "$bad.csv"
+  run 0 "$exe" "${small[@]}" --no-plots --cycle "$bad.csv" --out "$bad"
+  python3 -c 'import json,sys; j=json.load(open(sys.argv[1], encoding="utf-8")); \
+assert "\ufffd" in j["cycle"]["file"], j["cycle"]["file"]' "$bad/summary.json" ||
+    fail "summary.json is not valid JSON for a non-UTF-8 path"
+  ;;
+
+user-files)
+  # a user's plots.log was deleted and *.png.part files overwritten and renamed
+  out="$work/out"
+  mkdir -p "$out"
+  echo "my log" >"$out/plots.log"
+  echo "my part" >"$out/cycle.png.part"
+  echo "my notes" >"$out/notes.txt"
+  run 0 "$exe" "${small[@]}" --out "$out"
+  expect_files "$out" "${small_set[@]}" plots.log cycle.png.part notes.txt
+  [ "$(cat "$out/plots.log")" = "my log" ] && [ "$(cat "$out/cycle.png.part")" = "my part" ] ||
+    fail "a file phev_study did not create was changed"
+  # a second run replaces the whole set: study A only now, B's files go, the user's stay
+  run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots --out "$out"
+  expect_files "$out" "${a_set[@]}" plots.log cycle.png.part notes.txt
+  # a file it did not create is refused before any solve, and kept
+  echo "mine" >"$out/study_B.csv"
+  run 2 "$exe" "${small[@]}" --out "$out"
+  expect_msg "study_B.csv: expected a file that phev_study created in an earlier run, got a file it did not create"
+  [ "$(cat "$out/study_B.csv")" = "mine" ] || fail "study_B.csv overwritten"
+  # a folder in place of an output file is refused even with --force
+  rm "$out/study_B.csv" && mkdir "$out/study_B.csv"
+  run 2 "$exe" "${small[@]}" --out "$out" --force
+  expect_msg "study_B.csv: expected a file that phev_study can replace, got a folder"
+  expect_files "$out" "${a_set[@]}" plots.log cycle.png.part notes.txt study_B.csv
+  ;;
+
+gnuplot-fails)
+  # a failing gnuplot is reported (exit 4) and its log kept; the CSV and JSON set is complete
+  mkdir -p bin
+  printf '#!/bin/sh\necho "gnuplot: broken on purpose" >&2\nexit 1\n' >bin/gnuplot
+  chmod +x bin/gnuplot
+  out="$work/out"
+  run 4 env PATH="$work/bin:$PATH" "$exe" "${small[@]}" --out "$out"
+  expect_msg "plotting failed: gnuplot failed with exit status 1; see .*/plots.log"
+  expect_files "$out" .phev_study-manifest study_A.csv study_B.csv summary.json plots.gp plots.log
+  grep -q "broken on purpose" "$out/plots.log" || fail "plots.log lacks gnuplot's message"
+  # a user's plots.log is not replaced by the log
+  echo "my log" >"$out/user.tmp" && rm -rf "$out"/* "$out"/.phev_study-manifest
+  echo "my log" >"$out/plots.log"
+  run 4 env PATH="$work/bin:$PATH" "$exe" "${small[@]}" --out "$out"
+  expect_msg "its messages are not kept: .*plots.log is a file phev_study did not create"
+  [ "$(cat "$out/plots.log")" = "my log" ] || fail "the user's plots.log was replaced"
+  # no gnuplot at all: a warning, exit 0
+  run 0 env PATH=/nonexistent "$exe" "${small[@]}" --out "$work/out2"
+  expect_msg "warning: gnuplot not found"
+  expect_files "$work/out2" .phev_study-manifest study_A.csv study_B.csv summary.json plots.gp
+  ;;
+
+disk-full)
+  # a small tmpfs; runs with less and less free space: each either writes the whole new set
+  # (exit 0) or fails with ENOSPC (exit 2) leaving the earlier set byte for byte, never a
+  # temporary file; after freeing space the next run works.
+  [ "$(id -u)" = 0 ] || skip "needs root to mount a tmpfs (CI runs as root)"
+  mnt="$work/mnt"
+  mkdir -p "$mnt"
+  mount -t tmpfs -o size=2m tmpfs "$mnt" 2>"$work/mount.err" ||
+    skip "cannot mount a tmpfs here: $(cat "$work/mount.err")"
+  trap 'umount "$mnt"' EXIT
+  out="$mnt/out"
+  earlier "$out"
+  full=0 ok=0
+  for kb in $(seq 1960 -40 1000); do
+    rm -f "$mnt/filler"
+    head -c $((kb * 1024)) /dev/zero >"$mnt/filler" 2>/dev/null
+    run any "$exe" "${small[@]}" --no-plots --out "$out"
+    if [ "$rc" = 2 ]; then
+      expect_msg "No space left on device"
+      expect_msg "the earlier results in .* are unchanged"
+      expect_earlier "$out"
+      full=$((full + 1))
+    elif [ "$rc" = 0 ]; then
+      expect_files "$out" .phev_study-manifest study_A.csv study_B.csv summary.json
+      ok=$((ok + 1))
+      # back to the earlier set for the next step
+      rm -f "$mnt/filler"
+      earlier "$out"
+    else
+      cat "$work/stderr"; fail "exit status $rc with $kb KiB filled"
+    fi
+  done
+  [ $full -gt 0 ] && [ $ok -gt 0 ] || fail "the sizes did not cover both outcomes ($full full, $ok ok)"
+  rm -f "$mnt/filler"
+  run 0 "$exe" "${small[@]}" --no-plots --out "$out"
+  expect_files "$out" .phev_study-manifest study_A.csv study_B.csv summary.json
+  echo "disk-full: $full runs hit ENOSPC, $ok fitted"
+  ;;
+
+endless-inputs)
+  # /dev/zero was read until bad_alloc, a FIFO without writer blocked forever, a directory was
+  # "an empty file"; also as a data file
+  mkfifo "$work/fifo.csv"
+  out="$work/out"
+  earlier "$out"
+  for input in /dev/zero "$work/fifo.csv" "$work"; do
+    run 2 timeout 20 "$exe" "${small[@]}" --cycle "$input" --out "$out"
+    case "$input" in
+      /dev/zero) expect_msg "/dev/zero: expected a regular file, got a character device" ;;
+      *fifo.csv) expect_msg "fifo.csv: expected a regular file, got a FIFO" ;;
+      *) expect_msg ": expected a regular file, got a directory" ;;
+    esac
+    expect_earlier "$out"
+  done
+  d="$work/data" && mkdir -p "$d" && cp -r "$data/cycles" "$data/parallel_hev" "$d/"
+  rm "$d/parallel_hev/engine.csv" && mkfifo "$d/parallel_hev/engine.csv"
+  run 2 timeout 20 "$exe" "${small[@]}" --data-dir "$d" --out "$out"
+  expect_msg "engine.csv: expected a regular file, got a FIFO"
+  expect_earlier "$out"
+  # a file above the 64 MiB limit names the limit
+  head -c $((65 * 1024 * 1024)) /dev/zero >"$work/big.csv"
+  run 2 timeout 20 "$exe" "${small[@]}" --cycle "$work/big.csv" --out "$out"
+  expect_msg "expected a file of at most 67108864 bytes \(64 MiB\), got 68157440 bytes"
+  expect_earlier "$out"
+  ;;
+
+signals)
+  # SIGINT and SIGTERM in every phase: exit 130/143, the earlier set whole, no staging folder.
+  # The hook PHEV_STUDY_TEST_SIGNAL=<phase>:<sig> sends the signal when the phase begins.
+  out="$work/out"
+  earlier "$out"
+  phases=(backward forward writing commit)
+  [ $have_gnuplot = 1 ] && phases+=(plotting)
+  for sig in INT TERM; do
+    want=130 && [ $sig = TERM ] && want=143
+    for ph in "${phases[@]}"; do
+      run $want env PHEV_STUDY_TEST_SIGNAL="$ph:$sig" "$exe" "${small[@]}" --out "$out"
+      expect_msg "interrupted by SIG$sig"
+      expect_earlier "$out"
+    done
+    # during the swap itself the signal waits: the new set is whole, the exit still 128+sig
+    run $want env PHEV_STUDY_TEST_SIGNAL="swap:$sig" "$exe" "${small[@]}" --out "$out"
+    expect_msg "interrupted by SIG$sig after the new results were in place"
+    expect_files "$out" "${small_set[@]}"
+    earlier "$out"
+  done
+  # a real, asynchronous SIGTERM into a long backward pass
+  run 143 timeout --preserve-status -s TERM 2 "$exe" --study C --battery reference --soc-points 801 \
+    --temp-points 301 --control-points 41 --out "$out" --quiet --no-plots
+  expect_msg "interrupted by SIGTERM during the backward pass"
+  expect_earlier "$out"
+  # and a real SIGINT while gnuplot runs (a slow gnuplot stand-in)
+  mkdir -p bin
+  printf '#!/bin/sh\nsleep 30\n' >bin/gnuplot && chmod +x bin/gnuplot
+  env PATH="$work/bin:$PATH" "$exe" "${small[@]}" --out "$out" >"$work/stdout" 2>"$work/stderr" &
+  pid=$!
+  for _ in $(seq 100); do pgrep -f "$work/bin/gnuplot" >/dev/null && break; sleep 0.1; done
+  kill -INT $pid
+  wait $pid
+  rc=$?
+  [ $rc = 130 ] || { cat "$work/stderr"; fail "expected 130 after SIGINT while plotting, got $rc"; }
+  expect_msg "interrupted by SIGINT during plotting"
+  expect_earlier "$out"
+  pgrep -f "$work/bin/gnuplot" >/dev/null && fail "gnuplot still runs"
+  ;;
+
+concurrent)
+  # two runs into one folder: the second is refused at start (before solving) with a clear
+  # message; the first completes; the folder holds exactly its set.
+  out="$work/out"
+  "$exe" --study C --battery reference --soc-points 301 --temp-points 101 --control-points 21 \
+    --quiet --no-plots --out "$out" >"$work/first.out" 2>"$work/first.err" &
+  first=$!
+  for _ in $(seq 100); do
+    ls -d "$out"/.phev_study-staging-* >/dev/null 2>&1 && break
+    sleep 0.05
+  done
+  start=$(date +%s%N)
+  run 2 "$exe" "${small[@]}" --out "$out"
+  ms=$(( ($(date +%s%N) - start) / 1000000 ))
+  expect_msg "expected a folder no other run is writing to, got one in use by another phev_study run"
+  [ $ms -lt 2000 ] || fail "the second run took $ms ms to be refused (it must not solve first)"
+  wait $first
+  rc=$?
+  [ $rc = 0 ] || { cat "$work/first.err"; fail "the first run failed with $rc"; }
+  expect_files "$out" .phev_study-manifest study_C.csv summary.json
+  # after both, the next run works
+  run 0 "$exe" "${small[@]}" --out "$out"
+  expect_files "$out" "${small_set[@]}"
+  ;;
+
+process-limit)
+  # with a process limit gnuplot cannot start (exit 4, the results complete) and extra threads
+  # cannot start (exit 2, a hint, the earlier set whole). Root ignores RLIMIT_NPROC, so the runs
+  # are made as the user nobody.
+  [ $have_gnuplot = 1 ] || skip "gnuplot is not installed"
+  if [ "$(id -u)" = 0 ]; then
+    command -v setpriv >/dev/null || skip "needs setpriv to drop root (RLIMIT_NPROC binds users only)"
+    as_user=(setpriv --reuid=65534 --regid=65534 --clear-groups --)
+  else
+    as_user=()
+  fi
+  chmod 777 "$work"
+  out="$work/out"
+  "${as_user[@]}" "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots \
+    --out "$out" 2>/dev/null || skip "nobody cannot run $exe here (permissions of the build folder)"
+  sums "$out" >"$work/earlier.sums"
+  # the current count of nobody's processes + 1: this process may exist, no child or thread
+  limit() { echo $(( $(ps -u 65534 -L --no-headers 2>/dev/null | wc -l) + 1 )); }
+  run 4 "${as_user[@]}" bash -c "ulimit -u $(limit) && exec \"\$0\" \"\$@\"" "$exe" "${small[@]}" \
+    --threads 1 --out "$out"
+  expect_msg "plotting failed: cannot start gnuplot: Resource temporarily unavailable \(the process limit"
+  expect_files "$out" .phev_study-manifest study_A.csv study_B.csv summary.json plots.gp
+  "${as_user[@]}" "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots --out "$out"
+  sums "$out" >"$work/earlier.sums"
+  run 2 "${as_user[@]}" bash -c "ulimit -u $(limit) && exec \"\$0\" \"\$@\"" "$exe" --study A \
+    --soc-points 2001 --control-points 21 --threads 4 --quiet --no-plots --out "$out"
+  expect_msg "expected the system resources to run \(threads, processes\), got: .*Resource temporarily unavailable.*ulimit -u"
+  expect_earlier "$out"
+  ;;
+
+manifest)
+  # a folder in place of the manifest, found before the solve; an unreadable manifest is not
+  # "a file it did not create"
+  out="$work/out"
+  earlier "$out"
+  rm "$out/.phev_study-manifest" && mkdir "$out/.phev_study-manifest"
+  run 2 timeout 20 "$exe" --study A --soc-points 200001 --control-points 21 --out "$out"
+  expect_msg "manifest: expected the manifest of phev_study \(a regular file\), got a folder"
+  rmdir "$out/.phev_study-manifest" && rm "$out/study_A.csv" "$out/summary.json"
+  earlier "$out"
+  if [ "$(id -u)" = 0 ]; then
+    chmod 777 "$work" "$out"
+    as_user=(setpriv --reuid=65534 --regid=65534 --clear-groups --)
+    chmod 644 "$out"/* && chmod 000 "$out/.phev_study-manifest"
+  else
+    as_user=()
+    chmod 000 "$out/.phev_study-manifest"
+  fi
+  run 2 "${as_user[@]}" "$exe" "${small[@]}" --out "$out"
+  expect_msg "manifest: expected a readable manifest of the files phev_study created, got: Permission denied"
+  chmod 644 "$out/.phev_study-manifest"
+  expect_earlier "$out"
+  ;;
+
+validate-first)
+  # settings and inputs of study C are checked before study A is solved (A at 200001 SOC
+  # points would take minutes: a check after A would hit the timeout)
+  out="$work/out"
+  earlier "$out"
+  big=(--soc-points 200001 --control-points 21 --quiet --no-plots --out "$out")
+  run 2 timeout 20 "$exe" "${big[@]}" --temp-final 40,50
+  expect_msg "Problem::target: expected a target that overlaps the grid on state 1"
+  run 2 timeout 20 "$exe" "${big[@]}" --final-state boundary-line
+  expect_msg "study C: final-state method: expected boundary-line only for one state"
+  run 2 timeout 20 "$exe" "${big[@]}" --temp-points 1000000
+  expect_msg "study C: expected an estimated peak memory within the limit"
+  d="$work/data" && mkdir -p "$d" && cp -r "$data/cycles" "$data/parallel_hev" "$d/"
+  sed -i '3s/^\(\([^,]*,\)\{5\}\)[^,]*/\1-0.002/' "$d/parallel_hev/li_ion_cell_by_temperature.csv"
+  run 2 timeout 20 "$exe" "${big[@]}" --data-dir "$d"
+  expect_msg "li_ion_cell_by_temperature.csv:3: expected positive resistances"
+  # a gear beyond the transmission's is an input error, not "target_unreachable at stage 0"
+  sed 's/^5,\(.*\),1$/5,\1,9/' "$data/cycles/jn1015_with_gears.csv" >"$work/gear9.csv"
+  grep -q ',9$' "$work/gear9.csv" || fail "test setup: no gear 9 in gear9.csv"
+  run 2 timeout 20 "$exe" "${big[@]}" --cycle "$work/gear9.csv"
+  expect_msg "gear9.csv stage 5: expected a gear in 0..6 \(the transmission's gears\), got 9"
+  expect_earlier "$out"
+  # --infeasible-cost far below the cycle's fuel: a warning
+  run any "$exe" "${small[@]}" --no-plots --infeasible-cost 1e-6 --out "$work/out2"
+  expect_msg "warning: --infeasible-cost 1e-06 is below the cycle's plausible fuel cost"
+  # --json: stdout is the JSON alone, the table goes to stderr
+  run 0 "$exe" --study A --soc-points 11 --control-points 5 --no-plots --json --out "$work/out3"
+  python3 -c 'import json,sys; json.load(open(sys.argv[1]))' "$work/stdout" ||
+    fail "--json without --quiet: stdout is not JSON alone"
+  expect_msg "fuel L/100km"
+  ;;
+
+*)
+  fail "unknown case"
+  ;;
+esac
+# no staging folder survives, whatever happened
+if ls -d "$work"/*/.phev_study-staging-* "$work"/.phev_study-staging-* >/dev/null 2>&1; then
+  fail "a staging folder survived"
+fi
+echo "PASS [$case_name]"
