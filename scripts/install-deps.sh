@@ -7,6 +7,7 @@ packages=(
   cmake ninja-build g++ clang           # build tools (g++ 12, clang 14)
   libeigen3-dev                         # Eigen 3.4 (the library's one dependency)
   catch2                                # Catch2 v2.13 (tests)
+  libcli11-dev nlohmann-json3-dev       # CLI11, nlohmann-json: the study program (header-only)
   libbenchmark-dev                      # Google Benchmark (benchmarks)
   gnuplot-nox                           # plots of the study program (optional at run time)
   clang-tidy valgrind libclang-rt-14-dev # the test suite's analysers and libFuzzer runtime

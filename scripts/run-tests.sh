@@ -8,7 +8,9 @@
 #   3. g++ with AddressSanitizer + UndefinedBehaviorSanitizer (-fno-sanitize-recover=all);
 #   4. g++ with ThreadSanitizer: the multi-threaded tests;
 #   5. valgrind memcheck on two examples, clang-tidy on the headers, and libFuzzer on every file
-#      parser for FUZZ_SECONDS (default 20) seconds each.
+#      parser and on phev_study's argument parser for FUZZ_SECONDS (default 20) seconds each.
+# The gcc stage runs the fault-injection suite of phev_study (ctest "phev_study faults: *"); its
+# disk-full case mounts a tmpfs and needs root (it is skipped with a message otherwise).
 # Exits non-zero on the first failure.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"

@@ -204,3 +204,48 @@ TEST_CASE("study C with the temperature-dependent pack runs and keeps the bounds
   CHECK(c.peak_temp_C <= 30 + 1e-9);
   CHECK(c.study == "C-coupled");
 }
+
+TEST_CASE("every study's settings are checked before a solve (issue 13)", "[study][issue13]") {
+  const auto& f = fx();
+  StudySettings st = f.st;
+  CHECK_NOTHROW(check_study_a(f.hev, f.cycle, st));
+  CHECK_NOTHROW(check_study_c(f.hev, f.cycle, st));
+  // a temperature target outside the grid
+  st.temp_final_lo_C = 40;
+  st.temp_final_hi_C = 50;
+  CHECK_THROWS_WITH(check_study_c(f.hev, f.cycle, st), Catch::Contains("Problem::target"));
+  // the boundary line with two states
+  st = f.st;
+  st.accurate_final_state = false;
+  st.options.final_state = dpems::FinalStateMethod::boundary_line;
+  CHECK_NOTHROW(check_study_a(f.hev, f.cycle, st));
+  CHECK_THROWS_WITH(check_study_c(f.hev, f.cycle, st),
+                    Catch::Contains("study C: final-state method: expected boundary-line only"));
+  // a grid above the memory limit
+  st = f.st;
+  st.options.memory_limit_bytes = 1 << 14;
+  CHECK_THROWS_WITH(check_study_c(f.hev, f.cycle, st),
+                    Catch::Contains("study C: expected an estimated peak memory within the limit"));
+  // an absurd point count is refused before an axis is allocated
+  st = f.st;
+  st.soc_points = std::size_t{1} << 62;
+  CHECK_THROWS_WITH(check_study_a(f.hev, f.cycle, st),
+                    Catch::Contains("soc_points: expected 2 to"));
+  // a bad cell file for the coupled study
+  st = f.st;
+  st.coupled_battery = true;
+  st.coupled_cell_csv = "/nonexistent/cells.csv";
+  CHECK_THROWS_WITH(check_study_c(f.hev, f.cycle, st), Catch::Contains("expected a readable file"));
+  // a gear beyond the transmission's
+  DriveCycle cyc = f.cycle;
+  cyc.stages[5].gear = 9;
+  CHECK_THROWS_WITH(check_study_a(f.hev, cyc, f.st),
+                    Catch::Contains("stage 5: expected a gear in 0..6"));
+  CHECK_THROWS_WITH(run_study_a(f.hev, cyc, f.st), Catch::Contains("stage 5: expected a gear"));
+}
+
+TEST_CASE("the fuel cost bound is above every study's fuel", "[study][issue13]") {
+  const double bound = fuel_cost_bound_kg(fx().hev, fx().cycle);
+  CHECK(bound > study_a().fuel_kg);
+  CHECK(bound < 1e10);  // the default infeasible cost is far above it
+}

@@ -11,3 +11,11 @@ foreach(name IN LISTS DPEMS_FUZZ_NAMES)
   target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,address,undefined)
   math(EXPR i "${i} + 1")
 endforeach()
+
+# phev_study's argument parser (CLI11): arguments one per line; seeds in seeds/args/
+add_executable(fuzz_args fuzz_args.cpp)
+target_link_libraries(fuzz_args PRIVATE dpems_dev)
+target_include_directories(fuzz_args PRIVATE ${PROJECT_SOURCE_DIR}/examples)
+target_compile_options(fuzz_args PRIVATE -fsanitize=fuzzer,address,undefined
+                       -fno-sanitize-recover=all)
+target_link_options(fuzz_args PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -22,7 +22,8 @@ mkdir -p "$work/motor"
 cat "$d/parallel_hev/motor_efficiency.csv" > "$work/motor/seed"
 seed battery "$d/parallel_hev/battery_pack.csv"
 seed battery_by_temp "$d/parallel_hev/li_ion_cell_by_temperature.csv"
-for t in csv cycle engine motor battery battery_by_temp; do
+seed args "$root"/tests/fuzz/seeds/args/*
+for t in csv cycle engine motor battery battery_by_temp args; do
   echo "fuzz_$t: ${secs} s"
   (cd "$work" && "$build/tests/fuzz/fuzz_$t" -max_total_time="$secs" -max_len=65536 \
      -print_final_stats=0 "$work/$t" 2>&1 | tail -n 3)
