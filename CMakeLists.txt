@@ -33,7 +33,7 @@ target_include_directories(dpems INTERFACE
 target_link_libraries(dpems INTERFACE Eigen3::Eigen Threads::Threads)
 
 # Opt-in flags that let GCC vectorise the DP inner loop (see docs/performance.md). Users link
-# dpems::fast_math in addition to dpems::dpems if they want them; nothing is forced on them.
+# dpems::fast in addition to dpems::dpems if they want them; nothing is forced on them.
 add_library(dpems_fast INTERFACE)
 add_library(dpems::fast ALIAS dpems_fast)
 target_compile_options(dpems_fast INTERFACE

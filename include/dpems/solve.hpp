@@ -247,10 +247,7 @@ SolutionOf<M> simulate(const Problem<M>& p, const State<M::state_dim>& x0,
     x = res.next;
     s.states.push_back(x);
   }
-  double total = 0.0;
-  for (double c : s.stage_costs) total += c;
-  if constexpr (HasTerminalCost<M>) total += static_cast<double>(p.model.terminal_cost(x));
-  s.total_cost = total;
+  s.total_cost = detail::total_cost(p.model, s.stage_costs, x);
   s.status = Status::optimal;
   s.message = "simulated";
   s.diagnostics.forward_s = detail::seconds_since(t0);

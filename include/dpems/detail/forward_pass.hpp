@@ -48,6 +48,29 @@ void record_signals(SolutionOf<M>& s, const M& m, std::size_t k, const State<M::
   }
 }
 
+/// Sum of the stage costs plus the terminal cost at the final state x; a non-finite terminal
+/// cost (x may lie off the grid, where the backward pass never evaluated it) or a sum that
+/// overflows is an error, never a silent NaN or infinity.
+template <class M>
+double total_cost(const M& m, const std::vector<double>& stage_costs,
+                  const State<M::state_dim>& x) {
+  double total = 0.0;
+  for (double c : stage_costs) total += c;
+  if constexpr (HasTerminalCost<M>) {
+    const double tc = static_cast<double>(m.terminal_cost(x));
+    if (!std::isfinite(tc))
+      throw RuntimeFailure(message("terminal_cost at the final state " + state_str(x),
+                                   "a finite terminal cost", num(tc),
+                                   "return a finite value on the whole state range, also "
+                                   "between and beyond the grid points"));
+    total += tc;
+  }
+  if (!std::isfinite(total))
+    throw RuntimeFailure(message("total cost", "a finite sum of the stage costs", num(total),
+                                 "the stage costs overflow a double: scale them down"));
+  return total;
+}
+
 /// Policy-based candidates at (k, x), best first: the stored controls of the corners blended
 /// (over the reachable corners when any is; nearest corner on discrete axes), exactly the
 /// corners' control when they all hold the same one; then each corner's own control by
@@ -171,7 +194,29 @@ class ForwardPass {
     std::vector<Control<Mc>> cands = policy_candidates(b_, k, x);
     if constexpr (requires { m_.add_candidates(b_, k, x, cands); })
       m_.add_candidates(b_, k, x, cands);
-    return best_of(k, x, cands, u, res);
+    const double score = best_of(k, x, cands, u, res);
+    if (score < 1.0) project(k, x, cands.front(), score, u, res);
+    return score > -std::numeric_limits<double>::infinity();
+  }
+
+  /// Where no candidate keeps the target fully reachable (the path is at the border of the
+  /// reachable set, where interpolated control maps drift out of it): the control of the grid
+  /// nearest to the policy's among those that keep it most reachable, if that is more than the
+  /// candidates managed.
+  void project(std::size_t k, const State<N>& x, const Control<Mc>& policy, double score,
+               Control<Mc>& u, StepResult<N>& res) const {
+    double best = score, dist = std::numeric_limits<double>::infinity();
+    for (std::size_t c = 0; c < p_.controls.size(); ++c) {
+      const Control<Mc> cand = p_.controls.control(c);
+      StepResult<N> r;
+      if (!try_arc(k, x, cand, r)) continue;
+      const double sc = m_.score(b_, k + 1, r.next);
+      double d = 0.0;
+      for (std::size_t i = 0; i < Mc; ++i) d += (cand[i] - policy[i]) * (cand[i] - policy[i]);
+      if (sc > best || (sc == best && sc > score && d < dist)) {
+        best = sc, dist = d, u = cand, res = r;
+      }
+    }
   }
 
   /// Best effort where neither choice has an admissible control: every control of the grid,
@@ -180,12 +225,15 @@ class ForwardPass {
   bool best_effort(std::size_t k, const State<N>& x, Control<Mc>& u, StepResult<N>& res) const {
     std::vector<Control<Mc>> all(p_.controls.size());
     for (std::size_t c = 0; c < all.size(); ++c) all[c] = p_.controls.control(c);
-    return best_of(k, x, all, u, res);
+    return best_of(k, x, all, u, res) > -std::numeric_limits<double>::infinity();
   }
 
-  bool best_of(std::size_t k, const State<N>& x, const std::vector<Control<Mc>>& cands,
-               Control<Mc>& u, StepResult<N>& res) const {
-    double best = -std::numeric_limits<double>::infinity();
+  /// The first candidate that keeps the target fully reachable, else the most reachable one;
+  /// returns its score (-inf: no candidate is admissible).
+  double best_of(std::size_t k, const State<N>& x, const std::vector<Control<Mc>>& cands,
+                 Control<Mc>& u, StepResult<N>& res) const {
+    constexpr double none = -std::numeric_limits<double>::infinity();
+    double best = none;
     bool ok = false;
     for (const Control<Mc>& cand : cands) {
       StepResult<N> r;
@@ -199,7 +247,7 @@ class ForwardPass {
       }
       if (score >= 1.0) break;
     }
-    return ok;
+    return ok ? std::max(best, std::nextafter(none, 0.0)) : none;
   }
 
   void simulate_from(const State<N>& x0, SolutionOf<M>& s) {
@@ -228,10 +276,7 @@ class ForwardPass {
       x = res.next;
       s.states.push_back(x);
     }
-    double total = 0.0;
-    for (double c : s.stage_costs) total += c;
-    if constexpr (HasTerminalCost<M>) total += static_cast<double>(p_.model.terminal_cost(x));
-    s.total_cost = total;
+    s.total_cost = total_cost(p_.model, s.stage_costs, x);
     if (in_target(m_.s, x)) {
       s.status = Status::optimal;
       s.message = "optimal";

@@ -68,6 +68,11 @@ struct ParallelHev {
     return h;
   }
 
+  /// |u - 1| at or below this counts as u = 1, electric only with the engine declutched (its
+  /// drag not counted): a control interpolated from corners that all hold u = 1 may differ
+  /// from 1 by rounding, and must not switch the physics.
+  static constexpr double electric_only_tolerance = 1e-9;
+
   /// Torque split u at a stage of the cycle in gear `gear`.
   Powertrain powertrain(double u, int gear, const CycleStage& w) const noexcept {
     Powertrain p;
@@ -79,7 +84,8 @@ struct ParallelHev {
     const double dw_c = r * vehicle.wheel_accel_rad_s2(w.accel_mps2);
     p.crank_speed_rad_s = w_c;
     p.crank_torque_Nm = transmission.crank_torque_Nm(p.wheel_torque_Nm, gear);
-    const bool electric_only = u == 1.0;  // the engine is declutched
+    // the engine is declutched at u = 1; a blended control 1 -+ rounding counts as 1
+    const bool electric_only = std::abs(u - 1.0) <= electric_only_tolerance;
     const double T_e0 = engine.drag_torque_Nm(w_c, dw_c);
     const double T_m0 = motor.inertia_kgm2 * dw_c;
     p.total_torque_Nm = (electric_only ? 0.0 : T_e0) + T_m0 + p.crank_torque_Nm;
@@ -188,9 +194,10 @@ PreparedPowertrain prepare_powertrain(const ParallelHev& hev, const Control<C>& 
   const Powertrain p = hev.powertrain(u[0], gear_of<C>(u, w), w);
   return {p.feasible, p.motor_power_W, p.fuel_rate_kg_s * s.dt_s};
 }
-/// Per-state-point battery data of the reference pack, reused for every control of a stage.
-/// (Plain doubles: the engine stores them as structure of arrays, which its point loop reads
-/// without transposes.)
+/// Per-state-point battery data of the reference pack, reused for every control: stage-free
+/// (the models' `point_data(x)` takes no stage), so the engine computes it once per grid point
+/// for the whole solve. Plain doubles: the engine stores them as structure of arrays, which its
+/// point loop reads without transposes.
 struct BatteryPointData {
   double open_circuit_V;
   double r_discharge_ohm, r_charge_ohm;
