@@ -46,7 +46,7 @@ echo "=== tsan: configure, build and run the threaded tests"
 tsan="$root/build/ci-tsan"
 cmake -S "$root" -B "$tsan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
   -DDPEMS_TSAN=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF >/dev/null
-cmake --build "$tsan" -j "$jobs" --target test_invariants test_errors
+cmake --build "$tsan" -j "$jobs" --target test_invariants test_errors test_pipeline
 TSAN_OPTIONS="halt_on_error=1" ctest --test-dir "$tsan" --output-on-failure -R "threads|NaN"
 
 echo "=== valgrind memcheck"

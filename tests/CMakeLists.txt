@@ -15,6 +15,8 @@ set(DPEMS_TESTS
   test_properties
   test_final_state
   test_kernels
+  test_pipeline
+  test_resources
 )
 foreach(t IN LISTS DPEMS_TESTS)
   add_executable(${t} ${t}.cpp)
@@ -52,12 +54,23 @@ dpems_compile_fail(missing_state_dim "the model needs `static constexpr std::siz
 dpems_compile_fail(wrong_step_signature "the model needs `StepResult<state_dim> step")
 dpems_compile_fail(missing_exogenous "the model needs a copyable type `Exogenous`")
 dpems_compile_fail(non_const_step "the model needs `StepResult<state_dim> step")
+dpems_compile_fail(non_const_prepare "the model needs `Prepared prepare\\(const")
+dpems_compile_fail(prepared_not_default_constructible
+                   "`Prepared` must be default-constructible and copyable")
+dpems_compile_fail(step_point_swapped "the model needs `StepResult<state_dim> step_point\\(const")
+dpems_compile_fail(split_without_prepared "but no type `Prepared`")
 # The control case: the same mechanism builds a correct model.
 add_executable(cf_good_model EXCLUDE_FROM_ALL compile_fail/good_model.cpp)
 target_link_libraries(cf_good_model PRIVATE dpems::dpems)
 add_test(NAME "compile_fail: good model compiles"
          COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target cf_good_model)
 set_tests_properties("compile_fail: good model compiles" PROPERTIES RUN_SERIAL TRUE)
+add_executable(cf_plain_model_opt_out EXCLUDE_FROM_ALL compile_fail/plain_model_opt_out.cpp)
+target_link_libraries(cf_plain_model_opt_out PRIVATE dpems::dpems)
+add_test(NAME "compile_fail: a plain model opting out of the split checks compiles"
+         COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target cf_plain_model_opt_out)
+set_tests_properties("compile_fail: a plain model opting out of the split checks compiles"
+                     PROPERTIES RUN_SERIAL TRUE)
 
 if(DPEMS_PACKAGE_TESTS)
   foreach(mode install subdirectory)
@@ -76,6 +89,16 @@ if(TARGET phev_study)
   add_test(NAME "phev_study: reduced run writes results"
            COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:phev_study> -DOUT=${out}
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/phev_study_run.cmake)
+  # DPM's own settings (61 SOC points, 21 controls, penalty with MyInf 1000, policy forward)
+  # end optimal: the forward pass accepts what the backward pass reached (exit 0)
+  add_test(NAME "phev_study: study A with DPM's settings ends optimal"
+           COMMAND phev_study --study A --soc-points 61 --control-points 21
+                   --final-state penalty --infeasible-cost 1000 --forward policy --no-plots
+                   --quiet --out ${out}-dpm)
+  # a point target (the README's kind) with the default method
+  add_test(NAME "phev_study: a point SOC target is reached"
+           COMMAND phev_study --study A --soc-final 0.555,0.555 --no-plots --quiet
+                   --out ${out}-point)
   add_test(NAME "phev_study: a bad option is rejected with a hint"
            COMMAND phev_study --soc-points two)
   set_tests_properties("phev_study: a bad option is rejected with a hint" PROPERTIES
