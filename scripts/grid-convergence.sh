@@ -10,15 +10,17 @@ trap 'rm -rf "$out"' EXIT
 field() { grep -o "\"$1\": [^,}]*" | head -n "$2" | tail -n 1 | sed 's/.*: //'; }
 
 echo "study A (SOC only): fuel in L/100 km by final-state method"
-printf '%-10s %-8s %-14s %-12s %-12s\n' "SOC pts" "u pts" "boundary line" "level set" "penalty"
+printf '%-10s %-8s %-14s %-12s %-14s %-12s\n' "SOC pts" "u pts" "boundary line" "level set" \
+  "penalty auto" "penalty 1e10"
 for n in 61 121 301 601 2001; do
   for u in 21 41; do
     row=()
-    for m in boundary-line level-set penalty; do
-      row+=("$("$exe" --study A --soc-points "$n" --control-points "$u" --final-state "$m" \
+    for m in boundary-line level-set penalty "penalty --infeasible-cost 1e10"; do
+      # shellcheck disable=SC2086  # the method may carry an option
+      row+=("$("$exe" --study A --soc-points "$n" --control-points "$u" --final-state $m \
         --out "$out/a" --quiet --no-plots --json | field fuel_l_per_100km 1)")
     done
-    printf '%-10s %-8s %-14s %-12s %-12s\n' "$n" "$u" "${row[@]}"
+    printf '%-10s %-8s %-14s %-12s %-14s %-12s\n' "$n" "$u" "${row[@]}"
   done
 done
 

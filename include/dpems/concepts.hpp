@@ -56,7 +56,7 @@ struct StepResult {
   bool feasible = true;  ///< false: this (state, control) is not allowed
 };
 
-namespace concepts_detail {
+namespace detail {
 template <class M>
 concept HasStateDim = requires {
   { M::state_dim } -> std::convertible_to<std::size_t>;
@@ -81,12 +81,12 @@ concept HasStep = requires(const M& m, const State<M::state_dim>& x,
                            const Stage& s) {
   { m.step(x, u, w, s) } -> std::same_as<StepResult<M::state_dim>>;
 };
-}  // namespace concepts_detail
+}  // namespace detail
 
 /// A DP model: dimensions, exogenous type and a const `step`.
 template <class M>
-concept Model = concepts_detail::HasStateDim<M> && concepts_detail::HasControlDim<M> &&
-    concepts_detail::HasExogenous<M> && concepts_detail::HasStep<M>;
+concept Model = detail::HasStateDim<M> && detail::HasControlDim<M> &&
+    detail::HasExogenous<M> && detail::HasStep<M>;
 
 /// A model that splits off its state-independent part (DynaProg's "split model").
 template <class M>
@@ -178,7 +178,7 @@ constexpr ModelForm form_of() noexcept {
     return ModelForm::plain;
 }
 
-namespace concepts_detail {
+namespace detail {
 // Members named like the split forms: a model that has any of them means to be split, and gets
 // a message naming the broken requirement instead of a silent (and slower) plain evaluation.
 template <class M>
@@ -265,29 +265,29 @@ constexpr bool check_split() {
   }
   return true;
 }
-}  // namespace concepts_detail
+}  // namespace detail
 
 /// Compile-time check with one plain-English message per broken requirement. Used by `Problem`
 /// so that a wrong model fails to compile with a message naming what is missing.
 template <class M>
 constexpr bool check_model() {
-  static_assert(concepts_detail::HasStateDim<M>,
+  static_assert(detail::HasStateDim<M>,
                 "dpems::Model: the model needs `static constexpr std::size_t state_dim` >= 1 "
                 "(the number of state variables)");
-  static_assert(concepts_detail::HasControlDim<M>,
+  static_assert(detail::HasControlDim<M>,
                 "dpems::Model: the model needs `static constexpr std::size_t control_dim` >= 1 "
                 "(the number of control variables)");
-  static_assert(concepts_detail::HasExogenous<M>,
+  static_assert(detail::HasExogenous<M>,
                 "dpems::Model: the model needs a copyable type `Exogenous` (the per-stage input; "
                 "use `struct None {};` if there is none)");
-  if constexpr (concepts_detail::HasStateDim<M> && concepts_detail::HasControlDim<M> &&
-                concepts_detail::HasExogenous<M>) {
-    static_assert(concepts_detail::HasStep<M>,
+  if constexpr (detail::HasStateDim<M> && detail::HasControlDim<M> &&
+                detail::HasExogenous<M>) {
+    static_assert(detail::HasStep<M>,
                   "dpems::Model: the model needs `StepResult<state_dim> step(const "
                   "State<state_dim>&, const Control<control_dim>&, const Exogenous&, const "
                   "Stage&) const`");
-    if constexpr (concepts_detail::HasStep<M> && !PlainOptOut<M>)
-      (void)concepts_detail::check_split<M>();
+    if constexpr (detail::HasStep<M> && !PlainOptOut<M>)
+      (void)detail::check_split<M>();
   }
   return Model<M>;
 }

@@ -37,14 +37,14 @@ struct Box {
 namespace detail {
 template <class M>
 constexpr std::size_t state_dim_or_1() {
-  if constexpr (concepts_detail::HasStateDim<M>)
+  if constexpr (detail::HasStateDim<M>)
     return M::state_dim;
   else
     return 1;
 }
 template <class M>
 constexpr std::size_t control_dim_or_1() {
-  if constexpr (concepts_detail::HasControlDim<M>)
+  if constexpr (detail::HasControlDim<M>)
     return M::control_dim;
   else
     return 1;

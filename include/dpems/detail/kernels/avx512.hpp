@@ -1,5 +1,5 @@
 #pragma once
-/// \file detail/pass2_avx512.hpp
+/// \file detail/kernels/avx512.hpp
 /// Pass 2 of the backward kernel written with AVX-512 intrinsics, for one- and two-state grids
 /// with uniform axes: bounds check, bi/linear interpolation of the next cost-to-go (and level
 /// set), running minima, eight points at a time.
