@@ -10,6 +10,15 @@ if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
   set(DPEMS_TOP_LEVEL ON)
 endif()
 
+# An unoptimised build is 10-50x slower: as the top-level project, build Release unless told
+# otherwise (single-configuration generators; multi-config ones choose at build time).
+get_property(DPEMS_MULTI_CONFIG GLOBAL PROPERTY GENERATOR_IS_MULTI_CONFIG)
+if(DPEMS_TOP_LEVEL AND NOT DPEMS_MULTI_CONFIG AND NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING
+      "Build type (Debug, Release, RelWithDebInfo, MinSizeRel); Release by default" FORCE)
+  message(STATUS "dpems: no CMAKE_BUILD_TYPE given, building Release")
+endif()
+
 option(DPEMS_BUILD_TESTS "Build the dpems tests" ${DPEMS_TOP_LEVEL})
 option(DPEMS_BUILD_EXAMPLES "Build the dpems examples" ${DPEMS_TOP_LEVEL})
 option(DPEMS_BUILD_BENCHMARKS "Build the dpems benchmarks (needs Google Benchmark)" OFF)
@@ -69,6 +78,20 @@ if(DPEMS_BUILD_TESTS OR DPEMS_BUILD_EXAMPLES OR DPEMS_BUILD_BENCHMARKS OR DPEMS_
     target_link_options(dpems_dev INTERFACE -fsanitize=thread)
   endif()
   target_compile_definitions(dpems_dev INTERFACE DPEMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+  # libmatio (Debian libmatio-dev) for the parts that read MATLAB files (<dpems/hev/mat.hpp>):
+  # the study program and its tests; the header-only library itself does not need it.
+  find_path(MATIO_INCLUDE_DIR matio.h)
+  find_library(MATIO_LIBRARY matio)
+  if(NOT MATIO_INCLUDE_DIR OR NOT MATIO_LIBRARY)
+    message(FATAL_ERROR "dpems: expected libmatio (matio.h and libmatio) for the study program "
+                        "and the tests, got none. Hint: run scripts/install-deps.sh "
+                        "(apt-get install libmatio-dev), or configure with "
+                        "-DDPEMS_BUILD_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF")
+  endif()
+  add_library(dpems_matio INTERFACE)
+  target_include_directories(dpems_matio INTERFACE ${MATIO_INCLUDE_DIR})
+  target_link_libraries(dpems_matio INTERFACE ${MATIO_LIBRARY})
 endif()
 
 if(DPEMS_BUILD_EXAMPLES)
@@ -80,6 +103,24 @@ if(DPEMS_BUILD_TESTS)
 endif()
 if(DPEMS_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
+endif()
+
+# --- the reference manual: Doxygen HTML of every public header (docs/Doxyfile.in) ------------
+find_package(Doxygen QUIET)
+if(DOXYGEN_FOUND)
+  set(DPEMS_DOCS_OUT ${PROJECT_BINARY_DIR}/docs)
+  configure_file(docs/Doxyfile.in ${DPEMS_DOCS_OUT}/Doxyfile @ONLY)
+  add_custom_target(dpems_docs
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${DPEMS_DOCS_OUT}
+    COMMAND ${DOXYGEN_EXECUTABLE} ${DPEMS_DOCS_OUT}/Doxyfile
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    COMMENT "Reference manual (warnings are errors): ${DPEMS_DOCS_OUT}/html/index.html"
+    VERBATIM)
+elseif(DPEMS_TOP_LEVEL)
+  add_custom_target(dpems_docs
+    COMMAND ${CMAKE_COMMAND} -E echo
+            "dpems_docs: expected doxygen, got none. Hint: apt-get install doxygen"
+    COMMAND ${CMAKE_COMMAND} -E false)
 endif()
 if(DPEMS_FUZZ)
   add_subdirectory(tests/fuzz)

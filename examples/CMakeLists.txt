@@ -1,5 +1,5 @@
 add_executable(phev_study phev_study/main.cpp)
-target_link_libraries(phev_study PRIVATE dpems_dev)
+target_link_libraries(phev_study PRIVATE dpems_dev dpems_matio)
 # CLI11 (libcli11-dev) and nlohmann-json (nlohmann-json3-dev) are header-only Debian packages in
 # /usr/include; scripts/install-deps.sh installs them
 target_compile_definitions(phev_study PRIVATE DPEMS_DATA_DIR="${PROJECT_SOURCE_DIR}/data")

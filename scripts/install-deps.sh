@@ -8,6 +8,8 @@ packages=(
   libeigen3-dev                         # Eigen 3.4 (the library's one dependency)
   catch2                                # Catch2 v2.13 (tests)
   libcli11-dev nlohmann-json3-dev       # CLI11, nlohmann-json: the study program (header-only)
+  libmatio-dev                          # MATLAB .mat files (v5, v7.3 via HDF5): study program, tests
+  doxygen                               # the reference manual (target dpems_docs)
   libbenchmark-dev                      # Google Benchmark (benchmarks)
   gnuplot-nox                           # plots of the study program (optional at run time)
   clang-tidy valgrind libclang-rt-14-dev # the test suite's analysers and libFuzzer runtime

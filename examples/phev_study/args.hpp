@@ -11,11 +11,13 @@
 #include <cmath>
 #include <cstdlib>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
 #include <dpems/error.hpp>
 #include <dpems/hev/csv.hpp>
+#include <dpems/hev/vehicle_file.hpp>
 
 #include "studies.hpp"
 
@@ -31,6 +33,11 @@ struct Args {
   std::string data_dir = DPEMS_DATA_DIR;
   std::string out = "results";
   std::string battery = "both";
+  bool battery_given = false;  ///< --battery was on the command line
+  std::string vehicle;         ///< --vehicle FILE ("" = the built-in reference vehicle)
+  /// --mat-time/--mat-speed/--mat-accel/--mat-gear/--mat-dt: variables of a .mat cycle
+  std::string mat_time, mat_speed, mat_accel, mat_gear;
+  double mat_dt_s = 0.0;
   bool json = false, plots = true, force = false, quiet = false;
   bool help = false;  ///< --help was given: print `usage` and stop
   dpems::hev::StudySettings st;
@@ -51,9 +58,19 @@ inline const char* usage =
     "\n"
     "options (defaults reproduce the reference):\n"
     "  --study A|B|C|all        which studies (B needs A and runs it; default all)\n"
+    "  --vehicle FILE           vehicle description (JSON, docs/vehicle-files.md): a parallel\n"
+    "                           or a series hybrid with its maps, grids and targets; the\n"
+    "                           grid and target options below override the file's values\n"
+    "                           (default: the built-in reference parallel HEV)\n"
     "  --cycle FILE             drive cycle: per-stage table with gears, or a time_s,speed_mps\n"
     "                           trace (gears from the speed-based shift rule unless\n"
-    "                           --gear-control); default data/cycles/jn1015_with_gears.csv\n"
+    "                           --gear-control), or a MATLAB .mat file (DPM's speed_vector,\n"
+    "                           acceleration_vector, gearnumber_vector, or a time/speed\n"
+    "                           trace); default data/cycles/jn1015_with_gears.csv\n"
+    "  --mat-speed NAME, --mat-accel NAME, --mat-gear NAME, --mat-time NAME\n"
+    "                           variables of a .mat cycle (default: recognised by name)\n"
+    "  --mat-dt S               stage duration of a per-stage .mat cycle (default: its dt_s or\n"
+    "                           Ts variable, else 1 s)\n"
     "  --soc-points N           SOC grid points over [0.4, 0.7] (61)\n"
     "  --temp-points N          temperature grid points over [10, 30] C (41)\n"
     "  --control-points N       torque-split points over [-1, 1] (21)\n"
@@ -137,16 +154,37 @@ inline void check_path(const std::string& opt, const std::string& v, const char*
 }  // namespace args_detail
 
 /// Parses the arguments after the program name.
-inline Args parse_args(const std::vector<std::string>& args) {
+/// With `base` (the settings of the --vehicle file), grids, initial state and targets start
+/// from it; without it and with --vehicle given, the settings are not validated (main() parses
+/// again with the file's settings).
+inline Args parse_args(const std::vector<std::string>& args,
+                       const dpems::hev::VehicleSettings* base = nullptr) {
   using namespace args_detail;
   Args a;
   a.st.options.threads = 0;
+  if (base) {
+    a.st.soc_points = base->soc_points;
+    a.st.temp_points = base->temp_points;
+    a.st.control_points = base->control_points;
+    a.st.soc_lo = base->soc_lo;
+    a.st.soc_hi = base->soc_hi;
+    a.st.temp_lo_C = base->temp_lo_C;
+    a.st.temp_hi_C = base->temp_hi_C;
+    a.st.soc0 = base->soc0;
+    a.st.temp0_C = base->temp0_C;
+    a.st.soc_final_lo = base->soc_final_lo;
+    a.st.soc_final_hi = base->soc_final_hi;
+    a.st.temp_final_lo_C = base->temp_final_lo_C;
+    a.st.temp_final_hi_C = base->temp_final_hi_C;
+    a.st.fuel_density_kg_per_l = base->fuel_density_kg_per_l;
+  }
 
   CLI::App app{"phev_study"};
   app.set_help_flag();  // our own --help with the usage text above
   app.allow_extras();   // unknown arguments are reported below in the house style
   std::string study, cycle, soc_points, temp_points, control_points, soc0, temp0, soc_final,
-      temp_final, final_state, infeasible, forward, threads, battery, data_dir, out;
+      temp_final, final_state, infeasible, forward, threads, battery, data_dir, out, vehicle,
+      mat_time, mat_speed, mat_accel, mat_gear, mat_dt;
   bool help = false, gear_control = false, force = false, no_plots = false, json = false,
        quiet = false;
   const auto last = CLI::MultiOptionPolicy::TakeLast;  // a repeated option: the last one counts
@@ -167,7 +205,13 @@ inline Args parse_args(const std::vector<std::string>& args) {
       {"--threads", &threads},
       {"--battery", &battery},
       {"--data-dir", &data_dir},
-      {"--out", &out}};
+      {"--out", &out},
+      {"--vehicle", &vehicle},
+      {"--mat-time", &mat_time},
+      {"--mat-speed", &mat_speed},
+      {"--mat-accel", &mat_accel},
+      {"--mat-gear", &mat_gear},
+      {"--mat-dt", &mat_dt}};
   for (const auto& [name, target] : values)
     app.add_option(name, *target)->multi_option_policy(last);
   app.add_flag("-h,--help", help);
@@ -250,7 +294,24 @@ inline Args parse_args(const std::vector<std::string>& args) {
   if (given("--threads"))
     a.st.options.threads = static_cast<unsigned>(to_count("--threads", threads, 0, 1024));
   a.st.gear_control = gear_control;
+  if (given("--vehicle")) {
+    check_path("--vehicle", vehicle, "a file path");
+    a.vehicle = vehicle;
+  }
+  for (const auto& [opt, from, to] : {std::tuple{"--mat-time", &mat_time, &a.mat_time},
+                                      std::tuple{"--mat-speed", &mat_speed, &a.mat_speed},
+                                      std::tuple{"--mat-accel", &mat_accel, &a.mat_accel},
+                                      std::tuple{"--mat-gear", &mat_gear, &a.mat_gear}})
+    if (given(opt)) {
+      if (from->empty()) bad_arg(opt, "a MATLAB variable name", *from);
+      *to = *from;
+    }
+  if (given("--mat-dt")) {
+    a.mat_dt_s = to_double("--mat-dt", mat_dt);
+    if (!(a.mat_dt_s > 0)) bad_arg("--mat-dt", "a stage duration > 0 s", mat_dt);
+  }
   if (given("--battery")) {
+    a.battery_given = true;
     a.battery = battery;
     if (battery != "reference" && battery != "temp-dependent" && battery != "both")
       bad_arg("--battery", "reference, temp-dependent or both", battery);
@@ -270,6 +331,7 @@ inline Args parse_args(const std::vector<std::string>& args) {
 
   if (a.cycle.empty()) a.cycle = a.data_dir + "/cycles/jn1015_with_gears.csv";
   a.st.coupled_cell_csv = a.data_dir + "/parallel_hev/li_ion_cell_by_temperature.csv";
+  if (!a.vehicle.empty() && !base) return a;  // validated with the file's settings
   a.st.validate();
   return a;
 }

@@ -23,13 +23,18 @@
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <system_error>
 #include <vector>
 
 #include <dpems/dpems.hpp>
+#include <dpems/hev/mat.hpp>
+#include <dpems/hev/series_hev.hpp>
+#include <dpems/hev/vehicle_file.hpp>
 
 #include "args.hpp"
 #include "output.hpp"
@@ -127,7 +132,7 @@ void print_table(std::FILE* f, const std::vector<dpems::hev::StudyResult>& rs) {
 // gnuplot script for the paper's Figs. 5-10; writes <name>.png/.svg.part, renamed afterwards.
 std::string plot_script(const std::vector<dpems::hev::StudyResult>& rs,
                         const dpems::hev::StudySettings& st, const std::string& term,
-                        const std::string& ext) {
+                        const std::string& ext, bool series) {
   auto has = [&](const std::string& s) {
     for (const auto& r : rs)
       if (r.study == s && r.column("soc")) return true;
@@ -140,10 +145,15 @@ std::string plot_script(const std::vector<dpems::hev::StudyResult>& rs,
   const std::string first = has("A") ? "A" : (has("C") ? "C" : "B");
   g << "set output 'cycle." << ext << ".part'\nset multiplot layout 2,1 title 'Drive cycle'\n"
     << "set ylabel 'speed [km/h]'\nplot 'study_" << first
-    << ".csv' using 'time_s':(column('speed_mps')*3.6) with lines lw 1.5 title 'speed'\n"
-    << "set xlabel 'time [s]'\nset ylabel 'gear'\nset yrange [0:7]\nplot 'study_" << first
-    << ".csv' using 'time_s':'gear' with steps lw 1.5 title 'gear'\nunset multiplot\n"
-       "set yrange [*:*]\n";
+    << ".csv' using 'time_s':(column('speed_mps')*3.6) with lines lw 1.5 title 'speed'\n";
+  if (series)
+    g << "set xlabel 'time [s]'\nset ylabel 'motor speed [rad/s]'\nplot 'study_" << first
+      << ".csv' using 'time_s':'motor_speed_rad_s' with lines lw 1.5 title 'traction motor'\n"
+         "unset multiplot\n";
+  else
+    g << "set xlabel 'time [s]'\nset ylabel 'gear'\nset yrange [0:7]\nplot 'study_" << first
+      << ".csv' using 'time_s':'gear' with steps lw 1.5 title 'gear'\nunset multiplot\n"
+         "set yrange [*:*]\n";
   g << "set output 'soc." << ext << ".part'\nset title 'Battery SOC (paper Figs. 6 and 9)'\n"
     << "set xlabel 'time [s]'\nset ylabel 'SOC [-]'\n"
     << "set arrow 1 from graph 0, first " << st.soc_lo << " to graph 1, first " << st.soc_lo
@@ -165,23 +175,33 @@ std::string plot_script(const std::vector<dpems::hev::StudyResult>& rs,
          "'A: SOC range that reaches the target', '' using 'time_s':'reachable_soc_hi' with "
          "lines dt 3 lc 'black' notitle";
   g << "\nunset arrow\nunset label\nset yrange [*:*]\n";
-  g << "set output 'split." << ext
-    << ".part'\nset multiplot layout 2,1 title 'Torque split (paper Fig. 7)'\n"
-    << "set title ''\nset ylabel 'u [-]'\nset yrange [-1.1:1.1]\nplot ";
-  sep.clear();
-  for (const char* s : {"A", "C"})
-    if (has(s)) {
-      // u is arbitrary at standstill (every split gives the same result): drawn while moving.
-      g << sep << "'study_" << s
-        << ".csv' using 'time_s':(column('speed_mps') > 0 ? column('u') : NaN) with steps lw 1 "
-           "title 'u, study "
-        << s << "'";
-      sep = ", ";
-    }
-  g << "\nset yrange [*:*]\nset xlabel 'time [s]'\nset ylabel 'torque [N m]'\nplot '"
-    << "study_" << first << ".csv' using 'time_s':'engine_torque_Nm' with steps title 'engine', "
-    << "'' using 'time_s':'motor_torque_Nm' with steps title 'motor', "
-    << "'' using 'time_s':(-column('brake_torque_Nm')) with steps title 'brake'\nunset multiplot\n";
+  if (series) {
+    g << "set output 'split." << ext
+      << ".part'\nset title 'Power flows (series hybrid)'\nset xlabel 'time [s]'\n"
+      << "set ylabel 'power [kW]'\nplot 'study_" << first
+      << ".csv' using 'time_s':(column('generator_power_W')/1000) with steps title 'generator', "
+      << "'' using 'time_s':(column('motor_power_W')/1000) with steps title 'traction motor', "
+      << "'' using 'time_s':(column('battery_power_W')/1000) with steps title 'battery'\n";
+  } else {
+    g << "set output 'split." << ext
+      << ".part'\nset multiplot layout 2,1 title 'Torque split (paper Fig. 7)'\n"
+      << "set title ''\nset ylabel 'u [-]'\nset yrange [-1.1:1.1]\nplot ";
+    sep.clear();
+    for (const char* s : {"A", "C"})
+      if (has(s)) {
+        // u is arbitrary at standstill (every split gives the same result): drawn while moving.
+        g << sep << "'study_" << s
+          << ".csv' using 'time_s':(column('speed_mps') > 0 ? column('u') : NaN) with steps lw 1 "
+             "title 'u, study "
+          << s << "'";
+        sep = ", ";
+      }
+    g << "\nset yrange [*:*]\nset xlabel 'time [s]'\nset ylabel 'torque [N m]'\nplot '"
+      << "study_" << first << ".csv' using 'time_s':'engine_torque_Nm' with steps title 'engine', "
+      << "'' using 'time_s':'motor_torque_Nm' with steps title 'motor', "
+      << "'' using 'time_s':(-column('brake_torque_Nm')) with steps title 'brake'\nunset "
+         "multiplot\n";
+  }
   if (!has("B") && !has("C") && !has("C-coupled")) return g.str();  // no temperature to draw
   g << "set output 'temperature." << ext << ".part'\n"
     << "set title 'Battery temperature without (B, Fig. 8) and with thermal state (C, Fig. 10)'\n"
@@ -210,9 +230,13 @@ json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 /// summary.json. Strings (paths) that are not UTF-8 are written with U+FFFD in place of the bad
 /// bytes (nlohmann's replace handler), so the file is always valid JSON.
 std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& a,
-                    const dpems::hev::DriveCycle& cyc) {
+                    const dpems::hev::DriveCycle& cyc, const std::string& vehicle_name,
+                    bool series) {
   json j;
   j["dpems_version"] = dpems::version;
+  j["vehicle"] = {{"file", a.vehicle.empty() ? json(nullptr) : json(a.vehicle)},
+                  {"name", vehicle_name},
+                  {"architecture", series ? "series" : "parallel"}};
   j["cycle"] = {{"file", a.cycle},
                 {"stages", cyc.size()},
                 {"distance_m", num(cyc.distance_m())},
@@ -278,9 +302,11 @@ enum class PlotOutcome { drawn, no_gnuplot, failed };
 /// shell, so no path can inject a command), stdin /dev/null, output to plots.log. Waits for it
 /// while watching for signals (a signal stops gnuplot and ends the run).
 PlotOutcome make_plots(phev::OutputDir& out, const std::vector<dpems::hev::StudyResult>& rs,
-                       const dpems::hev::StudySettings& st, bool quiet, std::string& problem) {
-  const std::string script = plot_script(rs, st, "pngcairo size 1000,600 font ',10'", "png") +
-                             plot_script(rs, st, "svg size 1000,600 dynamic font ',10'", "svg");
+                       const dpems::hev::StudySettings& st, bool quiet, bool series,
+                       std::string& problem) {
+  const std::string script =
+      plot_script(rs, st, "pngcairo size 1000,600 font ',10'", "png", series) +
+      plot_script(rs, st, "svg size 1000,600 dynamic font ',10'", "svg", series);
   out.write("plots.gp", script);
   const std::string stage = out.staging().string();
   posix_spawn_file_actions_t fa;
@@ -368,30 +394,84 @@ std::vector<std::string> planned_files(const Args& a) {
   return planned;
 }
 
+/// The --vehicle file's settings replace the built-in ones; its architecture decides which
+/// studies exist (a series hybrid and a parallel file without a temperature-dependent pack have
+/// no study C-coupled).
+void apply_vehicle(Args& a, const dpems::hev::VehicleFile& vf) {
+  const bool coupled = !vf.is_series() && vf.temperature_dependent_pack.has_value();
+  if (!coupled) {
+    if (a.battery_given && a.battery != "reference")
+      throw dpems::InvalidInput(
+          "phev_study: --battery: expected reference for " + vf.path + ", got '" + a.battery +
+          "'. Hint: the vehicle file has no battery_temperature_dependent pack" +
+          (vf.is_series() ? " (series hybrids have none)" : "") + "; see docs/vehicle-files.md");
+    a.battery = "reference";
+  } else {
+    a.st.coupled_pack =
+        std::make_shared<const dpems::hev::BatteryElectricByTemp>(*vf.temperature_dependent_pack);
+  }
+  if (vf.is_series() && a.st.gear_control)
+    throw dpems::InvalidInput(
+        "phev_study: --gear-control: expected a vehicle with gears, got the "
+        "series hybrid " +
+        vf.path + ". Hint: a series hybrid has a single final-drive ratio");
+}
+
+bool ends_with(const std::string& s, const std::string& e) {
+  return s.size() >= e.size() && s.compare(s.size() - e.size(), e.size(), e) == 0;
+}
+
 int run(int argc, char** argv) {
-  const Args a = phev::parse_args(std::vector<std::string>(argv + 1, argv + argc));
+  const std::vector<std::string> args(argv + 1, argv + argc);
+  Args a = phev::parse_args(args);
   if (a.help) {
     std::cout << phev::usage;
     return 0;
   }
+  std::optional<dpems::hev::VehicleFile> vf;
+  if (!a.vehicle.empty()) {
+    vf = dpems::hev::load_vehicle_file(a.vehicle, dpems::hev::mat_array_reader());
+    a = phev::parse_args(args, &vf->settings);
+    apply_vehicle(a, *vf);
+  }
+  const bool series = vf && vf->is_series();
+  const std::string vehicle_name =
+      vf ? (vf->name.empty() ? vf->path : vf->name) : std::string("reference parallel HEV");
   phase("output folder");
   phev::OutputDir out(a.out, a.force);  // locked from here to the end of the run
   for (const auto& f : planned_files(a)) out.claim(f);
 
   // Inputs and every study's settings, before the first solve.
   phase("checking inputs");
-  const auto hev = dpems::hev::ParallelHev::load(a.data_dir);
-  dpems::hev::DriveCycle cyc = dpems::hev::load_cycle(a.cycle);
-  if (!cyc.has_gears && !a.st.gear_control) dpems::hev::ShiftRule{}.apply(cyc);
+  const auto hev = vf ? vf->parallel : dpems::hev::ParallelHev::load(a.data_dir);
+  dpems::hev::DriveCycle cyc;
+  if (ends_with(a.cycle, ".mat") || ends_with(a.cycle, ".MAT")) {
+    dpems::hev::MatCycleNames names{a.mat_time, a.mat_speed, a.mat_accel, a.mat_gear, a.mat_dt_s};
+    cyc = dpems::hev::load_mat_cycle(a.cycle, names);
+  } else {
+    if (!a.mat_time.empty() || !a.mat_speed.empty() || !a.mat_accel.empty() ||
+        !a.mat_gear.empty() || a.mat_dt_s > 0)
+      throw dpems::InvalidInput("phev_study: --mat-*: expected a .mat --cycle, got '" + a.cycle +
+                                "'. Hint: the --mat-* options name variables of MATLAB files");
+    cyc = dpems::hev::load_cycle(a.cycle);
+  }
+  if (series) {
+    // the series hybrid has no gearbox: the cycle's gears are not used
+    if (a.want_a()) dpems::hev::check_series_a(vf->series, cyc, a.st);
+    if (a.want_c()) dpems::hev::check_series_c(vf->series, cyc, a.st);
+  }
+  if (!series && !cyc.has_gears && !a.st.gear_control) dpems::hev::ShiftRule{}.apply(cyc);
   auto settings_c = [&](bool coupled) {
     auto st = a.st;
     st.coupled_battery = coupled;
     return st;
   };
-  if (a.want_a()) dpems::hev::check_study_a(hev, cyc, a.st);
-  if (a.want_c_reference()) dpems::hev::check_study_c(hev, cyc, settings_c(false));
-  if (a.want_c_coupled()) dpems::hev::check_study_c(hev, cyc, settings_c(true));
-  const double bound = dpems::hev::fuel_cost_bound_kg(hev, cyc);
+  if (!series && a.want_a()) dpems::hev::check_study_a(hev, cyc, a.st);
+  if (!series && a.want_c_reference()) dpems::hev::check_study_c(hev, cyc, settings_c(false));
+  if (!series && a.want_c_coupled()) dpems::hev::check_study_c(hev, cyc, settings_c(true));
+  const double bound =
+      series ? vf->series.genset.fuel_kg_s(vf->series.genset.max_power_W()) * cyc.duration_s()
+             : dpems::hev::fuel_cost_bound_kg(hev, cyc);
   if (a.st.options.infeasible_cost > 0 && a.st.options.infeasible_cost < bound)
     std::fprintf(stderr,
                  "phev_study: warning: --infeasible-cost %s is below the cycle's plausible fuel "
@@ -434,16 +514,34 @@ int run(int argc, char** argv) {
   };
 
   std::vector<dpems::hev::StudyResult> rs;
-  if (a.want_a()) {
+  if (series) {
+    const dpems::hev::SeriesHev& sh = vf->series;
+    if (a.want_a()) {
+      begin("A");
+      rs.push_back(dpems::hev::run_series_a(sh, cyc, st));
+      check_signal();
+    }
+    if (a.want_b()) {
+      rs.push_back(dpems::hev::run_series_b(sh, cyc, st, rs[0]));
+      check_signal();
+    }
+    if (a.want_c()) {
+      begin("C");
+      rs.push_back(dpems::hev::run_series_c(sh, cyc, st));
+      check_signal();
+    }
+  }
+  if (!series && a.want_a()) {
     begin("A");
     rs.push_back(dpems::hev::run_study_a(hev, cyc, st));
     check_signal();
   }
-  if (a.want_b()) {
+  if (!series && a.want_b()) {
     rs.push_back(dpems::hev::run_study_b(hev, cyc, st, rs[0]));
     check_signal();
   }
   for (const bool coupled : {false, true}) {
+    if (series) break;
     if (!(coupled ? a.want_c_coupled() : a.want_c_reference())) continue;
     begin(coupled ? "C-coupled" : "C");
     auto sc = st;
@@ -464,13 +562,13 @@ int run(int argc, char** argv) {
       out.write("study_" + r.study + ".csv", csv_of(r));
       check_signal();
     }
-  const std::string js = json_of(rs, a, cyc);
+  const std::string js = json_of(rs, a, cyc, vehicle_name, series);
   out.write("summary.json", js);
   check_signal();
   PlotOutcome plots = PlotOutcome::drawn;
   std::string plot_problem;
   if (a.plots) {
-    plots = make_plots(out, rs, a.st, a.quiet, plot_problem);
+    plots = make_plots(out, rs, a.st, a.quiet, series, plot_problem);
     if (plots == PlotOutcome::failed && out.staged("plots.log")) {
       if (out.can_replace("plots.log")) {
         out.adopt_staged("plots.log", "plots.log");
@@ -488,8 +586,8 @@ int run(int argc, char** argv) {
 
   std::FILE* table = a.json ? stderr : stdout;  // with --json, stdout carries only the JSON
   if (!a.quiet) {
-    std::fprintf(table, "dpems %s — reference parallel HEV on %s (%zu stages, %.1f m)\n",
-                 dpems::version, cyc.name.c_str(), cyc.size(), cyc.distance_m());
+    std::fprintf(table, "dpems %s — %s on %s (%zu stages, %.1f m)\n", dpems::version,
+                 vehicle_name.c_str(), cyc.name.c_str(), cyc.size(), cyc.distance_m());
     print_table(table, rs);
     std::fprintf(table, "results in %s/ (study_*.csv, summary.json)\n",
                  out.path().string().c_str());

@@ -13,6 +13,7 @@
 #include <cstddef>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -20,6 +21,7 @@
 #include "dpems/hev/components.hpp"
 #include "dpems/hev/cycle.hpp"
 #include "dpems/hev/parallel_hev.hpp"
+#include "dpems/hev/series_hev.hpp"
 #include "dpems/solve.hpp"
 
 namespace dpems::hev {
@@ -44,6 +46,9 @@ struct StudySettings {
   bool accurate_final_state = true;
   std::string coupled_cell_csv;  ///< li_ion_cell_by_temperature.csv for coupled_battery
   int coupled_cells_in_series = 70;
+  /// The temperature-dependent pack itself (from a vehicle file); when set, coupled_cell_csv
+  /// and coupled_cells_in_series are not used.
+  std::shared_ptr<const BatteryElectricByTemp> coupled_pack;
   /// Largest point count of one grid axis `validate` accepts.
   static constexpr std::size_t max_axis_points = 1'000'000;
 
@@ -270,6 +275,7 @@ inline Options options_c(const StudySettings& st) {
   return opt;
 }
 inline BatteryElectricByTemp coupled_pack(const StudySettings& st) {
+  if (st.coupled_pack) return *st.coupled_pack;
   if (st.coupled_cell_csv.empty())
     detail::fail_input("coupled_cell_csv", "the path of li_ion_cell_by_temperature.csv",
                        "an empty path", "set StudySettings::coupled_cell_csv");
@@ -419,6 +425,124 @@ inline StudyResult run_study_c(const ParallelHev& hev, const DriveCycle& cyc,
   } else {
     run(SocTempModel<1>{hev});
   }
+  r.wall_s = detail::seconds_since(t0);
+  return r;
+}
+
+// ---- the series hybrid (architecture "series" of a vehicle file) ------------------------------
+
+namespace study_detail {
+inline void check_series_cycle(const DriveCycle& cyc) {
+  if (cyc.size() == 0)
+    detail::fail_input("drive cycle", "at least one stage", "an empty cycle", "");
+}
+inline ControlGrid<1> series_controls(const StudySettings& st, const SeriesHev& hev) {
+  return ControlGrid<1>(Axis::uniform(0.0, hev.genset.max_power_W(), st.control_points));
+}
+template <class Model>
+Problem<Model> series_problem(const Model& m, const DriveCycle& cyc, const StudySettings& st) {
+  if constexpr (Model::state_dim == 1)
+    return Problem<Model>{.model = m,
+                          .states = Grid<1>(Axis::uniform(st.soc_lo, st.soc_hi, st.soc_points)),
+                          .controls = series_controls(st, m.hev),
+                          .exogenous = cyc.stages,
+                          .dt_s = {cyc.dt_s},
+                          .target = {{st.soc_final_lo}, {st.soc_final_hi}}};
+  else
+    return Problem<Model>{
+        .model = m,
+        .states = Grid<2>(Axis::uniform(st.soc_lo, st.soc_hi, st.soc_points),
+                          Axis::uniform(st.temp_lo_C, st.temp_hi_C, st.temp_points)),
+        .controls = series_controls(st, m.hev),
+        .exogenous = cyc.stages,
+        .dt_s = {cyc.dt_s},
+        .target = {{st.soc_final_lo, st.temp_final_lo_C}, {st.soc_final_hi, st.temp_final_hi_C}}};
+}
+}  // namespace study_detail
+
+/// Checks study A (series) without solving.
+inline void check_series_a(const SeriesHev& hev, const DriveCycle& cyc, const StudySettings& st) {
+  st.validate();
+  study_detail::check_series_cycle(cyc);
+  study_detail::preflight(study_detail::series_problem(SeriesSocModel{hev}, cyc, st), {st.soc0},
+                          study_detail::options_a(st), "A");
+}
+/// Checks study C (series) without solving.
+inline void check_series_c(const SeriesHev& hev, const DriveCycle& cyc, const StudySettings& st) {
+  st.validate();
+  study_detail::check_series_cycle(cyc);
+  study_detail::preflight(study_detail::series_problem(SeriesSocTempModel{hev}, cyc, st),
+                          {st.soc0, st.temp0_C}, study_detail::options_c(st), "C");
+}
+
+/// Study A of a series hybrid: DP with state SOC, control the generator power. The `u` column
+/// of the result is P_g in W.
+inline StudyResult run_series_a(const SeriesHev& hev, const DriveCycle& cyc,
+                                const StudySettings& st) {
+  st.validate();
+  study_detail::check_series_cycle(cyc);
+  const auto t0 = std::chrono::steady_clock::now();
+  StudyResult r;
+  r.study = "A";
+  const Options opt = study_detail::options_a(st);
+  r.description = std::string("series hybrid, DP, state SOC, ") + to_string(opt.final_state);
+  r.fuel_density_kg_per_l = st.fuel_density_kg_per_l;
+  const auto p = study_detail::series_problem(SeriesSocModel{hev}, cyc, st);
+  const auto s = solve(p, {st.soc0}, opt);
+  study_detail::fill(r, s, cyc, false, false);
+  r.soc_points = st.soc_points;
+  r.control_points = p.controls.size();
+  r.stages = p.stages();
+  r.evaluations = p.states.size() * p.controls.size() * p.stages();
+  r.wall_s = detail::seconds_since(t0);
+  return r;
+}
+
+/// Study B of a series hybrid: the battery temperature along study A's controls.
+inline StudyResult run_series_b(const SeriesHev& hev, const DriveCycle& cyc,
+                                const StudySettings& st, const StudyResult& a) {
+  const auto t0 = std::chrono::steady_clock::now();
+  StudyResult r;
+  r.study = "B";
+  r.description = "series hybrid, temperature along A's optimum";
+  r.fuel_density_kg_per_l = st.fuel_density_kg_per_l;
+  if (a.controls.size() != cyc.size()) {
+    r.status = a.status;
+    r.message = "study A has no trajectory: " + a.message;
+    return r;
+  }
+  auto p = study_detail::series_problem(SeriesSocTempModel{hev}, cyc, st);
+  std::vector<Control<1>> u;
+  for (const auto& c : a.controls) u.push_back({c[0]});
+  const auto s = simulate(p, {st.soc0, st.temp0_C}, u);
+  study_detail::fill(r, s, cyc, true, false);
+  r.soc_points = a.soc_points;
+  r.control_points = a.control_points;
+  r.stages = cyc.size();
+  r.wall_s = detail::seconds_since(t0);
+  return r;
+}
+
+/// Study C of a series hybrid: DP with states (SOC, theta).
+inline StudyResult run_series_c(const SeriesHev& hev, const DriveCycle& cyc,
+                                const StudySettings& st) {
+  st.validate();
+  study_detail::check_series_cycle(cyc);
+  const auto t0 = std::chrono::steady_clock::now();
+  StudyResult r;
+  r.study = "C";
+  const Options opt = study_detail::options_c(st);
+  r.description =
+      std::string("series hybrid, DP, states SOC and temperature, ") + to_string(opt.final_state);
+  r.fuel_density_kg_per_l = st.fuel_density_kg_per_l;
+  const auto p = study_detail::series_problem(SeriesSocTempModel{hev}, cyc, st);
+  const auto s = solve(p, {st.soc0, st.temp0_C}, opt);
+  study_detail::fill(r, s, cyc, true, false);
+  r.soc_points = st.soc_points;
+  r.temp_points = st.temp_points;
+  r.control_points = p.controls.size();
+  r.stages = p.stages();
+  r.evaluations = p.states.size() * p.controls.size() * p.stages();
   r.wall_s = detail::seconds_since(t0);
   return r;
 }

@@ -17,20 +17,32 @@
 namespace dpems::hev {
 
 /// Longitudinal dynamics, eq. (1) of the paper without grade and rotating-mass factor.
+///
+/// Rolling resistance is a coefficient, F_roll = c_r (m g), so that a change of mass changes it
+/// too. The default c_r = 144 / (1800 kg x 9.81 m/s^2) (rounded to the nearest double) gives
+/// exactly the reference's 144 N for the reference mass: c_r x (1800 x 9.81) == 144.0 in double
+/// arithmetic (tests/test_hev_docs.cpp checks it).
 struct Vehicle {
-  double mass_kg = 1800.0;
-  double wheel_radius_m = 0.3;
-  double rolling_force_N = 144.0;
-  double aero_coeff_Ns2pm2 = 0.48;  ///< 1/2 rho c_d A
+  double mass_kg = 1800.0;                               ///< vehicle mass m (kg)
+  double wheel_radius_m = 0.3;                           ///< dynamic wheel radius r_w (m)
+  double rolling_coefficient = 144.0 / (1800.0 * 9.81);  ///< c_r (-)
+  double gravity_mps2 = 9.81;                            ///< g (m/s^2)
+  double aero_coeff_Ns2pm2 = 0.48;                       ///< 1/2 rho c_d A (N s^2 / m^2)
 
-  /// Traction force needed to follow speed v with acceleration a.
+  /// Rolling resistance force c_r (m g) in N (144 N for the reference vehicle).
+  double rolling_force_N() const noexcept { return rolling_coefficient * (mass_kg * gravity_mps2); }
+  /// Traction force needed to follow speed v with acceleration a:
+  /// F = c_r (m g) + (1/2 rho c_d A) v^2 + m a.
   double traction_force_N(double v_mps, double a_mps2) const noexcept {
-    return rolling_force_N + aero_coeff_Ns2pm2 * v_mps * v_mps + mass_kg * a_mps2;
+    return rolling_force_N() + aero_coeff_Ns2pm2 * v_mps * v_mps + mass_kg * a_mps2;
   }
+  /// Wheel torque T_w = F r_w for speed v and acceleration a.
   double wheel_torque_Nm(double v_mps, double a_mps2) const noexcept {
     return traction_force_N(v_mps, a_mps2) * wheel_radius_m;
   }
+  /// Wheel speed v / r_w.
   double wheel_speed_rad_s(double v_mps) const noexcept { return v_mps / wheel_radius_m; }
+  /// Wheel acceleration a / r_w.
   double wheel_accel_rad_s2(double a_mps2) const noexcept { return a_mps2 / wheel_radius_m; }
 };
 
@@ -235,12 +247,15 @@ struct BatteryElectricByTemp {
   static BatteryElectricByTemp from_csv(const std::string& path, int cells = 70) {
     return from_table(read_csv(path), cells);
   }
-  /// The same from a parsed table.
-  static BatteryElectricByTemp from_table(const CsvTable& t, int cells = 70) {
+  /// The same from a parsed table; `r_dis_column` and `r_chg_column` name the resistance
+  /// columns to use (the file also holds the unscaled 6 Ah cell's `r_dis_ohm`, `r_chg_ohm`).
+  static BatteryElectricByTemp from_table(const CsvTable& t, int cells = 70,
+                                          const std::string& r_dis_column = "r_dis_15Ah_ohm",
+                                          const std::string& r_chg_column = "r_chg_15Ah_ohm") {
     const std::string& path = t.source;
     if (cells < 1) detail::fail_input(path, "at least 1 cell in series", std::to_string(cells), "");
     const auto temp = t.values("temp_C"), soc = t.values("soc"), voc = t.values("voc_V"),
-               rd = t.values("r_dis_15Ah_ohm"), rc = t.values("r_chg_15Ah_ohm");
+               rd = t.values(r_dis_column), rc = t.values(r_chg_column);
     std::vector<double> temps, socs;
     for (std::size_t i = 0; i < temp.size(); ++i) {
       if (temps.empty() || temp[i] != temps.back()) temps.push_back(temp[i]);
@@ -264,7 +279,7 @@ struct BatteryElectricByTemp {
         detail::fail_input(where, "a positive open-circuit voltage voc_V", detail::num(voc[i]),
                            "cell voltages are in V and must be > 0");
       if (!(rd[i] > 0) || !(rc[i] > 0))
-        detail::fail_input(where, "positive resistances r_dis_15Ah_ohm and r_chg_15Ah_ohm",
+        detail::fail_input(where, "positive resistances " + r_dis_column + " and " + r_chg_column,
                            detail::num(rd[i]) + " and " + detail::num(rc[i]),
                            "resistances are in ohm and must be > 0");
     }
@@ -276,8 +291,8 @@ struct BatteryElectricByTemp {
     BatteryElectricByTemp b;
     b.cells_in_series = cells;
     b.open_circuit_V = Table2D(temps, socs, v, path + " voc_V");
-    b.r_discharge_ohm = Table2D(temps, socs, a, path + " r_dis_15Ah_ohm");
-    b.r_charge_ohm = Table2D(temps, socs, c, path + " r_chg_15Ah_ohm");
+    b.r_discharge_ohm = Table2D(temps, socs, a, path + " " + r_dis_column);
+    b.r_charge_ohm = Table2D(temps, socs, c, path + " " + r_chg_column);
     return b;
   }
 };

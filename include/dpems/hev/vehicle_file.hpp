@@ -1,0 +1,655 @@
+#pragma once
+/// \file hev/vehicle_file.hpp
+/// JSON vehicle description files (schema: docs/vehicle-files.md), read with nlohmann-json.
+/// This header is optional: only code that includes it needs `<nlohmann/json.hpp>` (Debian
+/// `nlohmann-json3-dev`); the engine and the other headers stay dependency-free.
+///
+/// Every parameter of a parallel or series hybrid is in the file; component maps are CSV files
+/// (paths relative to the vehicle file), inline arrays, or MATLAB variables (through an
+/// `ArrayReader`, e.g. `dpems::hev::mat_array_reader()` of <dpems/hev/mat.hpp>). Every bad key,
+/// type, unit range or missing map is an `InvalidInput` naming the file and the JSON path, e.g.
+/// "dpems: car.json: /battery/capacity_Ah: expected a number in (0, 10000] Ah, got -6."; keys
+/// the schema does not know are errors, so that a typo is never ignored.
+
+#include <cmath>
+#include <cstddef>
+#include <cstdio>
+#include <functional>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "dpems/error.hpp"
+#include "dpems/hev/components.hpp"
+#include "dpems/hev/csv.hpp"
+#include "dpems/hev/parallel_hev.hpp"
+#include "dpems/hev/series_hev.hpp"
+
+namespace dpems::hev {
+
+/// A numeric matrix read from a foreign file (row-major; a vector is 1 x n or n x 1).
+struct NumericArray {
+  std::size_t rows = 0;        ///< number of rows
+  std::size_t cols = 0;        ///< number of columns
+  std::vector<double> values;  ///< rows x cols values, row-major
+};
+
+/// Reads variable `variable` of file `path` as a numeric array (throws InvalidInput when it
+/// cannot). The vehicle loader calls it for maps given as `{"file": "x.mat", ...}`.
+using ArrayReader =
+    std::function<NumericArray(const std::string& path, const std::string& variable)>;
+
+/// Grids, initial state, targets and reporting constants of a vehicle file.
+struct VehicleSettings {
+  double soc_lo = 0.4;                   ///< SOC grid lower bound
+  double soc_hi = 0.7;                   ///< SOC grid upper bound
+  std::size_t soc_points = 61;           ///< SOC grid points
+  double temp_lo_C = 10.0;               ///< temperature grid lower bound (deg C)
+  double temp_hi_C = 30.0;               ///< temperature grid upper bound (deg C)
+  std::size_t temp_points = 41;          ///< temperature grid points
+  std::size_t control_points = 21;       ///< points of the control axis (u, or P_g for a series)
+  double soc0 = 0.55;                    ///< initial SOC
+  double temp0_C = 20.0;                 ///< initial battery temperature (deg C)
+  double soc_final_lo = 0.55;            ///< final SOC target, lower end
+  double soc_final_hi = 0.56;            ///< final SOC target, upper end
+  double temp_final_lo_C = 15.0;         ///< final temperature target, lower end (deg C)
+  double temp_final_hi_C = 25.0;         ///< final temperature target, upper end (deg C)
+  double fuel_density_kg_per_l = 0.745;  ///< for L/100 km
+};
+
+/// A loaded vehicle file.
+struct VehicleFile {
+  std::string path;          ///< the file it came from
+  std::string name;          ///< "name" of the file (may be empty)
+  std::string architecture;  ///< "parallel" or "series"
+  ParallelHev parallel;      ///< the vehicle when architecture == "parallel"
+  SeriesHev series;          ///< the vehicle when architecture == "series"
+  /// The temperature-dependent pack of a parallel vehicle (`battery_temperature_dependent`),
+  /// when the file has one.
+  std::optional<BatteryElectricByTemp> temperature_dependent_pack;
+  VehicleSettings settings;  ///< grids, initial state and targets
+  bool is_series() const noexcept { return architecture == "series"; }  ///< a series hybrid
+};
+
+namespace vehicle_detail {
+using json = nlohmann::json;
+
+inline std::string type_name(const json& j) {
+  switch (j.type()) {
+    case json::value_t::null:
+      return "null";
+    case json::value_t::boolean:
+      return "a boolean";
+    case json::value_t::string:
+      return "a string";
+    case json::value_t::array:
+      return "an array";
+    case json::value_t::object:
+      return "an object";
+    case json::value_t::number_integer:
+    case json::value_t::number_unsigned:
+    case json::value_t::number_float:
+      return "a number";
+    default:
+      return "an unsupported value";
+  }
+}
+inline std::string shown(const json& j) {
+  if (j.is_number()) return detail::num(j.get<double>());
+  if (j.is_string()) return "\"" + csv_detail::shown(j.get<std::string>()) + "\"";
+  return type_name(j);
+}
+
+/// Everything a node needs to report errors and to resolve files.
+struct Context {
+  std::string file;  ///< the vehicle file (in messages)
+  std::string dir;   ///< its folder, for relative paths ("" = working directory)
+  const ArrayReader* reader = nullptr;
+};
+
+/// A position in the JSON document: the value and its JSON pointer.
+class Node {
+ public:
+  Node(const json& j, std::string ptr, const Context& c) : j_(&j), ptr_(std::move(ptr)), c_(&c) {}
+  const json& value() const { return *j_; }
+  const std::string& pointer() const { return ptr_; }
+  const Context& context() const { return *c_; }
+
+  [[noreturn]] void fail(const std::string& expected, const std::string& got,
+                         const std::string& hint) const {
+    detail::fail_input(c_->file + ": " + (ptr_.empty() ? "/" : ptr_), expected, got, hint);
+  }
+  /// Checks that this is an object whose keys are all in `allowed`.
+  const Node& object(std::initializer_list<std::string_view> allowed) const {
+    if (!j_->is_object()) fail("an object", type_name(*j_), "see docs/vehicle-files.md");
+    for (auto it = j_->begin(); it != j_->end(); ++it) {
+      bool ok = false;
+      for (auto a : allowed) ok = ok || it.key() == a;
+      if (!ok) {
+        std::string keys;
+        for (auto a : allowed) keys += (keys.empty() ? "" : ", ") + std::string(a);
+        Node(it.value(), ptr_ + "/" + it.key(), *c_)
+            .fail("a known key (" + keys + ")",
+                  "the unknown key \"" + csv_detail::shown(it.key()) + "\"",
+                  "check the spelling; unknown keys are errors so that typos are not ignored");
+      }
+    }
+    return *this;
+  }
+  bool has(const std::string& key) const { return j_->is_object() && j_->contains(key); }
+  Node at(const std::string& key) const {
+    if (!has(key))
+      Node(*j_, ptr_ + "/" + key, *c_)
+          .fail("a value (the key is required)", "nothing",
+                "see docs/vehicle-files.md for the "
+                "key's meaning and unit");
+    return Node((*j_)[key], ptr_ + "/" + key, *c_);
+  }
+  Node operator[](std::size_t i) const {
+    return Node((*j_)[i], ptr_ + "/" + std::to_string(i), *c_);
+  }
+
+  /// A finite number within [lo, hi] (or (lo, hi] when `open_lo`); `unit` is shown.
+  double number(double lo, double hi, const std::string& unit, bool open_lo = false,
+                const std::string& hint = "") const {
+    const std::string range = (open_lo ? "(" : "[") + detail::num(lo) + ", " + detail::num(hi) +
+                              "]" + (unit.empty() ? "" : " " + unit);
+    if (!j_->is_number()) fail("a number in " + range, shown(*j_), hint);
+    const double v = j_->get<double>();
+    if (!std::isfinite(v) || (open_lo ? !(v > lo) : !(v >= lo)) || !(v <= hi))
+      fail("a number in " + range, detail::num(v),
+           hint.empty() ? "check the unit in the key's name" : hint);
+    return v;
+  }
+  /// A whole number within [lo, hi].
+  std::size_t count(std::size_t lo, std::size_t hi) const {
+    const std::string range =
+        "a whole number from " + std::to_string(lo) + " to " + std::to_string(hi);
+    if (!j_->is_number()) fail(range, shown(*j_), "");
+    const double v = j_->get<double>();
+    if (!(v >= static_cast<double>(lo) && v <= static_cast<double>(hi)) || v != std::floor(v))
+      fail(range, detail::num(v), "");
+    return static_cast<std::size_t>(v);
+  }
+  std::string string() const {
+    if (!j_->is_string()) fail("a string", shown(*j_), "");
+    return j_->get<std::string>();
+  }
+  /// An array of finite numbers (at least `min_size`), each in [lo, hi].
+  std::vector<double> numbers(std::size_t min_size, double lo, double hi,
+                              const std::string& unit) const {
+    if (!j_->is_array()) fail("an array of numbers", shown(*j_), "");
+    if (j_->size() < min_size)
+      fail("an array of at least " + std::to_string(min_size) + " numbers",
+           std::to_string(j_->size()) + " entries", "");
+    std::vector<double> v;
+    for (std::size_t i = 0; i < j_->size(); ++i) v.push_back((*this)[i].number(lo, hi, unit));
+    return v;
+  }
+  /// [lo, hi] with lo <= hi.
+  std::pair<double, double> range(double lo, double hi, const std::string& unit) const {
+    const auto v = numbers(2, lo, hi, unit);
+    if (v.size() != 2) fail("[lo, hi]", std::to_string(v.size()) + " numbers", "");
+    if (v[0] > v[1]) fail("lo <= hi", detail::num(v[0]) + " > " + detail::num(v[1]), "");
+    return {v[0], v[1]};
+  }
+  /// A file path relative to the vehicle file's folder (absolute paths as they are).
+  std::string path() const {
+    const std::string p = string();
+    if (p.empty()) fail("a file path", "an empty string", "");
+    if (p[0] == '/' || c_->dir.empty()) return p;
+    return c_->dir + "/" + p;
+  }
+
+ private:
+  const json* j_;
+  std::string ptr_;
+  const Context* c_;
+};
+
+inline bool ends_with(const std::string& s, std::string_view e) {
+  return s.size() >= e.size() && s.compare(s.size() - e.size(), e.size(), e) == 0;
+}
+inline std::string print17(double v) {
+  char b[40];
+  std::snprintf(b, sizeof b, "%.17g", v);
+  return b;
+}
+
+/// A table with named columns (all `columns` required) from a map reference: a CSV file path
+/// (string, or {"file": "x.csv"}), a MATLAB file {"file": "x.mat", "variables": {"column":
+/// "variable", ...}} (a column without entry reads the variable of its own name), or inline
+/// columns {"column": [numbers], ...}.
+inline CsvTable columns_table(const Node& n, const std::vector<std::string>& columns) {
+  const Context& c = n.context();
+  const std::string where = c.file + ": " + n.pointer();
+  if (n.value().is_string()) {
+    CsvTable t = read_csv(n.path());
+    for (const auto& col : columns) (void)t.column(col);
+    return t;
+  }
+  std::vector<std::string_view> keys{"file", "variables"};
+  for (const auto& col : columns) keys.push_back(col);
+  if (!n.value().is_object())
+    n.fail("a map: a file path, {\"file\": ...} or inline columns", type_name(n.value()),
+           "see docs/vehicle-files.md, \"Maps\"");
+  // (initializer_list from a vector: check keys by hand)
+  for (auto it = n.value().begin(); it != n.value().end(); ++it) {
+    bool ok = false;
+    for (auto k : keys) ok = ok || it.key() == k;
+    if (!ok) {
+      std::string list;
+      for (auto k : keys) list += (list.empty() ? "" : ", ") + std::string(k);
+      Node(it.value(), n.pointer() + "/" + it.key(), c)
+          .fail("a known key (" + list + ")",
+                "the unknown key \"" + csv_detail::shown(it.key()) + "\"",
+                "check the spelling; unknown keys are errors");
+    }
+  }
+  CsvTable t;
+  t.header = columns;
+  if (n.has("file")) {
+    const Node f = n.at("file");
+    const std::string path = f.path();
+    if (ends_with(path, ".mat")) {
+      if (!c.reader || !*c.reader)
+        f.fail("a reader for MATLAB files", "none",
+               "include <dpems/hev/mat.hpp>, link libmatio and pass dpems::hev::mat_array_reader()"
+               " (phev_study does)");
+      std::vector<std::vector<double>> cols;
+      for (const auto& col : columns) {
+        std::string var = col;
+        if (n.has("variables")) {
+          const Node vs = n.at("variables");
+          if (!vs.value().is_object())
+            vs.fail("an object {column: variable}", type_name(vs.value()), "");
+          for (auto it = vs.value().begin(); it != vs.value().end(); ++it) {
+            bool known = false;
+            for (const auto& k : columns) known = known || it.key() == k;
+            if (!known)
+              Node(it.value(), vs.pointer() + "/" + it.key(), c)
+                  .fail("one of the map's columns", "\"" + csv_detail::shown(it.key()) + "\"", "");
+          }
+          if (vs.has(col)) var = vs.at(col).string();
+        }
+        const NumericArray a = (*c.reader)(path, var);
+        if (a.rows != 1 && a.cols != 1)
+          f.fail("a vector in variable '" + var + "'",
+                 std::to_string(a.rows) + " x " + std::to_string(a.cols), "");
+        cols.push_back(a.values);
+      }
+      for (std::size_t i = 0; i < cols[0].size(); ++i) {
+        std::vector<double> row;
+        for (std::size_t j = 0; j < cols.size(); ++j) {
+          if (cols[j].size() != cols[0].size())
+            f.fail("variables of equal length",
+                   std::to_string(cols[0].size()) + " and " + std::to_string(cols[j].size()) +
+                       " values",
+                   "");
+          row.push_back(cols[j][i]);
+        }
+        t.rows.push_back(std::move(row));
+        t.line.push_back(i + 1);
+      }
+      t.source = path;
+      return t;
+    }
+    if (n.has("variables")) n.at("variables").fail("no \"variables\" for a CSV file", "some", "");
+    for (const auto& col : columns)
+      if (n.has(col)) n.at(col).fail("either a file or inline columns", "both", "");
+    CsvTable r = read_csv(path);
+    for (const auto& col : columns) (void)r.column(col);
+    return r;
+  }
+  if (n.has("variables")) n.at("variables").fail("a \"file\" beside \"variables\"", "none", "");
+  t.source = where;
+  std::vector<std::vector<double>> cols;
+  for (const auto& col : columns)
+    cols.push_back(n.at(col).numbers(2, -std::numeric_limits<double>::max(),
+                                     std::numeric_limits<double>::max(), ""));
+  for (std::size_t j = 1; j < cols.size(); ++j)
+    if (cols[j].size() != cols[0].size())
+      n.at(columns[j])
+          .fail(std::to_string(cols[0].size()) + " numbers (as many as " + columns[0] + ")",
+                std::to_string(cols[j].size()), "every column needs one value per row");
+  for (std::size_t i = 0; i < cols[0].size(); ++i) {
+    std::vector<double> row;
+    for (const auto& col : cols) row.push_back(col[i]);
+    t.rows.push_back(std::move(row));
+    t.line.push_back(i + 1);
+  }
+  return t;
+}
+
+/// A 2-D efficiency map as the CSV form (first column speeds, header torques): a CSV file, a
+/// MATLAB file {"file", "variables": {"speed_rad_s", "torque_Nm", "efficiency"}} or inline
+/// {"speed_rad_s": [...], "torque_Nm": [...], "efficiency": [[row per speed], ...]}.
+inline CsvTable efficiency_map_table(const Node& n) {
+  const Context& c = n.context();
+  if (n.value().is_string()) return read_csv(n.path());
+  n.object({"file", "variables", "speed_rad_s", "torque_Nm", "efficiency"});
+  std::vector<double> w, T, eta;
+  std::size_t rows = 0, cols = 0;
+  std::string source = c.file + ": " + n.pointer();
+  if (n.has("file")) {
+    const Node f = n.at("file");
+    const std::string path = f.path();
+    if (!ends_with(path, ".mat")) {
+      if (n.has("variables")) n.at("variables").fail("no \"variables\" for a CSV file", "some", "");
+      return read_csv(path);
+    }
+    if (!c.reader || !*c.reader)
+      f.fail("a reader for MATLAB files", "none",
+             "include <dpems/hev/mat.hpp>, link libmatio and pass dpems::hev::mat_array_reader()");
+    std::string vw = "speed_rad_s", vT = "torque_Nm", ve = "efficiency";
+    if (n.has("variables")) {
+      const Node vs = n.at("variables");
+      vs.object({"speed_rad_s", "torque_Nm", "efficiency"});
+      if (vs.has("speed_rad_s")) vw = vs.at("speed_rad_s").string();
+      if (vs.has("torque_Nm")) vT = vs.at("torque_Nm").string();
+      if (vs.has("efficiency")) ve = vs.at("efficiency").string();
+    }
+    const NumericArray aw = (*c.reader)(path, vw), aT = (*c.reader)(path, vT),
+                       ae = (*c.reader)(path, ve);
+    w = aw.values;
+    T = aT.values;
+    if (ae.rows != w.size() || ae.cols != T.size())
+      f.fail("variable '" + ve + "' of " + std::to_string(w.size()) + " x " +
+                 std::to_string(T.size()) + " (speeds x torques)",
+             std::to_string(ae.rows) + " x " + std::to_string(ae.cols), "rows are speeds");
+    eta = ae.values;
+    rows = w.size();
+    cols = T.size();
+    source = path;
+  } else {
+    w = n.at("speed_rad_s").numbers(2, 0, 1e5, "rad/s");
+    T = n.at("torque_Nm").numbers(2, 0, 1e6, "N m");
+    const Node e = n.at("efficiency");
+    if (!e.value().is_array() || e.value().size() != w.size())
+      e.fail(
+          "an array of " + std::to_string(w.size()) + " rows (one per speed)",
+          e.value().is_array() ? std::to_string(e.value().size()) + " rows" : type_name(e.value()),
+          "");
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      const auto r = e[i].numbers(T.size(), 0, 1, "");
+      if (r.size() != T.size())
+        e[i].fail(std::to_string(T.size()) + " efficiencies (one per torque)",
+                  std::to_string(r.size()), "");
+      eta.insert(eta.end(), r.begin(), r.end());
+    }
+    rows = w.size();
+    cols = T.size();
+  }
+  CsvTable t;
+  t.source = source;
+  t.header.push_back("w_rad_s\\T_Nm");
+  for (double x : T) t.header.push_back(print17(x));
+  for (std::size_t i = 0; i < rows; ++i) {
+    std::vector<double> row{w[i]};
+    for (std::size_t j = 0; j < cols; ++j) row.push_back(eta[i * cols + j]);
+    t.rows.push_back(std::move(row));
+    t.line.push_back(i + 1);
+  }
+  return t;
+}
+
+inline Vehicle read_vehicle(const Node& n) {
+  n.object({"mass_kg", "wheel_radius_m", "rolling_coefficient", "gravity_mps2", "aerodynamics"});
+  Vehicle v;
+  v.mass_kg = n.at("mass_kg").number(0, 1e5, "kg", true);
+  v.wheel_radius_m = n.at("wheel_radius_m").number(0, 5, "m", true);
+  v.rolling_coefficient =
+      n.at("rolling_coefficient").number(0, 0.1, "", false, "c_r is a ratio (about 0.008-0.015)");
+  if (n.has("gravity_mps2")) v.gravity_mps2 = n.at("gravity_mps2").number(0, 30, "m/s^2", true);
+  const Node a = n.at("aerodynamics");
+  if (a.has("coefficient_Ns2pm2")) {
+    a.object({"coefficient_Ns2pm2"});
+    v.aero_coeff_Ns2pm2 = a.at("coefficient_Ns2pm2").number(0, 100, "N s^2/m^2");
+  } else {
+    a.object({"air_density_kg_m3", "drag_coefficient", "frontal_area_m2"});
+    v.aero_coeff_Ns2pm2 = 0.5 * a.at("air_density_kg_m3").number(0, 10, "kg/m^3", true) *
+                          a.at("drag_coefficient").number(0, 5, "") *
+                          a.at("frontal_area_m2").number(0, 100, "m^2");
+  }
+  return v;
+}
+
+inline Motor read_motor(const Node& n) {
+  n.object({"efficiency_map", "max_torque", "inertia_kgm2"});
+  Motor m = Motor::from_tables(efficiency_map_table(n.at("efficiency_map")),
+                               columns_table(n.at("max_torque"), {"w_rad_s", "T_max_Nm"}));
+  m.inertia_kgm2 = n.at("inertia_kgm2").number(0, 100, "kg m^2");
+  return m;
+}
+
+inline Engine read_engine(const Node& n, bool with_inertia) {
+  if (with_inertia)
+    n.object({"map", "inertia_kgm2", "idle_speed_rad_s", "lower_heating_value_J_per_kg"});
+  else
+    n.object({"map", "idle_speed_rad_s", "lower_heating_value_J_per_kg"});
+  Engine e = Engine::from_table(
+      columns_table(n.at("map"), {"w_rad_s", "T_drag_Nm", "eta_internal", "T_max_Nm"}));
+  if (with_inertia) e.inertia_kgm2 = n.at("inertia_kgm2").number(0, 100, "kg m^2");
+  e.idle_speed_rad_s = n.at("idle_speed_rad_s").number(0, 2000, "rad/s");
+  e.lower_heating_value_J_per_kg =
+      n.at("lower_heating_value_J_per_kg")
+          .number(1e6, 2e8, "J/kg", false, "gasoline is 42.5e6 J/kg (not MJ/kg)");
+  return e;
+}
+
+inline BatteryElectric read_battery(const Node& n) {
+  n.object({"cells_in_series", "cells_in_parallel", "capacity_Ah", "charge_efficiency",
+            "max_discharge_A", "max_charge_A", "tables"});
+  const double s =
+      n.has("cells_in_series") ? static_cast<double>(n.at("cells_in_series").count(1, 10000)) : 1.0;
+  const double p = n.has("cells_in_parallel")
+                       ? static_cast<double>(n.at("cells_in_parallel").count(1, 10000))
+                       : 1.0;
+  CsvTable t = columns_table(n.at("tables"), {"soc", "voc_V", "r_dis_ohm", "r_chg_ohm"});
+  if (s != 1.0 || p != 1.0) {
+    const std::size_t cv = t.column("voc_V"), cd = t.column("r_dis_ohm"),
+                      cc = t.column("r_chg_ohm");
+    for (auto& r : t.rows) {
+      r[cv] *= s;
+      r[cd] = r[cd] * s / p;
+      r[cc] = r[cc] * s / p;
+    }
+  }
+  BatteryElectric b = BatteryElectric::from_table(t);
+  for (double v : b.open_circuit_V.values())
+    if (!(v > 0))
+      n.at("tables").fail("open-circuit voltages > 0 V", detail::num(v), "voltages are in V");
+  b.capacity_As =
+      n.at("capacity_Ah").number(0, 1e4, "Ah", true, "the capacity is in Ah") * p * 3600.0;
+  b.charge_efficiency =
+      n.at("charge_efficiency").number(0, 1, "", true, "a ratio, not a percentage");
+  b.max_discharge_A = n.at("max_discharge_A").number(0, 1e5, "A", true);
+  b.max_charge_A = n.at("max_charge_A").number(0, 1e5, "A", true, "a magnitude: give it > 0");
+  return b;
+}
+
+inline BatteryElectricByTemp read_temp_pack(const Node& n) {
+  n.object({"cell_table", "cells_in_series", "capacity_Ah", "charge_efficiency", "max_discharge_A",
+            "max_charge_A", "resistance_columns"});
+  std::string rd = "r_dis_15Ah_ohm", rc = "r_chg_15Ah_ohm";
+  if (n.has("resistance_columns")) {
+    const Node r = n.at("resistance_columns");
+    r.object({"discharge", "charge"});
+    rd = r.at("discharge").string();
+    rc = r.at("charge").string();
+  }
+  const int cells = static_cast<int>(n.at("cells_in_series").count(1, 10000));
+  BatteryElectricByTemp b = BatteryElectricByTemp::from_table(
+      columns_table(n.at("cell_table"), {"temp_C", "soc", "voc_V", rd, rc}), cells, rd, rc);
+  b.capacity_As = n.at("capacity_Ah").number(0, 1e4, "Ah", true) * 3600.0;
+  b.charge_efficiency = n.at("charge_efficiency").number(0, 1, "", true, "a ratio");
+  b.max_discharge_A = n.at("max_discharge_A").number(0, 1e5, "A", true);
+  b.max_charge_A = n.at("max_charge_A").number(0, 1e5, "A", true);
+  return b;
+}
+
+inline BatteryThermal read_thermal(const Node& n) {
+  n.object({"mass_kg", "specific_heat_J_per_kgK", "heat_transfer_W_per_m2K", "channel_area_m2",
+            "air_flow_m3_s", "air_density_kg_m3", "air_specific_heat_J_per_kgK", "inlet_temp_C"});
+  BatteryThermal t;
+  t.mass_kg = n.at("mass_kg").number(0, 1e5, "kg", true);
+  t.specific_heat_J_per_kgK = n.at("specific_heat_J_per_kgK").number(0, 1e5, "J/(kg K)", true);
+  t.heat_transfer_W_per_m2K = n.at("heat_transfer_W_per_m2K").number(0, 1e5, "W/(m^2 K)", true);
+  t.channel_area_m2 = n.at("channel_area_m2").number(0, 100, "m^2", true);
+  const auto q = n.at("air_flow_m3_s").numbers(2, 0, 100, "m^3/s");
+  if (q.size() != 2)
+    n.at("air_flow_m3_s").fail("2 flows (one per channel)", std::to_string(q.size()), "");
+  for (std::size_t i = 0; i < 2; ++i)
+    if (!(q[i] > 0)) n.at("air_flow_m3_s")[i].fail("a flow > 0 m^3/s", detail::num(q[i]), "");
+  t.air_flow_m3_s = {q[0], q[1]};
+  t.air_density_kg_m3 = n.at("air_density_kg_m3").number(0, 10, "kg/m^3", true);
+  t.air_specific_heat_J_per_kgK =
+      n.at("air_specific_heat_J_per_kgK").number(0, 1e5, "J/(kg K)", true);
+  const auto th = n.at("inlet_temp_C").numbers(2, -100, 200, "deg C");
+  if (th.size() != 2)
+    n.at("inlet_temp_C").fail("2 temperatures (one per channel)", std::to_string(th.size()), "");
+  t.inlet_temp_C = {th[0], th[1]};
+  return t;
+}
+
+inline void read_axis(const Node& n, double lo, double hi, const std::string& unit, double& a,
+                      double& b, std::size_t& points) {
+  n.object({"min", "max", "points"});
+  a = n.at("min").number(lo, hi, unit);
+  b = n.at("max").number(lo, hi, unit);
+  if (!(b > a)) n.at("max").fail("max > min (" + detail::num(a) + ")", detail::num(b), "");
+  points = n.at("points").count(2, 1'000'000);
+}
+
+inline VehicleSettings read_settings(const Node& root, bool thermal) {
+  VehicleSettings s;
+  const Node g = root.at("grids");
+  g.object({"soc", "temperature_C", "control_points"});
+  read_axis(g.at("soc"), 0, 1, "", s.soc_lo, s.soc_hi, s.soc_points);
+  if (thermal || g.has("temperature_C"))
+    read_axis(g.at("temperature_C"), -100, 200, "deg C", s.temp_lo_C, s.temp_hi_C, s.temp_points);
+  s.control_points = g.at("control_points").count(2, 1'000'000);
+  const Node i = root.at("initial");
+  i.object({"soc", "temperature_C"});
+  s.soc0 = i.at("soc").number(0, 1, "");
+  if (thermal || i.has("temperature_C"))
+    s.temp0_C = i.at("temperature_C").number(-100, 200, "deg C");
+  const Node t = root.at("targets");
+  t.object({"soc", "temperature_C"});
+  std::tie(s.soc_final_lo, s.soc_final_hi) = t.at("soc").range(0, 1, "");
+  if (thermal || t.has("temperature_C"))
+    std::tie(s.temp_final_lo_C, s.temp_final_hi_C) =
+        t.at("temperature_C").range(-100, 200, "deg C");
+  if (root.has("fuel_density_kg_per_l"))
+    s.fuel_density_kg_per_l = root.at("fuel_density_kg_per_l").number(0, 2, "kg/L", true);
+  return s;
+}
+
+inline GenSet read_genset(const Node& n) {
+  if (n.has("fuel_table")) {
+    n.object({"fuel_table"});
+    const CsvTable t = columns_table(n.at("fuel_table"), {"power_W", "fuel_rate_kg_s"});
+    return GenSet::from_table(t.values("power_W"), t.values("fuel_rate_kg_s"),
+                              t.source + " (genset fuel table)");
+  }
+  n.object({"operating_line"});
+  const Node o = n.at("operating_line");
+  o.object({"engine", "generator", "points", "speed_steps", "min_power_W"});
+  const Engine e = read_engine(o.at("engine"), false);
+  const Motor gen = read_motor(o.at("generator"));
+  const std::size_t points = o.has("points") ? o.at("points").count(2, 10000) : 51;
+  const std::size_t steps = o.has("speed_steps") ? o.at("speed_steps").count(2, 100000) : 400;
+  const double pmin = o.has("min_power_W") ? o.at("min_power_W").number(0, 1e7, "W", true) : 1000.0;
+  return GenSet::operating_line(e, gen, points, steps, pmin, o.context().file + ": " + o.pointer());
+}
+}  // namespace vehicle_detail
+
+/// Parses a vehicle description from JSON text; `path` names it in messages and is the base of
+/// relative map paths. `mat` reads maps from MATLAB files (may be empty).
+inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& path,
+                                      const ArrayReader& mat = {}) {
+  using namespace vehicle_detail;
+  Context c;
+  c.file = path;
+  const auto slash = path.find_last_of('/');
+  c.dir = slash == std::string::npos ? "" : path.substr(0, slash);
+  c.reader = &mat;
+  json j;
+  try {
+    j = json::parse(text.begin(), text.end(), nullptr, true, /*ignore_comments=*/false);
+  } catch (const json::parse_error& e) {
+    std::string m = e.what();
+    const auto p = m.find("parse error");
+    detail::fail_input(path, "a JSON document", m.substr(p == std::string::npos ? 0 : p),
+                       "check the syntax near the byte offset shown (a missing comma or quote)");
+  }
+  const Node root(j, "", c);
+  VehicleFile v;
+  v.path = path;
+  const std::string arch = root.at("architecture").string();
+  if (arch == "parallel") {
+    root.object({"format", "version", "name", "description", "architecture", "vehicle",
+                 "transmission", "engine", "motor", "battery", "battery_temperature_dependent",
+                 "thermal", "grids", "initial", "targets", "fuel_density_kg_per_l"});
+  } else if (arch == "series") {
+    root.object({"format", "version", "name", "description", "architecture", "vehicle",
+                 "final_drive", "motor", "genset", "auxiliary_power_W", "battery", "thermal",
+                 "grids", "initial", "targets", "fuel_density_kg_per_l"});
+  } else {
+    root.at("architecture")
+        .fail("\"parallel\" or \"series\"", shown(root.at("architecture").value()), "");
+  }
+  if (root.at("format").string() != "dpems-vehicle")
+    root.at("format").fail("\"dpems-vehicle\"", shown(root.at("format").value()),
+                           "is this a dpems vehicle file?");
+  if (root.at("version").count(1, 1000) != 1)
+    root.at("version").fail("version 1", shown(root.at("version").value()),
+                            "this dpems reads version 1 of the schema");
+  v.architecture = arch;
+  if (root.has("name")) v.name = root.at("name").string();
+  if (root.has("description")) (void)root.at("description").string();
+  if (arch == "parallel") {
+    ParallelHev& h = v.parallel;
+    h.vehicle = read_vehicle(root.at("vehicle"));
+    const Node t = root.at("transmission");
+    t.object({"ratios", "efficiency"});
+    h.transmission.ratios = t.at("ratios").numbers(1, 0, 1000, "");
+    for (std::size_t i = 0; i < h.transmission.ratios.size(); ++i)
+      if (!(h.transmission.ratios[i] > 0))
+        t.at("ratios")[i].fail("a ratio > 0", "0", "gear 0 (clutch open) is implicit");
+    h.transmission.efficiency =
+        t.at("efficiency").number(0, 1, "", true, "a ratio, not a percentage");
+    h.engine = read_engine(root.at("engine"), true);
+    h.motor = read_motor(root.at("motor"));
+    h.battery = read_battery(root.at("battery"));
+    h.thermal = read_thermal(root.at("thermal"));
+    if (root.has("battery_temperature_dependent"))
+      v.temperature_dependent_pack = read_temp_pack(root.at("battery_temperature_dependent"));
+  } else {
+    SeriesHev& h = v.series;
+    h.vehicle = read_vehicle(root.at("vehicle"));
+    const Node fd = root.at("final_drive");
+    fd.object({"ratio", "efficiency"});
+    h.final_drive_ratio = fd.at("ratio").number(0, 1000, "", true);
+    h.final_drive_efficiency = fd.at("efficiency").number(0, 1, "", true, "a ratio");
+    h.motor = read_motor(root.at("motor"));
+    h.genset = read_genset(root.at("genset"));
+    if (root.has("auxiliary_power_W"))
+      h.auxiliary_power_W = root.at("auxiliary_power_W").number(0, 1e6, "W");
+    h.battery = read_battery(root.at("battery"));
+    h.thermal = read_thermal(root.at("thermal"));
+  }
+  v.settings = read_settings(root, true);
+  return v;
+}
+
+/// Reads and parses a vehicle file (at most 16 MiB; see `parse_vehicle_file`).
+inline VehicleFile load_vehicle_file(const std::string& path, const ArrayReader& mat = {}) {
+  return parse_vehicle_file(read_text_file(path, std::size_t{16} << 20), path, mat);
+}
+
+}  // namespace dpems::hev
