@@ -15,6 +15,8 @@ set(DPEMS_TESTS
   test_properties
   test_final_state
   test_kernels
+  test_vehicle_files
+  test_hev_docs
 )
 foreach(t IN LISTS DPEMS_TESTS)
   add_executable(${t} ${t}.cpp)
@@ -24,6 +26,8 @@ foreach(t IN LISTS DPEMS_TESTS)
   target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR}/examples)
   catch_discover_tests(${t} TEST_PREFIX "${t}: " PROPERTIES TIMEOUT 900)
 endforeach()
+# MATLAB files: only the tests that read or write them link libmatio
+target_link_libraries(test_vehicle_files PRIVATE dpems_matio)
 
 # Every public header compiles on its own (and twice in one TU: include guards).
 file(GLOB_RECURSE DPEMS_PUBLIC_HEADERS RELATIVE ${PROJECT_SOURCE_DIR}/include
@@ -37,7 +41,7 @@ foreach(h IN LISTS DPEMS_PUBLIC_HEADERS)
   list(APPEND header_sources ${src})
 endforeach()
 add_library(test_headers OBJECT ${header_sources})
-target_link_libraries(test_headers PRIVATE dpems_dev)
+target_link_libraries(test_headers PRIVATE dpems_dev dpems_matio)
 
 # Models that break the concept must not compile, with a message naming the requirement.
 function(dpems_compile_fail name regex)
@@ -76,6 +80,16 @@ if(TARGET phev_study)
   add_test(NAME "phev_study: reduced run writes results"
            COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:phev_study> -DOUT=${out}
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/phev_study_run.cmake)
+  add_test(NAME "phev_study: a vehicle file reproduces the built-in vehicle byte for byte"
+           COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:phev_study> -DOUT=${out}-vehicle
+                   -DDATA=${PROJECT_SOURCE_DIR}/data
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/phev_study_vehicle.cmake)
+  add_test(NAME "phev_study: a typo in a vehicle file is an error with its JSON path"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/typo-vehicle.json
+                   --out ${out}-typo)
+  set_tests_properties("phev_study: a typo in a vehicle file is an error with its JSON path"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "typo-vehicle.json: /battery/capacity_ah: expected a known key")
   add_test(NAME "phev_study: a bad option is rejected with a hint"
            COMMAND phev_study --soc-points two)
   set_tests_properties("phev_study: a bad option is rejected with a hint" PROPERTIES

@@ -1,0 +1,407 @@
+// Vehicle files (JSON), MATLAB files (libmatio) and the series hybrid (issue 14).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <dpems/hev/mat.hpp>
+#include <dpems/hev/series_hev.hpp>
+#include <dpems/hev/vehicle_file.hpp>
+#include <dpems/solve.hpp>
+#include <phev_study/studies.hpp>
+
+using namespace dpems;
+using namespace dpems::hev;
+
+namespace {
+const std::string data = DPEMS_DATA_DIR;
+const std::string ref_file = data + "/vehicles/reference-parallel-hev.json";
+const std::string series_file = data + "/vehicles/series-hybrid.json";
+
+std::string tmp_dir() {
+  const auto d = std::filesystem::temp_directory_path() / "dpems_test_vehicle_files";
+  std::filesystem::create_directories(d);
+  return d.string();
+}
+std::string slurp(const std::string& p) {
+  std::ifstream f(p);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+/// The reference file with one textual replacement (must occur), parsed as if it were at
+/// data/vehicles/ (so that its relative map paths resolve).
+std::string message_of(const std::string& from, const std::string& to,
+                       const std::string& file = ref_file) {
+  std::string t = slurp(file);
+  const auto pos = t.find(from);
+  REQUIRE(pos != std::string::npos);
+  t.replace(pos, from.size(), to);
+  try {
+    (void)parse_vehicle_file(t, file);
+  } catch (const InvalidInput& e) {
+    return e.what();
+  }
+  return "no error";
+}
+}  // namespace
+
+TEST_CASE("the reference vehicle file gives the built-in reference vehicle exactly") {
+  const VehicleFile v = load_vehicle_file(ref_file);
+  const ParallelHev d = ParallelHev::load(data);
+  CHECK(v.architecture == "parallel");
+  CHECK(v.parallel.vehicle.rolling_force_N() == 144.0);  // c_r (m g), exactly
+  CHECK(d.vehicle.rolling_force_N() == 144.0);
+  CHECK(v.parallel.vehicle.aero_coeff_Ns2pm2 == d.vehicle.aero_coeff_Ns2pm2);
+  CHECK(v.parallel.transmission.ratios == d.transmission.ratios);
+  CHECK(v.parallel.battery.capacity_As == d.battery.capacity_As);
+  CHECK(v.parallel.thermal.channel_area_m2 == d.thermal.channel_area_m2);
+  CHECK(v.parallel.thermal.alpha1_W_per_K() == d.thermal.alpha1_W_per_K());
+  CHECK(v.temperature_dependent_pack.has_value());
+  CHECK(v.temperature_dependent_pack->capacity_As == 15.0 * 3600.0);
+  // the powertrain at every stage and a few controls is bit-identical
+  const DriveCycle c = load_cycle(data + "/cycles/jn1015_with_gears.csv");
+  for (const auto& w : c.stages)
+    for (double u : {-1.0, -0.3, 0.0, 0.5, 1.0}) {
+      const Powertrain a = v.parallel.powertrain(u, w.gear, w), b = d.powertrain(u, w.gear, w);
+      REQUIRE(a.feasible == b.feasible);
+      REQUIRE(a.fuel_rate_kg_s == b.fuel_rate_kg_s);
+      REQUIRE(a.motor_power_W == b.motor_power_W);
+    }
+}
+
+TEST_CASE("a heavier vehicle file has a larger rolling resistance") {
+  std::string t = slurp(ref_file);
+  t.replace(t.find("\"mass_kg\": 1800"), 15, "\"mass_kg\": 2000");
+  const VehicleFile v = parse_vehicle_file(t, ref_file);
+  CHECK(v.parallel.vehicle.rolling_force_N() ==
+        Approx(0.00815494393476045 * 2000 * 9.81).epsilon(1e-15));
+}
+
+TEST_CASE("vehicle file errors name the file and the JSON path") {
+  CHECK_THAT(message_of("\"capacity_Ah\": 6", "\"capacity_Ah\": -6"),
+             Catch::Contains(ref_file +
+                             ": /battery/capacity_Ah: expected a number in (0, 10000] Ah, got -6"));
+  CHECK_THAT(
+      message_of("\"capacity_Ah\": 6", "\"capacity_Ah\": \"6\""),
+      Catch::Contains("/battery/capacity_Ah: expected a number") && Catch::Contains("got \"6\""));
+  CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mas_kg\": 1800"),
+             Catch::Contains("/vehicle/mas_kg: expected a known key") &&
+                 Catch::Contains("Hint: check the spelling"));
+  CHECK_THAT(message_of("\"charge_efficiency\": 0.9,\n    \"max_discharge_A\": 100,\n    "
+                        "\"max_charge_A\": 125,\n    \"tables\"",
+                        "\"charge_efficiency\": 90,\n    \"max_discharge_A\": 100,\n    "
+                        "\"max_charge_A\": 125,\n    \"tables\""),
+             Catch::Contains("/battery/charge_efficiency: expected a number in (0, 1]") &&
+                 Catch::Contains("not a percentage"));
+  CHECK_THAT(message_of("../parallel_hev/engine.csv", "../parallel_hev/no_such_engine.csv"),
+             Catch::Contains("no_such_engine.csv: expected a readable file"));
+  CHECK_THAT(
+      message_of("\"lower_heating_value_J_per_kg\": 42.5e6",
+                 "\"lower_heating_value_J_per_kg\": 42.5"),
+      Catch::Contains("/engine/lower_heating_value_J_per_kg") && Catch::Contains("not MJ/kg"));
+  CHECK_THAT(message_of("\"architecture\": \"parallel\"", "\"architecture\": \"paralel\""),
+             Catch::Contains("/architecture: expected \"parallel\" or \"series\""));
+  CHECK_THAT(message_of("\"inertia_kgm2\": 0.14,", ""),
+             Catch::Contains("/engine/inertia_kgm2: expected a value (the key is required)"));
+  CHECK_THAT(message_of("\"points\": 61", "\"points\": 1.5"),
+             Catch::Contains("/grids/soc/points: expected a whole number from 2"));
+  CHECK_THAT(message_of("\"soc\": [0.55, 0.56]", "\"soc\": [0.56, 0.55]"),
+             Catch::Contains("/targets/soc: expected lo <= hi"));
+  CHECK_THAT(message_of("{\n  \"format\"", "{\n  \"format\" ,"),
+             Catch::Contains("expected a JSON document"));
+  CHECK_THAT(message_of("../parallel_hev/battery_pack.csv", "../cycles/jn1015.csv"),
+             Catch::Contains("jn1015.csv: expected a column named 'soc'"));
+  CHECK_THAT(message_of("\"max_torque\": \"../parallel_hev/motor_max_torque.csv\"",
+                        "\"max_torque\": {\"w_rad_s\": [0, 100], \"T_max_Nm\": [130]}"),
+             Catch::Contains("/motor/max_torque/T_max_Nm: expected an array of at least 2"));
+  CHECK_THAT(message_of("\"max_torque\": \"../parallel_hev/motor_max_torque.csv\"",
+                        "\"max_torque\": {\"file\": \"m.mat\"}"),
+             Catch::Contains("/motor/max_torque/file: expected a reader for MATLAB files"));
+}
+
+TEST_CASE("inline maps equal the CSV files they copy") {
+  std::string t = slurp(ref_file);
+  const std::string from = "\"max_torque\": \"../parallel_hev/motor_max_torque.csv\"";
+  t.replace(t.find(from), from.size(),
+            "\"max_torque\": {\"w_rad_s\": [0,50,100,150,200,250,300,350,400,450,500,550,600], "
+            "\"T_max_Nm\": [130,130,130,110,105,95,80,70,59,50,40,32,28]}");
+  const VehicleFile v = parse_vehicle_file(t, ref_file);
+  const ParallelHev d = ParallelHev::load(data);
+  for (double w = 0; w <= 600; w += 7.3)
+    CHECK(v.parallel.motor.max_torque_Nm(w) == d.motor.max_torque_Nm(w));
+}
+
+// ---- MATLAB files --------------------------------------------------------------------------
+
+namespace {
+NumericArray column(const std::vector<double>& v) { return {v.size(), 1, v}; }
+bool v73_supported() {
+  const std::string p = tmp_dir() + "/probe73.mat";
+  return write_mat(p, {{"x", column({1.0})}}, MAT_FT_MAT73);
+}
+}  // namespace
+
+TEST_CASE("a .mat cycle (DPM's names, v5 and v7.3) gives the same results as the CSV cycle") {
+  const DriveCycle csv = load_cycle(data + "/cycles/jn1015_with_gears.csv");
+  std::vector<double> v, a, g;
+  for (const auto& s : csv.stages) {
+    v.push_back(s.speed_mps);
+    a.push_back(s.accel_mps2);
+    g.push_back(s.gear);
+  }
+  std::vector<mat_ft> versions{MAT_FT_MAT5};
+  if (v73_supported())
+    versions.push_back(MAT_FT_MAT73);
+  else
+    WARN("this libmatio cannot write MATLAB v7.3 (HDF5) files: the v7.3 case is skipped");
+  for (const mat_ft ver : versions) {
+    const std::string p = tmp_dir() + (ver == MAT_FT_MAT5 ? "/jn1015_v5.mat" : "/jn1015_v73.mat");
+    // DPM stores row vectors
+    REQUIRE(write_mat(p,
+                      {{"speed_vector", {1, v.size(), v}},
+                       {"acceleration_vector", {1, a.size(), a}},
+                       {"gearnumber_vector", {1, g.size(), g}}},
+                      ver));
+    const DriveCycle m = load_mat_cycle(p);
+    REQUIRE(m.size() == csv.size());
+    CHECK(m.has_gears);
+    for (std::size_t k = 0; k < m.size(); ++k) {
+      REQUIRE(m.stages[k].speed_mps == csv.stages[k].speed_mps);
+      REQUIRE(m.stages[k].accel_mps2 == csv.stages[k].accel_mps2);
+      REQUIRE(m.stages[k].gear == csv.stages[k].gear);
+    }
+    StudySettings st;
+    st.soc_points = 31;
+    st.control_points = 11;
+    const ParallelHev hev = ParallelHev::load(data);
+    const StudyResult ra = run_study_a(hev, csv, st), rb = run_study_a(hev, m, st);
+    REQUIRE(ra.status == Status::optimal);
+    CHECK(ra.fuel_kg == rb.fuel_kg);
+    REQUIRE(ra.columns.size() == rb.columns.size());
+    for (std::size_t j = 0; j < ra.columns.size(); ++j)
+      for (std::size_t k = 0; k < ra.columns[j].values.size(); ++k) {
+        const double x = ra.columns[j].values[k], y = rb.columns[j].values[k];
+        REQUIRE(((std::isnan(x) && std::isnan(y)) || x == y));
+      }
+  }
+}
+
+TEST_CASE("a .mat time/speed trace equals the CSV trace; names are selectable") {
+  const CsvTable t = read_csv(data + "/cycles/jn1015.csv");
+  const std::string p = tmp_dir() + "/trace.mat";
+  REQUIRE(write_mat(
+      p, {{"t_cycle", column(t.values("time_s"))}, {"v_cycle", column(t.values("speed_mps"))}}));
+  CHECK_THROWS_WITH(load_mat_cycle(p),
+                    Catch::Contains("expected a speed variable") && Catch::Contains("v_cycle"));
+  MatCycleNames n;
+  n.time = "t_cycle";
+  n.speed = "v_cycle";
+  const DriveCycle m = load_mat_cycle(p, n), c = load_cycle(data + "/cycles/jn1015.csv");
+  REQUIRE(m.size() == c.size());
+  for (std::size_t k = 0; k < m.size(); ++k) {
+    REQUIRE(m.stages[k].speed_mps == c.stages[k].speed_mps);
+    REQUIRE(m.stages[k].accel_mps2 == c.stages[k].accel_mps2);
+  }
+  CHECK_FALSE(m.has_gears);
+  n.speed = "nope";
+  CHECK_THROWS_WITH(load_mat_cycle(p, n), Catch::Contains("expected a variable named 'nope'") &&
+                                              Catch::Contains("t_cycle, v_cycle"));
+  CHECK_THROWS_WITH(load_mat_cycle(tmp_dir() + "/missing.mat"),
+                    Catch::Contains("expected a readable MATLAB file"));
+  const std::string junk = tmp_dir() + "/junk.mat";
+  std::ofstream(junk) << "not a mat file\n";
+  CHECK_THROWS_WITH(load_mat_cycle(junk), Catch::Contains("expected a MATLAB file"));
+  CHECK_THROWS_WITH(load_mat_cycle("/dev/null"), Catch::Contains("expected a regular file"));
+}
+
+TEST_CASE("a vehicle file reads its maps from a .mat file") {
+  const CsvTable l = read_csv(data + "/parallel_hev/motor_max_torque.csv");
+  const CsvTable e = read_csv(data + "/parallel_hev/motor_efficiency.csv");
+  std::vector<double> w, T, eta;
+  for (const auto& r : e.rows) {
+    w.push_back(r[0]);
+    eta.insert(eta.end(), r.begin() + 1, r.end());
+  }
+  for (std::size_t i = 1; i < e.header.size(); ++i) T.push_back(std::stod(e.header[i]));
+  const std::string dir = tmp_dir();
+  REQUIRE(write_mat(dir + "/motor.mat", {{"lim_w", column(l.values("w_rad_s"))},
+                                         {"lim_T", column(l.values("T_max_Nm"))},
+                                         {"w", column(w)},
+                                         {"T", {1, T.size(), T}},
+                                         {"eta", {w.size(), T.size(), eta}}}));
+  std::string t = slurp(ref_file);
+  const auto rep = [&](const std::string& from, const std::string& to) {
+    const auto pos = t.find(from);
+    REQUIRE(pos != std::string::npos);
+    t.replace(pos, from.size(), to);
+  };
+  rep("\"efficiency_map\": \"../parallel_hev/motor_efficiency.csv\"",
+      "\"efficiency_map\": {\"file\": \"" + dir +
+          "/motor.mat\", \"variables\": {\"speed_rad_s\": \"w\", \"torque_Nm\": \"T\", "
+          "\"efficiency\": \"eta\"}}");
+  rep("\"max_torque\": \"../parallel_hev/motor_max_torque.csv\"",
+      "\"max_torque\": {\"file\": \"" + dir +
+          "/motor.mat\", \"variables\": {\"w_rad_s\": \"lim_w\", \"T_max_Nm\": \"lim_T\"}}");
+  const VehicleFile v = parse_vehicle_file(t, ref_file, mat_array_reader());
+  const ParallelHev d = ParallelHev::load(data);
+  for (double s = 0; s <= 600; s += 37.0)
+    for (double q = 0; q <= 160; q += 11.0) {
+      CHECK(v.parallel.motor.efficiency(s, q) == d.motor.efficiency(s, q));
+      CHECK(v.parallel.motor.max_torque_Nm(s) == d.motor.max_torque_Nm(s));
+    }
+}
+
+// ---- the series hybrid ---------------------------------------------------------------------
+
+namespace {
+/// A small series hybrid with hand-checkable numbers: constant motor efficiency 0.9 over the
+/// map, a linear genset table, the reference pack tables.
+SeriesHev hand_series() {
+  SeriesHev h;
+  h.vehicle = Vehicle{};
+  h.final_drive_ratio = 5.0;
+  h.final_drive_efficiency = 0.95;
+  h.motor.efficiency = Table2D({0, 1000}, {0, 500}, {0.9, 0.9, 0.9, 0.9});
+  h.motor.max_torque_Nm = Table1D({0, 1000}, {300, 300});
+  h.motor.inertia_kgm2 = 0.05;
+  h.genset = GenSet::from_table({1000, 21000}, {1e-4, 1.3e-3});
+  h.battery = BatteryElectric::from_csv(data + "/parallel_hev/battery_pack.csv");
+  return h;
+}
+}  // namespace
+
+TEST_CASE("series hybrid: one stage by hand") {
+  const SeriesSocModel m{hand_series()};
+  const CycleStage w{10.0, 0.5, 1};
+  const Stage s{0, 1, 1.0};
+  // wheel: F = 144 + 0.48*100 + 1800*0.5 = 1092 N, T_w = 327.6 N m, w_w = 33.33 rad/s
+  const double Tw = 1092.0 * 0.3;
+  const double wm = 5.0 * 10.0 / 0.3, dwm = 5.0 * 0.5 / 0.3;
+  const double Tm = Tw / 5.0 / 0.95 + 0.05 * dwm;
+  const double Pm = wm * Tm / 0.9;
+  const double Pg = 6000.0;
+  const double fuel = 1e-4 + (6000.0 - 1000.0) / 20000.0 * 1.2e-3;
+  const double Pb = Pm - Pg;
+  const double soc = 0.55;
+  const double voc = m.hev.battery.open_circuit_V(soc), R = m.hev.battery.r_discharge_ohm(soc);
+  const double I = (voc - std::sqrt(voc * voc - 4 * R * Pb)) / (2 * R);
+  const StepResult<1> r = m.step({soc}, {Pg}, w, s);
+  REQUIRE(r.feasible);
+  CHECK(r.cost == Approx(fuel).epsilon(1e-12));
+  CHECK(r.next[0] == Approx(soc - I / (6.0 * 3600.0)).epsilon(1e-12));
+  const auto sig = m.signals({soc}, {Pg}, w, s);
+  CHECK(sig[2] == Approx(Tm).epsilon(1e-12));
+  CHECK(sig[4] == Approx(Pm).epsilon(1e-12));
+  CHECK(sig[6] == Approx(Pb).epsilon(1e-12));
+  // braking harder than the motor's limit: the friction brake takes the rest
+  const CycleStage brake{10.0, -4.0, 1};
+  const auto sb = m.signals({soc}, {0.0}, brake, s);
+  CHECK(sb[2] == -300.0);
+  CHECK(sb[3] > 0);
+  // charging: the coulombic efficiency applies
+  const StepResult<1> rc = m.step({soc}, {20000.0}, CycleStage{0, 0, 1}, s);
+  REQUIRE(rc.feasible);
+  const double Rc = m.hev.battery.r_charge_ohm(soc);
+  const double Ic = (voc - std::sqrt(voc * voc + 4 * Rc * 20000.0)) / (2 * Rc);
+  CHECK(rc.next[0] == Approx(soc - 0.9 * Ic / 21600.0).epsilon(1e-12));
+  // a genset power between off and its smallest power, or above its largest, is vetoed
+  CHECK_FALSE(m.prepare({500.0}, w, s).feasible);
+  CHECK_FALSE(m.prepare({25000.0}, w, s).feasible);
+  CHECK(m.step({soc}, {0.0}, CycleStage{0, 0, 1}, s).cost == 0.0);
+}
+
+TEST_CASE("series hybrid: the operating line is the least-fuel point of a scan") {
+  const VehicleFile v = load_vehicle_file(series_file);
+  const GenSet& g = v.series.genset;
+  const Engine e = Engine::from_csv(data + "/parallel_hev/engine.csv");
+  const Motor gen = Motor::from_csv(data + "/parallel_hev/motor_efficiency.csv",
+                                    data + "/parallel_hev/motor_max_torque.csv");
+  const auto& P = g.fuel_rate_kg_s.axis().points();
+  for (std::size_t j = 0; j < P.size(); j += 7) {
+    // the stored point delivers P_j and burns the stored fuel ...
+    const double w = g.speed_rad_s[j], T = g.torque_Nm[j];
+    CHECK(gen.efficiency(w, T) * w * T == Approx(P[j]).epsilon(1e-9));
+    const double f = (T + e.drag_Nm.clamped(w)) * w / (e.efficiency(w) * 42.5e6);
+    CHECK(g.fuel_rate_kg_s.values()[j] == Approx(f).epsilon(1e-12));
+    // ... and no coarse grid point that delivers at least P_j burns less
+    for (double ws = 112; ws <= 503; ws += 17)
+      for (double Ts = 1; Ts < 160; Ts += 3) {
+        if (Ts + e.drag_Nm.clamped(ws) > e.max_torque_Nm(ws) || Ts > gen.max_torque_Nm(ws))
+          continue;
+        if (gen.efficiency(ws, Ts) * ws * Ts < P[j]) continue;
+        const double fs = (Ts + e.drag_Nm.clamped(ws)) * ws / (e.efficiency(ws) * 42.5e6);
+        REQUIRE(fs >= f * (1 - 2e-3));
+      }
+  }
+}
+
+TEST_CASE("series hybrid: split and point-split forms equal the plain step bit for bit") {
+  const VehicleFile v = load_vehicle_file(series_file);
+  const DriveCycle c = load_cycle(data + "/cycles/jn1015_with_gears.csv");
+  auto solve_with = [&](bool split) {
+    const SeriesSocModel m{v.series};
+    StudySettings st;
+    st.soc_points = 41;
+    st.control_points = 21;
+    auto p = study_detail::series_problem(m, c, st);
+    Options o;
+    o.use_split = split;
+    o.kernel = Kernel::portable;
+    o.threads = 1;
+    return solve(p, {0.55}, o);
+  };
+  const auto a = solve_with(true), b = solve_with(false);
+  REQUIRE(a.status == Status::optimal);
+  CHECK(a.total_cost == b.total_cost);
+  REQUIRE(a.states.size() == b.states.size());
+  for (std::size_t k = 0; k < a.states.size(); ++k) REQUIRE(a.states[k] == b.states[k]);
+  // and the three forms agree point by point
+  const SeriesSocTempModel m{v.series};
+  for (std::size_t k = 0; k < c.size(); k += 13)
+    for (double soc : {0.41, 0.55, 0.69})
+      for (double th : {12.0, 25.0})
+        for (double Pg : {0.0, 3000.0, 15000.0}) {
+          const Stage s{k, c.size(), 1.0};
+          const auto r1 = m.step({soc, th}, {Pg}, c.stages[k], s);
+          const auto pr = m.prepare({Pg}, c.stages[k], s);
+          const auto r2 = m.step_point({soc, th}, m.point_data({soc, th}), pr, s);
+          REQUIRE(r1.feasible == r2.feasible);
+          if (r1.feasible) {
+            REQUIRE(r1.next == r2.next);
+            REQUIRE(r1.cost == r2.cost);
+          }
+        }
+}
+
+TEST_CASE("series hybrid: energy balance along the optimum") {
+  const VehicleFile v = load_vehicle_file(series_file);
+  const DriveCycle c = load_cycle(data + "/cycles/jn1015_with_gears.csv");
+  StudySettings st;
+  st.soc_points = 41;
+  st.control_points = 21;
+  const StudyResult r = run_series_a(v.series, c, st);
+  REQUIRE(r.status == Status::optimal);
+  const auto col = [&](const char* n) {
+    const Column* x = r.column(n);
+    REQUIRE(x != nullptr);
+    return x->values;
+  };
+  const auto Pm = col("motor_power_W"), Pg = col("generator_power_W"), Pb = col("battery_power_W"),
+             I = col("battery_current_A"), Is = col("battery_soc_current_A"),
+             V = col("open_circuit_V"), heat = col("battery_heat_W"), fuel = col("fuel_rate_kg_s"),
+             soc = col("soc");
+  double total = 0;
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    // the battery delivers what the motor takes minus what the generator gives
+    CHECK(Pb[k] == Approx(Pm[k] - Pg[k]).margin(1e-9));
+    // terminal power = V_oc I - R I^2 = P_b
+    CHECK(V[k] * I[k] - heat[k] == Approx(Pb[k]).margin(1e-6 * (1 + std::abs(Pb[k]))));
+    CHECK(soc[k + 1] - soc[k] == Approx(-Is[k] / v.series.battery.capacity_As).margin(1e-12));
+    total += fuel[k] * c.dt_s;
+    // the genset is off or on its line
+    CHECK(v.series.genset.feasible(Pg[k]));
+  }
+  CHECK(total == Approx(r.fuel_kg).epsilon(1e-12));
+}
