@@ -48,9 +48,12 @@ struct Vehicle {
 
 /// Gearbox + final drive as total wheel-to-crankshaft ratios; gear 0 = clutch open.
 struct Transmission {
+  /// Total wheel-to-crankshaft ratio of gears 1, 2, ...
   std::vector<double> ratios{17.0, 9.6, 6.3, 4.6, 3.7, 3.5};
+  /// Transmission efficiency (input side driving, output side braking).
   double efficiency = 0.95;
 
+  /// Number of gears.
   int gears() const noexcept { return static_cast<int>(ratios.size()); }
   /// Ratio of a gear (0 for gear 0 or any gear outside 1..gears()).
   double ratio(int gear) const noexcept {
@@ -71,8 +74,11 @@ struct Engine {
   Table1D drag_Nm;        ///< T_drag(w), clamped to the table's speed range
   Table1D efficiency;     ///< eta_e(w), linear with extrapolation
   Table1D max_torque_Nm;  ///< T_max(w), linear with extrapolation
+  /// Rotating inertia (kg m^2).
   double inertia_kgm2 = 0.14;
+  /// No engine torque below this speed (rad/s).
   double idle_speed_rad_s = 100.0;
+  /// Fuel lower heating value H (J/kg).
   double lower_heating_value_J_per_kg = 42.5e6;
 
   /// Drag torque including the inertia torque at crank acceleration dw.
@@ -112,6 +118,7 @@ struct Engine {
 struct Motor {
   Table2D efficiency;     ///< eta_m(w, |T|); outside the map the point is infeasible
   Table1D max_torque_Nm;  ///< T_max(w), symmetric for generating, linear with extrapolation
+  /// Rotating inertia (kg m^2).
   double inertia_kgm2 = 0.03;
 
   /// True when (w, T) is inside the map and within the torque limit.
@@ -171,9 +178,12 @@ struct BatteryElectric {
   Table1D open_circuit_V;   ///< V_oc(SOC), linear with extrapolation
   Table1D r_discharge_ohm;  ///< R_dis(SOC)
   Table1D r_charge_ohm;     ///< R_chg(SOC)
+  /// Capacity (A s).
   double capacity_As = 6.0 * 3600.0;
   double charge_efficiency = 0.9;  ///< coulombic efficiency when charging (1 when discharging)
+  /// Largest SOC current when discharging (A).
   double max_discharge_A = 100.0;
+  /// Largest SOC current magnitude when charging (A).
   double max_charge_A = 125.0;
 
   /// Reads `soc,voc_V,r_dis_ohm,r_chg_ohm`.
@@ -197,15 +207,20 @@ struct BatteryElectric {
 
 /// Lumped battery thermal model with two air channels (eqs. 6-18, entropic term neglected).
 struct BatteryThermal {
+  /// Thermal mass m_b (kg).
   double mass_kg = 3.84;
+  /// Specific heat c_b (J/(kg K)).
   double specific_heat_J_per_kgK = 800.0;
   double heat_transfer_W_per_m2K = 25.0;              ///< h, both channels (assumed)
   double channel_area_m2 = 0.19 * 0.145;              ///< A_ch per channel (assumed)
   std::array<double, 2> air_flow_m3_s{0.002, 0.002};  ///< q_i (assumed)
+  /// Cooling air density (kg/m^3).
   double air_density_kg_m3 = 1.16;
+  /// Cooling air specific heat (J/(kg K)).
   double air_specific_heat_J_per_kgK = 1007.0;
   std::array<double, 2> inlet_temp_C{20.0, 20.0};  ///< theta_in,i (assumed)
 
+  /// M_b c_b (J/K).
   double heat_capacity_J_per_K() const noexcept { return mass_kg * specific_heat_J_per_kgK; }
   /// 1 / (R_ku,i + R_u,i) of channel i, in W/K.
   double channel_conductance_W_per_K(std::size_t i) const noexcept {
@@ -213,10 +228,13 @@ struct BatteryThermal {
     const double r_u = 1.0 / (air_density_kg_m3 * air_specific_heat_J_per_kgK * air_flow_m3_s[i]);
     return 1.0 / (r_ku + r_u);
   }
+  /// Alpha1 = G_1 + G_2 (W/K).
   double alpha1_W_per_K() const noexcept {
     return channel_conductance_W_per_K(0) + channel_conductance_W_per_K(1);
   }
+  /// Alpha2 = -G_1 (W/K).
   double alpha2_W_per_K() const noexcept { return -channel_conductance_W_per_K(0); }
+  /// Alpha3 = -G_2 (W/K).
   double alpha3_W_per_K() const noexcept { return -channel_conductance_W_per_K(1); }
   /// Heat removed by the air at pack temperature theta (eq. 12).
   double heat_removed_W(double theta_C) const noexcept {
@@ -235,10 +253,15 @@ struct BatteryElectricByTemp {
   Table2D open_circuit_V;   ///< pack V_oc(theta, SOC)
   Table2D r_discharge_ohm;  ///< pack R_dis(theta, SOC)
   Table2D r_charge_ohm;     ///< pack R_chg(theta, SOC)
+  /// Capacity (A s).
   double capacity_As = 15.0 * 3600.0;
+  /// Coulombic efficiency when charging.
   double charge_efficiency = 0.9;
+  /// Largest SOC current when discharging (A).
   double max_discharge_A = 100.0;
+  /// Largest SOC current magnitude when charging (A).
   double max_charge_A = 125.0;
+  /// Cells in series (V and R scale with it).
   int cells_in_series = 70;
 
   /// Reads `temp_C,soc,voc_V,...,r_dis_15Ah_ohm,r_chg_15Ah_ohm` (rows grouped by temperature,

@@ -39,6 +39,7 @@ struct DriveCycle {
   std::vector<CycleStage> stages;  ///< one entry per DP stage
   bool has_gears = false;          ///< true when the gears came from the file or a shift rule
 
+  /// Number of stages.
   std::size_t size() const noexcept { return stages.size(); }
   /// Distance covered, sum of speed x dt.
   double distance_m() const noexcept {
@@ -46,7 +47,9 @@ struct DriveCycle {
     for (const auto& s : stages) d += s.speed_mps * dt_s;
     return d;
   }
+  /// Stages x dt (s).
   double duration_s() const noexcept { return static_cast<double>(stages.size()) * dt_s; }
+  /// Highest stage speed (m/s).
   double max_speed_mps() const noexcept {
     double m = 0;
     for (const auto& s : stages) m = std::max(m, s.speed_mps);
@@ -199,8 +202,11 @@ inline DriveCycle load_cycle(const std::string& path) { return cycle_from_table(
 /// gear schedule of the reference (1->2 at 18 km/h, 2->3 at 35 km/h, 3->4 at 50 km/h,
 /// 4->5 at 68 km/h, 5->6 at 90 km/h).
 struct ShiftRule {
+  /// Upshift speed of gear g to g+1 at index g-1 (m/s).
   std::vector<double> upshift_mps{5.0, 9.72, 13.9, 18.9, 25.0};
+  /// Downshift below this share of the upshift speed.
   double downshift_factor = 0.8;
+  /// Highest gear.
   int max_gear = 6;
 
   /// Gear for each stage of the cycle, following the speeds in order.

@@ -27,34 +27,47 @@ namespace dpems::hev {
 
 /// The powertrain operating point of one (stage, control).
 struct Powertrain {
+  /// False: the point is infeasible.
   bool feasible = true;
+  /// Engaged gear.
   int gear = 0;
-  double wheel_torque_Nm = 0, wheel_speed_rad_s = 0;
+  double wheel_torque_Nm = 0;    ///< wheel torque (N m)
+  double wheel_speed_rad_s = 0;  ///< wheel speed (rad/s)
   double crank_speed_rad_s = 0;  ///< engine = motor speed
   double crank_torque_Nm = 0;    ///< demand at the crankshaft after the transmission
   double total_torque_Nm = 0;    ///< crank demand + drag and inertia torques
-  double engine_torque_Nm = 0, motor_torque_Nm = 0;
-  double brake_torque_Nm = 0;  ///< friction brake at the crankshaft, >= 0
-  double motor_power_W = 0;    ///< electric power drawn by the motor (< 0 recuperating)
+  double engine_torque_Nm = 0;   ///< engine torque (N m)
+  double motor_torque_Nm = 0;    ///< motor torque (N m)
+  double brake_torque_Nm = 0;    ///< friction brake at the crankshaft, >= 0
+  double motor_power_W = 0;      ///< electric power drawn by the motor (< 0 recuperating)
+  /// Fuel mass flow (kg/s).
   double fuel_rate_kg_s = 0;
 };
 
 /// The battery operating point of one (state, control).
 struct BatteryPoint {
+  /// False: the point is infeasible.
   bool feasible = true;
-  double open_circuit_V = 0, resistance_ohm = 0;
-  double current_A = 0;      ///< terminal current (> 0 discharging)
-  double soc_current_A = 0;  ///< coulombic-efficiency-weighted current that changes the SOC
-  double heat_W = 0;         ///< R I^2
+  double open_circuit_V = 0;  ///< open-circuit voltage (V)
+  double resistance_ohm = 0;  ///< internal resistance used (ohm)
+  double current_A = 0;       ///< terminal current (> 0 discharging)
+  double soc_current_A = 0;   ///< coulombic-efficiency-weighted current that changes the SOC
+  double heat_W = 0;          ///< R I^2
 };
 
 /// The reference parallel hybrid assembled from its components.
 struct ParallelHev {
+  /// Longitudinal dynamics.
   Vehicle vehicle;
+  /// Gearbox and final drive.
   Transmission transmission;
+  /// Combustion engine.
   Engine engine;
+  /// Electric machine.
   Motor motor;
+  /// Pack electrics.
   BatteryElectric battery;
+  /// Pack thermal model.
   BatteryThermal thermal;
 
   /// Loads the maps from `<data_dir>/parallel_hev/` (engine.csv, motor_efficiency.csv,
@@ -269,16 +282,24 @@ inline BatteryFlow battery_at(const ParallelHev& h, const BatteryPointData& d,
 template <std::size_t C = 1>
 struct SocModel {
   static_assert(C == 1 || C == 2, "SocModel: C is 1 (u) or 2 (u, gear)");
+  /// Number of states.
   static constexpr std::size_t state_dim = 1;
+  /// Number of controls.
   static constexpr std::size_t control_dim = C;
+  /// Per-stage input: the cycle stage.
   using Exogenous = CycleStage;
+  /// State-independent part of a step.
   using Prepared = hev_detail::PreparedPowertrain;
+  /// Names of the recorded signals.
   static constexpr auto signal_names = hev_signal_names;
 
+  /// The vehicle.
   ParallelHev hev;
 
+  /// Per-grid-point battery data.
   using PointData = hev_detail::BatteryPointData;
 
+  /// The powertrain of control u at stage w (once per stage and control).
   Prepared prepare(const Control<C>& u, const CycleStage& w, const Stage& s) const noexcept {
     return hev_detail::prepare_powertrain<C>(hev, u, w, s);
   }
@@ -286,6 +307,7 @@ struct SocModel {
   PointData point_data(const State<1>& x) const noexcept {
     return hev_detail::battery_point_data(hev, x[0], 0.0);
   }
+  /// The battery step of a prepared control at a grid point.
   StepResult<1> step_point(const State<1>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
     const hev_detail::BatteryFlow b = hev_detail::battery_at(hev, d, p.motor_power_W);
@@ -296,13 +318,16 @@ struct SocModel {
     r.cost = p.fuel_kg;
     return r;
   }
+  /// `step_point` with the point data computed here.
   StepResult<1> step_prepared(const State<1>& x, const Prepared& p, const Stage& s) const noexcept {
     return step_point(x, point_data(x), p, s);
   }
+  /// The whole step: `prepare`, then `step_prepared`.
   StepResult<1> step(const State<1>& x, const Control<C>& u, const CycleStage& w,
                      const Stage& s) const noexcept {
     return step_prepared(x, prepare(u, w, s), s);
   }
+  /// Signals along a trajectory.
   std::array<double, 12> signals(const State<1>& x, const Control<C>& u, const CycleStage& w,
                                  const Stage&) const {
     const Powertrain p = hev.powertrain(u[0], hev_detail::gear_of<C>(u, w), w);
@@ -314,16 +339,24 @@ struct SocModel {
 template <std::size_t C = 1>
 struct SocTempModel {
   static_assert(C == 1 || C == 2, "SocTempModel: C is 1 (u) or 2 (u, gear)");
+  /// Number of states.
   static constexpr std::size_t state_dim = 2;
+  /// Number of controls.
   static constexpr std::size_t control_dim = C;
+  /// Per-stage input: the cycle stage.
   using Exogenous = CycleStage;
+  /// State-independent part of a step.
   using Prepared = hev_detail::PreparedPowertrain;
+  /// Names of the recorded signals.
   static constexpr auto signal_names = hev_signal_names;
 
+  /// The vehicle.
   ParallelHev hev;
 
+  /// Per-grid-point battery data.
   using PointData = hev_detail::BatteryPointData;
 
+  /// The powertrain of control u at stage w (once per stage and control).
   Prepared prepare(const Control<C>& u, const CycleStage& w, const Stage& s) const noexcept {
     return hev_detail::prepare_powertrain<C>(hev, u, w, s);
   }
@@ -331,18 +364,22 @@ struct SocTempModel {
   PointData point_data(const State<2>& x) const noexcept {
     return hev_detail::battery_point_data(hev, x[0], hev.thermal.heat_removed_W(x[1]));
   }
+  /// The battery step of a prepared control at a grid point.
   StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
     return hev_detail::soc_temp_step(hev, x, hev_detail::battery_at(hev, d, p.motor_power_W), p, s,
                                      hev.battery.capacity_As);
   }
+  /// `step_point` with the point data computed here.
   StepResult<2> step_prepared(const State<2>& x, const Prepared& p, const Stage& s) const noexcept {
     return step_point(x, point_data(x), p, s);
   }
+  /// The whole step: `prepare`, then `step_prepared`.
   StepResult<2> step(const State<2>& x, const Control<C>& u, const CycleStage& w,
                      const Stage& s) const noexcept {
     return step_prepared(x, prepare(u, w, s), s);
   }
+  /// Signals along a trajectory.
   std::array<double, 12> signals(const State<2>& x, const Control<C>& u, const CycleStage& w,
                                  const Stage&) const {
     const Powertrain p = hev.powertrain(u[0], hev_detail::gear_of<C>(u, w), w);
@@ -354,15 +391,23 @@ struct SocTempModel {
 /// pack of 15 Ah cells (beyond the paper, which keeps them temperature-independent).
 template <std::size_t C = 1>
 struct SocTempCoupledModel {
+  /// Number of states.
   static constexpr std::size_t state_dim = 2;
+  /// Number of controls.
   static constexpr std::size_t control_dim = C;
+  /// Per-stage input: the cycle stage.
   using Exogenous = CycleStage;
+  /// State-independent part of a step.
   using Prepared = hev_detail::PreparedPowertrain;
+  /// Names of the recorded signals.
   static constexpr auto signal_names = hev_signal_names;
 
+  /// The vehicle.
   ParallelHev hev;
+  /// Temperature-dependent pack electrics.
   BatteryElectricByTemp pack;
 
+  /// Battery at (SOC, theta) delivering P.
   BatteryPoint battery_point(double soc, double theta, double P_W) const noexcept {
     BatteryPoint b;
     b.open_circuit_V = pack.open_circuit_V.clamped(theta, soc);
@@ -371,9 +416,11 @@ struct SocTempCoupledModel {
     return ParallelHev::finish(b, P_W, pack.charge_efficiency, pack.max_discharge_A,
                                pack.max_charge_A);
   }
+  /// The powertrain of control u at stage w (once per stage and control).
   Prepared prepare(const Control<C>& u, const CycleStage& w, const Stage& s) const noexcept {
     return hev_detail::prepare_powertrain<C>(hev, u, w, s);
   }
+  /// Per-grid-point battery data.
   using PointData = hev_detail::BatteryPointData;
   /// V_oc, R and 1/(2R) from the pack's (theta, SOC) tables, and the cooling at theta (no
   /// Stage: the engine computes it once per grid point for the whole solve).
@@ -383,19 +430,23 @@ struct SocTempCoupledModel {
         pack.open_circuit_V.clamped(theta, soc), pack.r_discharge_ohm.clamped(theta, soc),
         pack.r_charge_ohm.clamped(theta, soc), hev.thermal.heat_removed_W(theta));
   }
+  /// The battery step of a prepared control at a grid point.
   StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
     const hev_detail::BatteryFlow b = hev_detail::battery_at(
         d, p.motor_power_W, pack.charge_efficiency, pack.max_discharge_A, pack.max_charge_A);
     return hev_detail::soc_temp_step(hev, x, b, p, s, pack.capacity_As);
   }
+  /// `step_point` with the point data computed here.
   StepResult<2> step_prepared(const State<2>& x, const Prepared& p, const Stage& s) const noexcept {
     return step_point(x, point_data(x), p, s);
   }
+  /// The whole step: `prepare`, then `step_prepared`.
   StepResult<2> step(const State<2>& x, const Control<C>& u, const CycleStage& w,
                      const Stage& s) const noexcept {
     return step_prepared(x, prepare(u, w, s), s);
   }
+  /// Signals along a trajectory.
   std::array<double, 12> signals(const State<2>& x, const Control<C>& u, const CycleStage& w,
                                  const Stage&) const {
     const Powertrain p = hev.powertrain(u[0], hev_detail::gear_of<C>(u, w), w);

@@ -150,12 +150,15 @@ struct GenSet {
 /// The series hybrid's parameters (defaults: docs/hev.md, "The series hybrid"; the vehicle file
 /// data/vehicles/series-hybrid.json sets them all).
 struct SeriesHev {
+  /// Longitudinal dynamics.
   Vehicle vehicle;
   double final_drive_ratio = 7.0;        ///< wheel-to-motor ratio r (motor speed = r x wheel)
   double final_drive_efficiency = 0.97;  ///< eta_fd: input side driving, output side braking
   Motor motor;                           ///< traction motor (2-D efficiency map, torque limit)
   GenSet genset;                         ///< engine-generator set
+  /// Pack electrics.
   BatteryElectric battery;
+  /// Pack thermal model.
   BatteryThermal thermal;
   double auxiliary_power_W = 0.0;  ///< constant electric load on the battery (W)
 
@@ -163,9 +166,13 @@ struct SeriesHev {
   /// limited by the motor's torque limit (the friction brake takes the rest); a traction demand
   /// above the limit, or a motor speed outside the map, is infeasible.
   struct Traction {
+    /// False: the point is infeasible.
     bool feasible = true;
+    /// Wheel torque (N m).
     double wheel_torque_Nm = 0;
+    /// Traction motor speed (rad/s).
     double motor_speed_rad_s = 0;
+    /// Motor torque (N m).
     double motor_torque_Nm = 0;
     double brake_torque_Nm = 0;  ///< friction brake at the motor shaft, >= 0
     double motor_power_W = 0;    ///< electric power into the motor (< 0 recuperating)

@@ -54,9 +54,13 @@ class Table1D {
   double clamped(double x) const noexcept {
     return (*this)(x < axis_.lo() ? axis_.lo() : (x > axis_.hi() ? axis_.hi() : x));
   }
+  /// The breakpoints.
   const Axis& axis() const noexcept { return axis_; }
+  /// The values, one per breakpoint.
   const std::vector<double>& values() const noexcept { return y_; }
+  /// First breakpoint.
   double x_min() const noexcept { return axis_.lo(); }
+  /// Last breakpoint.
   double x_max() const noexcept { return axis_.hi(); }
 
  private:
@@ -75,6 +79,8 @@ class Table1D {
 class Table2D {
  public:
   Table2D() = default;
+  /// A map over breakpoints x (first axis) and y (second), z row-major (x outer); `name` appears in
+  /// messages.
   Table2D(std::vector<double> x, std::vector<double> y, std::vector<double> z,
           const std::string& name = "map")
       : x_(make_axis(std::move(x), name, "first")),
@@ -111,7 +117,9 @@ class Table2D {
     y = y < y_.lo() ? y_.lo() : (y > y_.hi() ? y_.hi() : y);
     return (*this)(x, y);
   }
+  /// First-axis breakpoints.
   const Axis& x_axis() const noexcept { return x_; }
+  /// Second-axis breakpoints.
   const Axis& y_axis() const noexcept { return y_; }
 
  private:
