@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the dependencies, then builds and runs the whole test suite:
 #   1. g++ 12, Release, -Wall -Wextra -Wpedantic -Werror: every test, the examples, the packaging
-#      tests, and the benchmarks once in smoke mode; with -march=native when the CPU has AVX-512
+#      tests, and the benchmarks once in smoke mode, then the reference manual (dpems_docs,
+#      Doxygen with warnings as errors); with -march=native when the CPU has AVX-512
 #      (F and DQ), so that the AVX-512 kernel is also built as plain native code (the other
 #      stages build it with target attributes and dispatch to it at run time);
 #   2. clang 14, Release, the same warnings: every test;
@@ -37,6 +38,8 @@ if grep -qw avx512f /proc/cpuinfo && grep -qw avx512dq /proc/cpuinfo; then
 fi
 configure_build_test gcc -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=g++ \
   -DDPEMS_BUILD_BENCHMARKS=ON -DDPEMS_BENCHMARK_SMOKE_TEST=ON -DDPEMS_NATIVE=$native
+echo "=== gcc: reference manual (Doxygen, warnings are errors)"
+cmake --build "$root/build/ci-gcc" --target dpems_docs
 configure_build_test clang -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
   -DDPEMS_PACKAGE_TESTS=OFF
 configure_build_test asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \

@@ -103,6 +103,14 @@ endif()
 add_test(NAME "readme: quick start is examples/quick_start.cpp"
          COMMAND ${CMAKE_COMMAND} -DSOURCE=${PROJECT_SOURCE_DIR}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/readme_quick_start.cmake)
+add_test(NAME "tutorial: docs/tutorial-own-model.md is examples/tutorial_own_model.cpp"
+         COMMAND ${CMAKE_COMMAND} -DSOURCE=${PROJECT_SOURCE_DIR} -DDOC=docs/tutorial-own-model.md
+                 -DCODE=examples/tutorial_own_model.cpp -P ${CMAKE_CURRENT_SOURCE_DIR}/doc_code.cmake)
+if(TARGET tutorial_own_model)
+  add_test(NAME "examples: tutorial, three model forms" COMMAND tutorial_own_model)
+  set_tests_properties("examples: tutorial, three model forms" PROPERTIES
+    PASS_REGULAR_EXPRESSION "point_split optimal.*same optimum in all three forms: yes")
+endif()
 if(TARGET quick_start)
   add_test(NAME "examples: quick start" COMMAND quick_start)
   set_tests_properties("examples: quick start" PROPERTIES
