@@ -17,28 +17,43 @@
 namespace dpems::hev {
 
 /// Longitudinal dynamics, eq. (1) of the paper without grade and rotating-mass factor.
+///
+/// Rolling resistance is a coefficient, F_roll = c_r (m g), so that a change of mass changes it
+/// too. The default c_r = 144 / (1800 kg x 9.81 m/s^2) (rounded to the nearest double) gives
+/// exactly the reference's 144 N for the reference mass: c_r x (1800 x 9.81) == 144.0 in double
+/// arithmetic (tests/test_hev_docs.cpp checks it).
 struct Vehicle {
-  double mass_kg = 1800.0;
-  double wheel_radius_m = 0.3;
-  double rolling_force_N = 144.0;
-  double aero_coeff_Ns2pm2 = 0.48;  ///< 1/2 rho c_d A
+  double mass_kg = 1800.0;                               ///< vehicle mass m (kg)
+  double wheel_radius_m = 0.3;                           ///< dynamic wheel radius r_w (m)
+  double rolling_coefficient = 144.0 / (1800.0 * 9.81);  ///< c_r (-)
+  double gravity_mps2 = 9.81;                            ///< g (m/s^2)
+  double aero_coeff_Ns2pm2 = 0.48;                       ///< 1/2 rho c_d A (N s^2 / m^2)
 
-  /// Traction force needed to follow speed v with acceleration a.
+  /// Rolling resistance force c_r (m g) in N (144 N for the reference vehicle).
+  double rolling_force_N() const noexcept { return rolling_coefficient * (mass_kg * gravity_mps2); }
+  /// Traction force needed to follow speed v with acceleration a:
+  /// F = c_r (m g) + (1/2 rho c_d A) v^2 + m a.
   double traction_force_N(double v_mps, double a_mps2) const noexcept {
-    return rolling_force_N + aero_coeff_Ns2pm2 * v_mps * v_mps + mass_kg * a_mps2;
+    return rolling_force_N() + aero_coeff_Ns2pm2 * v_mps * v_mps + mass_kg * a_mps2;
   }
+  /// Wheel torque T_w = F r_w for speed v and acceleration a.
   double wheel_torque_Nm(double v_mps, double a_mps2) const noexcept {
     return traction_force_N(v_mps, a_mps2) * wheel_radius_m;
   }
+  /// Wheel speed v / r_w.
   double wheel_speed_rad_s(double v_mps) const noexcept { return v_mps / wheel_radius_m; }
+  /// Wheel acceleration a / r_w.
   double wheel_accel_rad_s2(double a_mps2) const noexcept { return a_mps2 / wheel_radius_m; }
 };
 
 /// Gearbox + final drive as total wheel-to-crankshaft ratios; gear 0 = clutch open.
 struct Transmission {
+  /// Total wheel-to-crankshaft ratio of gears 1, 2, ...
   std::vector<double> ratios{17.0, 9.6, 6.3, 4.6, 3.7, 3.5};
+  /// Transmission efficiency (input side driving, output side braking).
   double efficiency = 0.95;
 
+  /// Number of gears.
   int gears() const noexcept { return static_cast<int>(ratios.size()); }
   /// Ratio of a gear (0 for gear 0 or any gear outside 1..gears()).
   double ratio(int gear) const noexcept {
@@ -59,8 +74,11 @@ struct Engine {
   Table1D drag_Nm;        ///< T_drag(w), clamped to the table's speed range
   Table1D efficiency;     ///< eta_e(w), linear with extrapolation
   Table1D max_torque_Nm;  ///< T_max(w), linear with extrapolation
+  /// Rotating inertia (kg m^2).
   double inertia_kgm2 = 0.14;
+  /// No engine torque below this speed (rad/s).
   double idle_speed_rad_s = 100.0;
+  /// Fuel lower heating value H (J/kg).
   double lower_heating_value_J_per_kg = 42.5e6;
 
   /// Drag torque including the inertia torque at crank acceleration dw.
@@ -100,6 +118,7 @@ struct Engine {
 struct Motor {
   Table2D efficiency;     ///< eta_m(w, |T|); outside the map the point is infeasible
   Table1D max_torque_Nm;  ///< T_max(w), symmetric for generating, linear with extrapolation
+  /// Rotating inertia (kg m^2).
   double inertia_kgm2 = 0.03;
 
   /// True when (w, T) is inside the map and within the torque limit.
@@ -159,9 +178,12 @@ struct BatteryElectric {
   Table1D open_circuit_V;   ///< V_oc(SOC), linear with extrapolation
   Table1D r_discharge_ohm;  ///< R_dis(SOC)
   Table1D r_charge_ohm;     ///< R_chg(SOC)
+  /// Capacity (A s).
   double capacity_As = 6.0 * 3600.0;
   double charge_efficiency = 0.9;  ///< coulombic efficiency when charging (1 when discharging)
+  /// Largest SOC current when discharging (A).
   double max_discharge_A = 100.0;
+  /// Largest SOC current magnitude when charging (A).
   double max_charge_A = 125.0;
 
   /// Reads `soc,voc_V,r_dis_ohm,r_chg_ohm`.
@@ -185,15 +207,20 @@ struct BatteryElectric {
 
 /// Lumped battery thermal model with two air channels (eqs. 6-18, entropic term neglected).
 struct BatteryThermal {
+  /// Thermal mass m_b (kg).
   double mass_kg = 3.84;
+  /// Specific heat c_b (J/(kg K)).
   double specific_heat_J_per_kgK = 800.0;
   double heat_transfer_W_per_m2K = 25.0;              ///< h, both channels (assumed)
   double channel_area_m2 = 0.19 * 0.145;              ///< A_ch per channel (assumed)
   std::array<double, 2> air_flow_m3_s{0.002, 0.002};  ///< q_i (assumed)
+  /// Cooling air density (kg/m^3).
   double air_density_kg_m3 = 1.16;
+  /// Cooling air specific heat (J/(kg K)).
   double air_specific_heat_J_per_kgK = 1007.0;
   std::array<double, 2> inlet_temp_C{20.0, 20.0};  ///< theta_in,i (assumed)
 
+  /// M_b c_b (J/K).
   double heat_capacity_J_per_K() const noexcept { return mass_kg * specific_heat_J_per_kgK; }
   /// 1 / (R_ku,i + R_u,i) of channel i, in W/K.
   double channel_conductance_W_per_K(std::size_t i) const noexcept {
@@ -201,10 +228,13 @@ struct BatteryThermal {
     const double r_u = 1.0 / (air_density_kg_m3 * air_specific_heat_J_per_kgK * air_flow_m3_s[i]);
     return 1.0 / (r_ku + r_u);
   }
+  /// Alpha1 = G_1 + G_2 (W/K).
   double alpha1_W_per_K() const noexcept {
     return channel_conductance_W_per_K(0) + channel_conductance_W_per_K(1);
   }
+  /// Alpha2 = -G_1 (W/K).
   double alpha2_W_per_K() const noexcept { return -channel_conductance_W_per_K(0); }
+  /// Alpha3 = -G_2 (W/K).
   double alpha3_W_per_K() const noexcept { return -channel_conductance_W_per_K(1); }
   /// Heat removed by the air at pack temperature theta (eq. 12).
   double heat_removed_W(double theta_C) const noexcept {
@@ -223,10 +253,15 @@ struct BatteryElectricByTemp {
   Table2D open_circuit_V;   ///< pack V_oc(theta, SOC)
   Table2D r_discharge_ohm;  ///< pack R_dis(theta, SOC)
   Table2D r_charge_ohm;     ///< pack R_chg(theta, SOC)
+  /// Capacity (A s).
   double capacity_As = 15.0 * 3600.0;
+  /// Coulombic efficiency when charging.
   double charge_efficiency = 0.9;
+  /// Largest SOC current when discharging (A).
   double max_discharge_A = 100.0;
+  /// Largest SOC current magnitude when charging (A).
   double max_charge_A = 125.0;
+  /// Cells in series (V and R scale with it).
   int cells_in_series = 70;
 
   /// Reads `temp_C,soc,voc_V,...,r_dis_15Ah_ohm,r_chg_15Ah_ohm` (rows grouped by temperature,
@@ -235,12 +270,15 @@ struct BatteryElectricByTemp {
   static BatteryElectricByTemp from_csv(const std::string& path, int cells = 70) {
     return from_table(read_csv(path), cells);
   }
-  /// The same from a parsed table.
-  static BatteryElectricByTemp from_table(const CsvTable& t, int cells = 70) {
+  /// The same from a parsed table; `r_dis_column` and `r_chg_column` name the resistance
+  /// columns to use (the file also holds the unscaled 6 Ah cell's `r_dis_ohm`, `r_chg_ohm`).
+  static BatteryElectricByTemp from_table(const CsvTable& t, int cells = 70,
+                                          const std::string& r_dis_column = "r_dis_15Ah_ohm",
+                                          const std::string& r_chg_column = "r_chg_15Ah_ohm") {
     const std::string& path = t.source;
     if (cells < 1) detail::fail_input(path, "at least 1 cell in series", std::to_string(cells), "");
     const auto temp = t.values("temp_C"), soc = t.values("soc"), voc = t.values("voc_V"),
-               rd = t.values("r_dis_15Ah_ohm"), rc = t.values("r_chg_15Ah_ohm");
+               rd = t.values(r_dis_column), rc = t.values(r_chg_column);
     std::vector<double> temps, socs;
     for (std::size_t i = 0; i < temp.size(); ++i) {
       if (temps.empty() || temp[i] != temps.back()) temps.push_back(temp[i]);
@@ -264,7 +302,7 @@ struct BatteryElectricByTemp {
         detail::fail_input(where, "a positive open-circuit voltage voc_V", detail::num(voc[i]),
                            "cell voltages are in V and must be > 0");
       if (!(rd[i] > 0) || !(rc[i] > 0))
-        detail::fail_input(where, "positive resistances r_dis_15Ah_ohm and r_chg_15Ah_ohm",
+        detail::fail_input(where, "positive resistances " + r_dis_column + " and " + r_chg_column,
                            detail::num(rd[i]) + " and " + detail::num(rc[i]),
                            "resistances are in ohm and must be > 0");
     }
@@ -276,8 +314,8 @@ struct BatteryElectricByTemp {
     BatteryElectricByTemp b;
     b.cells_in_series = cells;
     b.open_circuit_V = Table2D(temps, socs, v, path + " voc_V");
-    b.r_discharge_ohm = Table2D(temps, socs, a, path + " r_dis_15Ah_ohm");
-    b.r_charge_ohm = Table2D(temps, socs, c, path + " r_chg_15Ah_ohm");
+    b.r_discharge_ohm = Table2D(temps, socs, a, path + " " + r_dis_column);
+    b.r_charge_ohm = Table2D(temps, socs, c, path + " " + r_chg_column);
     return b;
   }
 };
