@@ -85,8 +85,8 @@ concept HasStep = requires(const M& m, const State<M::state_dim>& x,
 
 /// A DP model: dimensions, exogenous type and a const `step`.
 template <class M>
-concept Model = detail::HasStateDim<M> && detail::HasControlDim<M> &&
-    detail::HasExogenous<M> && detail::HasStep<M>;
+concept Model = detail::HasStateDim<M> && detail::HasControlDim<M> && detail::HasExogenous<M> &&
+    detail::HasStep<M>;
 
 /// A model that splits off its state-independent part (DynaProg's "split model").
 template <class M>
@@ -153,6 +153,7 @@ enum class ModelForm {
   point_split,  ///< `prepare` per (stage, control), `point_data` per point, `step_point` per arc
 };
 
+/// "plain", "split" or "point_split".
 inline const char* to_string(ModelForm f) noexcept {
   return f == ModelForm::plain ? "plain" : (f == ModelForm::split ? "split" : "point_split");
 }
@@ -280,14 +281,12 @@ constexpr bool check_model() {
   static_assert(detail::HasExogenous<M>,
                 "dpems::Model: the model needs a copyable type `Exogenous` (the per-stage input; "
                 "use `struct None {};` if there is none)");
-  if constexpr (detail::HasStateDim<M> && detail::HasControlDim<M> &&
-                detail::HasExogenous<M>) {
+  if constexpr (detail::HasStateDim<M> && detail::HasControlDim<M> && detail::HasExogenous<M>) {
     static_assert(detail::HasStep<M>,
                   "dpems::Model: the model needs `StepResult<state_dim> step(const "
                   "State<state_dim>&, const Control<control_dim>&, const Exogenous&, const "
                   "Stage&) const`");
-    if constexpr (detail::HasStep<M> && !PlainOptOut<M>)
-      (void)detail::check_split<M>();
+    if constexpr (detail::HasStep<M> && !PlainOptOut<M>) (void)detail::check_split<M>();
   }
   return Model<M>;
 }

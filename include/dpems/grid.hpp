@@ -95,14 +95,21 @@ class Axis {
   /// Arbitrary breakpoints, strictly increasing and finite.
   static Axis breakpoints(std::vector<double> pts) { return Axis(std::move(pts)); }
 
+  /// Number of breakpoints.
   std::size_t size() const noexcept { return points_.size(); }
+  /// Breakpoint i (0 <= i < size()).
   double operator[](std::size_t i) const noexcept { return points_[i]; }
+  /// All breakpoints, increasing.
   const std::vector<double>& points() const noexcept { return points_; }
+  /// The first (smallest) breakpoint.
   double lo() const noexcept { return points_.front(); }
+  /// The last (largest) breakpoint.
   double hi() const noexcept { return points_.back(); }
+  /// True for equally spaced breakpoints (O(1) cell look-up).
   bool is_uniform() const noexcept { return uniform_; }
   /// Spacing of a uniform axis (0 for a one-point axis, meaningless for non-uniform axes).
   double step() const noexcept { return step_; }
+  /// 1 / step() of a uniform axis.
   double inv_step() const noexcept { return inv_step_; }
 
   /// True when lo() <= x <= hi().
@@ -199,6 +206,7 @@ class Grid {
   Grid() = default;
   /// Builds the grid from one axis per dimension.
   explicit Grid(std::array<Axis, N> axes) : axes_(std::move(axes)) { init(); }
+  /// Builds the grid from N axes given one by one: `Grid<2>(Axis::uniform(...), ...)`.
   template <class... A>
   requires(sizeof...(A) == N &&
            (std::is_same_v<std::decay_t<A>, Axis> && ...)) explicit Grid(A&&... axes)
@@ -206,12 +214,19 @@ class Grid {
     init();
   }
 
+  /// Number of dimensions N.
   static constexpr std::size_t rank() noexcept { return N; }
+  /// Axis i (0 <= i < N).
   const Axis& axis(std::size_t i) const noexcept { return axes_[i]; }
+  /// All axes.
   const std::array<Axis, N>& axes() const noexcept { return axes_; }
+  /// Number of grid points (the product of the extents).
   std::size_t size() const noexcept { return size_; }
+  /// Number of points on axis i.
   std::size_t extent(std::size_t i) const noexcept { return axes_[i].size(); }
+  /// Distance in the flat index between neighbours along axis i (axis 0: 1).
   std::size_t stride(std::size_t i) const noexcept { return strides_[i]; }
+  /// All strides.
   const std::array<std::size_t, N>& strides() const noexcept { return strides_; }
 
   /// Multi-index of a flat index (axis 0 fastest).
@@ -267,6 +282,7 @@ class Grid {
   std::size_t size_ = 0;
 };
 
+/// Deduces the rank from the number of axes: `Grid(Axis::uniform(...), Axis::uniform(...))`.
 template <class... A>
 Grid(A...) -> Grid<sizeof...(A)>;
 
@@ -278,6 +294,7 @@ class ControlGrid {
 
  public:
   ControlGrid() = default;
+  /// Builds the grid from one axis per control; `discrete[i]` marks axis i as discrete.
   explicit ControlGrid(std::array<Axis, M> axes, std::array<bool, M> discrete = {})
       : grid_(std::move(axes)), discrete_(discrete) {
     for (std::size_t i = 0; i < M; ++i)
@@ -285,15 +302,21 @@ class ControlGrid {
         detail::fail_input("ControlGrid", "non-empty control axes", "an empty axis",
                            "give every control axis at least one value");
   }
+  /// Builds the grid from M axes given one by one (none discrete).
   template <class... A>
   requires(sizeof...(A) == M &&
            (std::is_same_v<std::decay_t<A>, Axis> && ...)) explicit ControlGrid(A&&... axes)
       : grid_(std::array<Axis, M>{std::forward<A>(axes)...}) {}
 
+  /// Number of controls M.
   static constexpr std::size_t rank() noexcept { return M; }
+  /// Number of control combinations (the product of the axis sizes).
   std::size_t size() const noexcept { return grid_.size(); }
+  /// Axis i of the controls.
   const Axis& axis(std::size_t i) const noexcept { return grid_.axis(i); }
+  /// True when axis i is discrete (never interpolated in the forward pass).
   bool is_discrete(std::size_t i) const noexcept { return discrete_[i]; }
+  /// The discrete flags of every axis.
   const std::array<bool, M>& discrete() const noexcept { return discrete_; }
   /// Marks axis i as discrete; returns *this for chaining.
   ControlGrid& set_discrete(std::size_t i, bool d = true) {
@@ -302,6 +325,7 @@ class ControlGrid {
   }
   /// Control values of the flat control index c (axis 0 fastest).
   Control<M> control(std::size_t c) const noexcept { return grid_.point(c); }
+  /// The controls as a grid (flat index c = control(c)).
   const Grid<M>& grid() const noexcept { return grid_; }
 
  private:
@@ -309,6 +333,7 @@ class ControlGrid {
   std::array<bool, M> discrete_{};
 };
 
+/// Deduces the rank from the number of axes.
 template <class... A>
 ControlGrid(A...) -> ControlGrid<sizeof...(A)>;
 

@@ -61,10 +61,12 @@ enum class Kernel {
   avx512,
 };
 
+/// "automatic", "portable" or "avx512".
 inline const char* to_string(Kernel k) noexcept {
   return k == Kernel::portable ? "portable" : (k == Kernel::avx512 ? "avx512" : "automatic");
 }
 
+/// "level_set", "penalty" or "boundary_line".
 inline const char* to_string(FinalStateMethod m) noexcept {
   switch (m) {
     case FinalStateMethod::level_set:
@@ -76,6 +78,7 @@ inline const char* to_string(FinalStateMethod m) noexcept {
   }
   return "unknown";
 }
+/// "automatic", "policy" or "value".
 inline const char* to_string(ForwardMode m) noexcept {
   return m == ForwardMode::policy ? "policy" : (m == ForwardMode::value ? "value" : "automatic");
 }

@@ -19,14 +19,18 @@ namespace dpems {
 /// An axis-aligned box lo <= x <= hi. The default box is unbounded (it means "the whole grid").
 template <std::size_t N>
 struct Box {
+  /// Lower corner (-inf: unbounded below).
   State<N> lo = filled(-std::numeric_limits<double>::infinity());
+  /// Upper corner (+inf: unbounded above).
   State<N> hi = filled(std::numeric_limits<double>::infinity());
 
+  /// True when lo <= x <= hi on every axis (NaN is outside).
   bool contains(const State<N>& x) const noexcept {
     for (std::size_t i = 0; i < N; ++i)
       if (!(x[i] >= lo[i] && x[i] <= hi[i])) return false;
     return true;
   }
+  /// A state with every coordinate v.
   static constexpr State<N> filled(double v) noexcept {
     State<N> s{};
     for (auto& e : s) e = v;
@@ -72,8 +76,11 @@ template <class M>
 struct Problem {
   static_assert(check_model<M>(), "dpems::Problem: M is not a dpems::Model (see above)");
 
+  /// Number of states N (the model's state_dim).
   static constexpr std::size_t state_dim = detail::state_dim_or_1<M>();
+  /// Number of controls M (the model's control_dim).
   static constexpr std::size_t control_dim = detail::control_dim_or_1<M>();
+  /// The model's per-stage input type.
   using Exogenous = typename detail::exogenous_or_empty<M>::type;
 
   /// The model (held by value).

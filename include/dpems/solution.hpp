@@ -25,6 +25,7 @@ enum class Status {
   target_missed,          ///< the simulated trajectory ends outside the target (grid too coarse)
 };
 
+/// The status's name ("optimal", "target_unreachable", ...).
 inline const char* to_string(Status s) noexcept {
   switch (s) {
     case Status::optimal:
@@ -52,6 +53,7 @@ struct MemoryEstimate {
   std::size_t per_stage = 0;
   /// Prepared controls, per-thread scratch and kept point data.
   std::size_t workspace = 0;
+  /// The sum of the parts.
   std::size_t total() const noexcept {
     return control_maps + reachability + cost_tables + per_stage + workspace;
   }
@@ -64,6 +66,7 @@ enum class KernelUsed {
   avx512_fused,  ///< AVX-512 with a point-split model's pass fused in
 };
 
+/// "portable", "avx512" or "avx512-fused".
 inline const char* to_string(KernelUsed k) noexcept {
   return k == KernelUsed::portable ? "portable"
                                    : (k == KernelUsed::avx512 ? "avx512" : "avx512-fused");
@@ -102,11 +105,15 @@ struct Diagnostics {
   MemoryEstimate memory{};            ///< estimate made before allocating
   /// Per stage 0..N: share of grid points that reach the target.
   std::vector<double> reachable_share;
-  /// Per stage 0..N: the smallest / largest axis-0 coordinate of a reachable grid point (NaN
-  /// when none is reachable): the reachable interval of a one-state problem.
-  std::vector<double> reachable_lo, reachable_hi;
-  /// Boundary-line method: the lowest / highest state that reaches the target, stage 0..N.
-  std::vector<double> boundary_lo, boundary_hi;
+  /// Per stage 0..K: the smallest axis-0 coordinate of a reachable grid point (NaN when none
+  /// is reachable): with reachable_hi, the reachable interval of a one-state problem.
+  std::vector<double> reachable_lo;
+  /// Per stage 0..K: the largest axis-0 coordinate of a reachable grid point (NaN: none).
+  std::vector<double> reachable_hi;
+  /// Boundary-line method: the lowest state that reaches the target, stage 0..K (NaN: none).
+  std::vector<double> boundary_lo;
+  /// Boundary-line method: the highest state that reaches the target, stage 0..K (NaN: none).
+  std::vector<double> boundary_hi;
 };
 
 /// Argmin control indices of every stage and grid point, stored with the smallest unsigned
@@ -181,6 +188,7 @@ class ReachableMap {
   static std::size_t bytes_for(std::size_t stages, std::size_t points) noexcept {
     return words_for(stages, points) * sizeof(std::uint64_t);
   }
+  /// Same size and the same bits.
   bool operator==(const ReachableMap&) const = default;
 
  private:
@@ -193,19 +201,22 @@ class ReachableMap {
 
 /// Boundary-line method: the two lines of one stage.
 struct BoundaryLine {
-  double lo = 0, hi = 0;                         ///< lowest / highest state that reaches the target
-  double cost_lo = 0, cost_hi = 0;               ///< optimal cost-to-go at the lines
-  std::uint32_t control_lo = 0, control_hi = 0;  ///< the control index that realises each line
-  bool empty = false;                            ///< no state of this stage reaches the target
+  double lo = 0;                 ///< lowest state that reaches the target
+  double hi = 0;                 ///< highest state that reaches the target
+  double cost_lo = 0;            ///< optimal cost-to-go at the lower line
+  double cost_hi = 0;            ///< optimal cost-to-go at the upper line
+  std::uint32_t control_lo = 0;  ///< the control index that realises the lower line
+  std::uint32_t control_hi = 0;  ///< the control index that realises the upper line
+  bool empty = false;            ///< no state of this stage reaches the target
 };
 
 /// Result of the backward pass: everything the forward simulation needs, reusable for any x0.
 template <std::size_t N, std::size_t M>
 struct BackwardResult {
-  Grid<N> states;           ///< the state grid
-  ControlGrid<M> controls;  ///< the control grid
-  std::size_t stages = 0;   ///< horizon
-  FinalStateMethod method = FinalStateMethod::level_set;
+  Grid<N> states;                                         ///< the state grid
+  ControlGrid<M> controls;                                ///< the control grid
+  std::size_t stages = 0;                                 ///< horizon
+  FinalStateMethod method = FinalStateMethod::level_set;  ///< the final-state method used
   double infeasible_cost = 1e10;  ///< penalty method: cost of unreachable points (as used)
   /// The target as every pass sees it (docs/theory.md, "Targets"): the problem's target,
   /// widened on each axis to at least one grid cell, and the tolerance band around it in
@@ -219,7 +230,7 @@ struct BackwardResult {
   std::vector<std::vector<double>> cost;   ///< cost-to-go of every stage 0..N (if kept)
   std::vector<std::vector<double>> level;  ///< level-set function of every stage (if kept)
   std::vector<BoundaryLine> boundary;      ///< boundary lines, stage 0..N (boundary line)
-  Diagnostics diagnostics;
+  Diagnostics diagnostics;                 ///< what the backward pass measured
 
   /// Optimal control index at stage k and grid point `point`.
   std::uint32_t control_index(std::size_t k, std::size_t point) const noexcept {
@@ -243,21 +254,23 @@ struct BackwardResult {
 /// one per stage; `signals[j][k]` is signal j at stage k.
 template <std::size_t N, std::size_t M>
 struct Solution {
+  /// The outcome; only `optimal` comes with a trajectory that meets every constraint.
   Status status = Status::optimal;
-  /// For a non-optimal status: the stage at which the best-effort trajectory first broke a
-  /// constraint (stages = it ended outside the target; 0 for an infeasible start).
+  /// For a non-optimal status: the stage at which the best-effort trajectory broke (K = it ran
+  /// to the end and ended outside the target; 0 for an infeasible start).
   std::size_t lost_at_stage = 0;
   /// Human-readable explanation of the status.
   std::string message;
   /// Sum of stage costs plus terminal cost (+inf without a trajectory).
   double total_cost = std::numeric_limits<double>::infinity();
-  std::vector<State<N>> states;
-  std::vector<Control<M>> controls;
-  std::vector<double> stage_costs;
-  std::vector<std::string> signal_names;
-  std::vector<std::vector<double>> signals;
-  Diagnostics diagnostics;
+  std::vector<State<N>> states;           ///< K+1 states, stage 0..K (empty without a trajectory)
+  std::vector<Control<M>> controls;       ///< one control per stage
+  std::vector<double> stage_costs;        ///< one stage cost per stage
+  std::vector<std::string> signal_names;  ///< the model's signal names (HasSignals)
+  std::vector<std::vector<double>> signals;  ///< signals[j][k]: signal j at stage k
+  Diagnostics diagnostics;                   ///< what the backward and forward passes measured
 
+  /// True when status == optimal.
   bool ok() const noexcept { return status == Status::optimal; }
 };
 
