@@ -13,7 +13,7 @@ namespace {
 
 using dpems::hev::SocModel;
 using dpems::hev::SocTempModel;
-namespace sd = dpems::hev::study_detail;
+namespace sd = dpems::hev::detail;
 
 // Rates count the evaluations the engine made (Diagnostics::evaluations: vetoed controls and
 // points outside a stage's bounds excluded); `nominal_evals_per_s` counts points x controls x

@@ -136,7 +136,7 @@ TEST_CASE("the split HEV model equals its monolithic evaluation", "[study]") {
   // itself (other roundings: fused multiply-adds), so there the two agree to rounding
   // (test_kernels.cpp: "the fused, split-free and portable kernels agree").
   const Fixture& f = fx();
-  auto p = study_detail::soc_problem(SocModel<1>{f.hev}, f.cycle, f.st, f.hev);
+  auto p = detail::soc_problem(SocModel<1>{f.hev}, f.cycle, f.st, f.hev);
   dpems::Options o;
   o.keep_cost_to_go = true;
   o.kernel = dpems::Kernel::portable;

@@ -292,12 +292,12 @@ TEST_CASE("the fused, split-free and portable kernels agree on the HEV studies",
   s.temp_points = 21;
   s.control_points = 21;
   SECTION("study A (one state), level set") {
-    kernels_agree(dpems::hev::study_detail::soc_problem(dpems::hev::SocModel<1>{hev}, cyc, s, hev),
+    kernels_agree(dpems::hev::detail::soc_problem(dpems::hev::SocModel<1>{hev}, cyc, s, hev),
                   "avx512-fused");
   }
   SECTION("study C (two states)") {
     kernels_agree(
-        dpems::hev::study_detail::soc_temp_problem(dpems::hev::SocTempModel<1>{hev}, cyc, s, hev),
+        dpems::hev::detail::soc_temp_problem(dpems::hev::SocTempModel<1>{hev}, cyc, s, hev),
         "avx512-fused");
   }
   // the penalty method (no level set) and clamped next states, on the first 200 stages
@@ -308,13 +308,13 @@ TEST_CASE("the fused, split-free and portable kernels agree on the HEV studies",
   o.out_of_grid = dpems::OutOfGrid::clamp;
   SECTION("study A, penalty, clamped") {
     kernels_agree(
-        dpems::hev::study_detail::soc_problem(dpems::hev::SocModel<1>{hev}, short_cycle, s, hev),
+        dpems::hev::detail::soc_problem(dpems::hev::SocModel<1>{hev}, short_cycle, s, hev),
         "avx512-fused", o);
   }
   SECTION("study C, penalty, clamped") {
-    kernels_agree(dpems::hev::study_detail::soc_temp_problem(dpems::hev::SocTempModel<1>{hev},
-                                                             short_cycle, s, hev),
-                  "avx512-fused", o);
+    kernels_agree(
+        dpems::hev::detail::soc_temp_problem(dpems::hev::SocTempModel<1>{hev}, short_cycle, s, hev),
+        "avx512-fused", o);
   }
 }
 

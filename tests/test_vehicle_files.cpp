@@ -345,7 +345,7 @@ TEST_CASE("series hybrid: split and point-split forms equal the plain step bit f
     StudySettings st;
     st.soc_points = 41;
     st.control_points = 21;
-    auto p = study_detail::series_problem(m, c, st);
+    auto p = hev::detail::series_problem(m, c, st);
     Options o;
     o.use_split = split;
     o.kernel = Kernel::portable;

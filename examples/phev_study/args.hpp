@@ -101,17 +101,17 @@ inline const char* usage =
     "exit status: 0 done, 2 bad input or output folder, 3 a study without optimum, 4 plotting\n"
     "failed (results complete), 130/143/129 interrupted by SIGINT/SIGTERM/SIGHUP.\n";
 
-namespace args_detail {
+namespace detail {
 
 [[noreturn]] inline void bad_arg(const std::string& opt, const std::string& expected,
                                  const std::string& got, const std::string& hint = "") {
-  throw dpems::InvalidInput("phev_study: " + opt + ": expected " + expected + ", got '" +
-                            dpems::hev::csv_detail::shown(got) + "'. Hint: " +
-                            (hint.empty() ? "" : hint + "; ") + "see phev_study --help");
+  throw dpems::InvalidInput(
+      "phev_study: " + opt + ": expected " + expected + ", got '" + dpems::hev::detail::shown(got) +
+      "'. Hint: " + (hint.empty() ? "" : hint + "; ") + "see phev_study --help");
 }
 
 inline double to_double(const std::string& opt, const std::string& s) {
-  if (!dpems::hev::csv_detail::plain_decimal(s)) bad_arg(opt, "a number", s);
+  if (!dpems::hev::detail::plain_decimal(s)) bad_arg(opt, "a number", s);
   const double v = std::strtod(s.c_str(), nullptr);
   if (!std::isfinite(v)) bad_arg(opt, "a finite number", s);
   return v;
@@ -151,7 +151,7 @@ inline void check_path(const std::string& opt, const std::string& v, const char*
   if (v.find('\0') != std::string::npos) bad_arg(opt, what + std::string(" without NUL"), v);
 }
 
-}  // namespace args_detail
+}  // namespace detail
 
 /// Parses the arguments after the program name.
 /// With `base` (the settings of the --vehicle file), grids, initial state and targets start
@@ -159,7 +159,7 @@ inline void check_path(const std::string& opt, const std::string& v, const char*
 /// again with the file's settings).
 inline Args parse_args(const std::vector<std::string>& args,
                        const dpems::hev::VehicleSettings* base = nullptr) {
-  using namespace args_detail;
+  using namespace detail;
   Args a;
   a.st.options.threads = 0;
   if (base) {

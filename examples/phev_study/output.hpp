@@ -38,7 +38,7 @@ class OutputError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-namespace output_detail {
+namespace detail {
 inline std::string err(int e) { return std::strerror(e); }
 
 /// Names in a folder (without . and ..), or the errno of opendir.
@@ -90,7 +90,7 @@ class BlockSignals {
  private:
   sigset_t old_{};
 };
-}  // namespace output_detail
+}  // namespace detail
 
 class OutputDir {
  public:
@@ -100,7 +100,7 @@ class OutputDir {
   /// Creates the folder if needed, locks it, reads the manifest, recovers staging folders of
   /// killed runs and creates this run's staging folder. Throws OutputError.
   OutputDir(std::filesystem::path dir, bool force) : dir_(std::move(dir)), force_(force) {
-    using output_detail::err;
+    using detail::err;
     std::error_code ec;
     std::filesystem::create_directories(dir_, ec);
     dirfd_ = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
@@ -188,7 +188,7 @@ class OutputDir {
     claim(name);
     if (tmp != name && ::renameat(stagefd_, tmp.c_str(), stagefd_, name.c_str()) != 0)
       throw OutputError("phev_study: cannot rename " + (staging() / tmp).string() + " to " + name +
-                        ": " + output_detail::err(errno));
+                        ": " + detail::err(errno));
     set_.insert(name);
   }
   /// True when the staging folder holds `name` (a regular file).
@@ -205,9 +205,9 @@ class OutputDir {
   /// set restored) when a rename fails.
   template <class Cancelled, class Blocked>
   bool commit(const Cancelled& cancelled, const Blocked& blocked) {
-    using output_detail::err;
+    using detail::err;
     write_staged(manifest_name, manifest_text());
-    const output_detail::BlockSignals block;
+    const detail::BlockSignals block;
     if (cancelled()) return false;
     blocked();
     if (::mkdirat(stagefd_, ".old", 0700) != 0)
@@ -245,7 +245,7 @@ class OutputDir {
       moved_aside.push_back(n);
     }
     for (const auto& n : set_) {
-      const int e = output_detail::rename_noreplace(stagefd_, n, dirfd_, n);
+      const int e = detail::rename_noreplace(stagefd_, n, dirfd_, n);
       if (e) fail("cannot move " + n + " into " + dir_.string(), e);
       moved_in.push_back(n);
     }
@@ -270,7 +270,7 @@ class OutputDir {
   }
 
   void read_manifest() {
-    using output_detail::err;
+    using detail::err;
     const std::string p = (dir_ / manifest_name).string();
     struct stat st {};
     if (::fstatat(dirfd_, manifest_name, &st, AT_SYMLINK_NOFOLLOW) != 0) {
@@ -324,7 +324,7 @@ class OutputDir {
   /// is removed.
   void recover_stale_staging() {
     std::vector<std::string> names;
-    if (output_detail::list(dirfd_, names) != 0) return;
+    if (detail::list(dirfd_, names) != 0) return;
     for (const auto& n : names) {
       if (n.rfind(staging_prefix, 0) != 0) continue;
       const int fd = ::openat(dirfd_, n.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC | O_NOFOLLOW);
@@ -332,16 +332,15 @@ class OutputDir {
       const int old = ::openat(fd, ".old", O_RDONLY | O_DIRECTORY | O_CLOEXEC | O_NOFOLLOW);
       if (old >= 0) {
         std::vector<std::string> kept;
-        output_detail::list(old, kept);
+        detail::list(old, kept);
         for (const auto& k : kept) {
-          if (output_detail::rename_noreplace(old, k, dirfd_, k) != 0)
-            ::unlinkat(old, k.c_str(), 0);
+          if (detail::rename_noreplace(old, k, dirfd_, k) != 0) ::unlinkat(old, k.c_str(), 0);
         }
         ::close(old);
         ::unlinkat(fd, ".old", AT_REMOVEDIR);
       }
       std::vector<std::string> files;
-      output_detail::list(fd, files);
+      detail::list(fd, files);
       for (const auto& f : files) ::unlinkat(fd, f.c_str(), 0);
       ::close(fd);
       ::unlinkat(dirfd_, n.c_str(), AT_REMOVEDIR);
@@ -349,7 +348,7 @@ class OutputDir {
   }
 
   void make_staging() {
-    using output_detail::err;
+    using detail::err;
     std::string tmpl = (dir_ / (std::string(staging_prefix) + "XXXXXX")).string();
     if (!::mkdtemp(tmpl.data()))
       throw OutputError("phev_study: output folder " + dir_.string() +
@@ -371,14 +370,14 @@ class OutputDir {
       const int old = ::openat(stagefd_, ".old", O_RDONLY | O_DIRECTORY | O_CLOEXEC | O_NOFOLLOW);
       if (old >= 0) {
         std::vector<std::string> files;
-        output_detail::list(old, files);
+        detail::list(old, files);
         for (const auto& f : files) ::unlinkat(old, f.c_str(), 0);
         ::close(old);
         ::unlinkat(stagefd_, ".old", AT_REMOVEDIR);
       }
     }
     std::vector<std::string> files;
-    output_detail::list(stagefd_, files);
+    detail::list(stagefd_, files);
     for (const auto& f : files)
       if (f != ".old") ::unlinkat(stagefd_, f.c_str(), 0);
     ::close(stagefd_);
@@ -387,7 +386,7 @@ class OutputDir {
   }
 
   void write_staged(const std::string& name, const std::string& content) {
-    using output_detail::err;
+    using detail::err;
     const std::string shown = (dir_ / name).string();
     auto fail = [&](int e) {
       ::unlinkat(stagefd_, name.c_str(), 0);

@@ -56,7 +56,7 @@ struct StudySettings {
   void validate() const {
     auto need = [](bool ok, const std::string& what, const std::string& expected,
                    const std::string& got, const std::string& hint) {
-      if (!ok) detail::fail_input(what, expected, got, hint);
+      if (!ok) dpems::detail::fail_input(what, expected, got, hint);
     };
     // upper bounds keep an absurd count from ending in vector::max_size or bad_alloc when the
     // axis is built; the memory estimate (check_study_a/c) bounds the grid as a whole
@@ -70,22 +70,23 @@ struct StudySettings {
          "2 to " + std::to_string(max_axis_points), std::to_string(control_points),
          "21 reproduces the reference");
     need(soc_lo < soc_hi && soc_lo >= 0 && soc_hi <= 1, "SOC grid", "0 <= lo < hi <= 1",
-         "[" + detail::num(soc_lo) + ", " + detail::num(soc_hi) + "]", "");
+         "[" + dpems::detail::num(soc_lo) + ", " + dpems::detail::num(soc_hi) + "]", "");
     need(temp_lo_C < temp_hi_C, "temperature grid", "lo < hi",
-         "[" + detail::num(temp_lo_C) + ", " + detail::num(temp_hi_C) + "]", "");
+         "[" + dpems::detail::num(temp_lo_C) + ", " + dpems::detail::num(temp_hi_C) + "]", "");
     need(soc0 >= soc_lo && soc0 <= soc_hi, "soc0",
-         "a start inside the SOC grid [" + detail::num(soc_lo) + ", " + detail::num(soc_hi) + "]",
-         detail::num(soc0), "");
+         "a start inside the SOC grid [" + dpems::detail::num(soc_lo) + ", " +
+             dpems::detail::num(soc_hi) + "]",
+         dpems::detail::num(soc0), "");
     need(temp0_C >= temp_lo_C && temp0_C <= temp_hi_C, "temp0",
-         "a start inside the temperature grid [" + detail::num(temp_lo_C) + ", " +
-             detail::num(temp_hi_C) + "]",
-         detail::num(temp0_C), "");
+         "a start inside the temperature grid [" + dpems::detail::num(temp_lo_C) + ", " +
+             dpems::detail::num(temp_hi_C) + "]",
+         dpems::detail::num(temp0_C), "");
     need(soc_final_lo <= soc_final_hi, "soc_final", "lo <= hi",
-         detail::num(soc_final_lo) + ", " + detail::num(soc_final_hi), "");
+         dpems::detail::num(soc_final_lo) + ", " + dpems::detail::num(soc_final_hi), "");
     need(temp_final_lo_C <= temp_final_hi_C, "temp_final", "lo <= hi",
-         detail::num(temp_final_lo_C) + ", " + detail::num(temp_final_hi_C), "");
+         dpems::detail::num(temp_final_lo_C) + ", " + dpems::detail::num(temp_final_hi_C), "");
     need(fuel_density_kg_per_l > 0, "fuel_density", "a positive density",
-         detail::num(fuel_density_kg_per_l), "gasoline is about 0.745 kg/L");
+         dpems::detail::num(fuel_density_kg_per_l), "gasoline is about 0.745 kg/L");
     options.validate();
   }
 };
@@ -125,7 +126,7 @@ struct StudyResult {
   }
 };
 
-namespace study_detail {
+namespace detail {
 inline double nan() { return std::numeric_limits<double>::quiet_NaN(); }
 
 template <class Sol>
@@ -221,19 +222,21 @@ Problem<Model> soc_temp_problem(const Model& m, const DriveCycle& cyc, const Stu
 
 inline void check_cycle(const DriveCycle& cyc, bool gear_control, const ParallelHev& hev) {
   if (cyc.size() == 0)
-    detail::fail_input("drive cycle", "at least one stage", "an empty cycle", "");
+    dpems::detail::fail_input("drive cycle", "at least one stage", "an empty cycle", "");
   if (!gear_control && !cyc.has_gears)
-    detail::fail_input("drive cycle " + cyc.name, "a gear per stage", "a cycle without gears",
-                       "apply a ShiftRule, or let the DP pick the gear (gear_control)");
+    dpems::detail::fail_input("drive cycle " + cyc.name, "a gear per stage",
+                              "a cycle without gears",
+                              "apply a ShiftRule, or let the DP pick the gear (gear_control)");
   if (gear_control) return;  // the DP picks the gear; the cycle's gears are not used
   const int top = hev.transmission.gears();
   for (std::size_t k = 0; k < cyc.size(); ++k)
     if (cyc.stages[k].gear < 0 || cyc.stages[k].gear > top)
-      detail::fail_input("drive cycle " + cyc.name + " stage " + std::to_string(k),
-                         "a gear in 0.." + std::to_string(top) + " (the transmission's gears)",
-                         std::to_string(cyc.stages[k].gear),
-                         "use the vehicle's gears (0 = clutch open), or let the DP pick the gear "
-                         "(--gear-control)");
+      dpems::detail::fail_input(
+          "drive cycle " + cyc.name + " stage " + std::to_string(k),
+          "a gear in 0.." + std::to_string(top) + " (the transmission's gears)",
+          std::to_string(cyc.stages[k].gear),
+          "use the vehicle's gears (0 = clutch open), or let the DP pick the gear "
+          "(--gear-control)");
 }
 
 /// Everything `solve(p, x0, opt)` checks before its first backward stage, without solving: the
@@ -245,17 +248,17 @@ void preflight(const Problem<M>& p, const State<M::state_dim>& x0, Options opt,
   p.validate();
   opt.validate();
   if (opt.final_state == FinalStateMethod::boundary_line && M::state_dim != 1)
-    detail::fail_input(
+    dpems::detail::fail_input(
         "study " + study + ": final-state method", "boundary-line only for one state (study A)",
         std::to_string(M::state_dim) + " states", "use level-set or auto for study C");
-  detail::check_x0(p, x0);
+  dpems::detail::check_x0(p, x0);
   if (resolve_forward_mode(p, opt) == ForwardMode::value) {
     opt.forward = ForwardMode::value;
     opt.keep_cost_to_go = true;
   }
-  const std::size_t limit = detail::memory_limit(opt), mem = estimate_memory(p, opt).total();
+  const std::size_t limit = dpems::detail::memory_limit(opt), mem = estimate_memory(p, opt).total();
   if (limit && mem > limit)
-    detail::fail_input(
+    dpems::detail::fail_input(
         "study " + study,
         "an estimated peak memory within the limit of " + std::to_string(limit) + " bytes",
         std::to_string(mem) + " bytes for " + std::to_string(p.states.size()) + " grid points x " +
@@ -277,20 +280,20 @@ inline Options options_c(const StudySettings& st) {
 inline BatteryElectricByTemp coupled_pack(const StudySettings& st) {
   if (st.coupled_pack) return *st.coupled_pack;
   if (st.coupled_cell_csv.empty())
-    detail::fail_input("coupled_cell_csv", "the path of li_ion_cell_by_temperature.csv",
-                       "an empty path", "set StudySettings::coupled_cell_csv");
+    dpems::detail::fail_input("coupled_cell_csv", "the path of li_ion_cell_by_temperature.csv",
+                              "an empty path", "set StudySettings::coupled_cell_csv");
   return BatteryElectricByTemp::from_csv(st.coupled_cell_csv, st.coupled_cells_in_series);
 }
-}  // namespace study_detail
+}  // namespace detail
 
 /// Checks everything study A needs (settings, cycle, grid, memory) without solving; throws
 /// InvalidInput as run_study_a would, but before any study ran.
 inline void check_study_a(const ParallelHev& hev, const DriveCycle& cyc, const StudySettings& st) {
   st.validate();
-  study_detail::check_cycle(cyc, st.gear_control, hev);
-  const Options opt = study_detail::options_a(st);
+  detail::check_cycle(cyc, st.gear_control, hev);
+  const Options opt = detail::options_a(st);
   auto check = [&](auto model) {
-    study_detail::preflight(study_detail::soc_problem(model, cyc, st, hev), {st.soc0}, opt, "A");
+    detail::preflight(detail::soc_problem(model, cyc, st, hev), {st.soc0}, opt, "A");
   };
   if (st.gear_control)
     check(SocModel<2>{hev});
@@ -301,15 +304,15 @@ inline void check_study_a(const ParallelHev& hev, const DriveCycle& cyc, const S
 /// The same for study C (with st.coupled_battery: also reads and validates the cell table).
 inline void check_study_c(const ParallelHev& hev, const DriveCycle& cyc, const StudySettings& st) {
   st.validate();
-  study_detail::check_cycle(cyc, st.gear_control, hev);
-  const Options opt = study_detail::options_c(st);
+  detail::check_cycle(cyc, st.gear_control, hev);
+  const Options opt = detail::options_c(st);
   const std::string name = st.coupled_battery ? "C-coupled" : "C";
   auto check = [&](auto model) {
-    study_detail::preflight(study_detail::soc_temp_problem(model, cyc, st, hev),
-                            {st.soc0, st.temp0_C}, opt, name);
+    detail::preflight(detail::soc_temp_problem(model, cyc, st, hev), {st.soc0, st.temp0_C}, opt,
+                      name);
   };
   if (st.coupled_battery) {
-    const BatteryElectricByTemp pack = study_detail::coupled_pack(st);
+    const BatteryElectricByTemp pack = detail::coupled_pack(st);
     if (st.gear_control)
       check(SocTempCoupledModel<2>{hev, pack});
     else
@@ -335,18 +338,18 @@ inline double fuel_cost_bound_kg(const ParallelHev& hev, const DriveCycle& cyc) 
 inline StudyResult run_study_a(const ParallelHev& hev, const DriveCycle& cyc,
                                const StudySettings& st) {
   st.validate();
-  study_detail::check_cycle(cyc, st.gear_control, hev);
+  detail::check_cycle(cyc, st.gear_control, hev);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = "A";
   r.description = "DP, state SOC";
   r.fuel_density_kg_per_l = st.fuel_density_kg_per_l;
-  const Options opt = study_detail::options_a(st);
+  const Options opt = detail::options_a(st);
   r.description += std::string(", ") + to_string(opt.final_state);
   auto run = [&](auto model) {
-    const auto p = study_detail::soc_problem(model, cyc, st, hev);
+    const auto p = detail::soc_problem(model, cyc, st, hev);
     const auto s = solve(p, {st.soc0}, opt);
-    study_detail::fill(r, s, cyc, false, st.gear_control);
+    detail::fill(r, s, cyc, false, st.gear_control);
     r.soc_points = st.soc_points;
     r.control_points = p.controls.size();
     r.stages = p.stages();
@@ -356,7 +359,7 @@ inline StudyResult run_study_a(const ParallelHev& hev, const DriveCycle& cyc,
     run(SocModel<2>{hev});
   else
     run(SocModel<1>{hev});
-  r.wall_s = detail::seconds_since(t0);
+  r.wall_s = dpems::detail::seconds_since(t0);
   return r;
 }
 
@@ -382,12 +385,12 @@ inline StudyResult run_study_b(const ParallelHev& hev, const DriveCycle& cyc,
       .exogenous = cyc.stages,
       .dt_s = {cyc.dt_s}};
   const auto s = simulate(p, {st.soc0, st.temp0_C}, a.controls);
-  study_detail::fill(r, s, cyc, true, true);
+  detail::fill(r, s, cyc, true, true);
   r.soc_points = a.soc_points;
   r.control_points = a.control_points;
   r.stages = cyc.size();
   r.evaluations = 0;
-  r.wall_s = detail::seconds_since(t0);
+  r.wall_s = dpems::detail::seconds_since(t0);
   return r;
 }
 
@@ -395,19 +398,19 @@ inline StudyResult run_study_b(const ParallelHev& hev, const DriveCycle& cyc,
 inline StudyResult run_study_c(const ParallelHev& hev, const DriveCycle& cyc,
                                const StudySettings& st) {
   st.validate();
-  study_detail::check_cycle(cyc, st.gear_control, hev);
+  detail::check_cycle(cyc, st.gear_control, hev);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = st.coupled_battery ? "C-coupled" : "C";
   r.description = st.coupled_battery ? "DP, states SOC and temperature, V_oc and R(SOC, theta)"
                                      : "DP, states SOC and temperature";
   r.fuel_density_kg_per_l = st.fuel_density_kg_per_l;
-  const Options opt = study_detail::options_c(st);
+  const Options opt = detail::options_c(st);
   r.description += std::string(", ") + to_string(opt.final_state);
   auto run = [&](auto model) {
-    const auto p = study_detail::soc_temp_problem(model, cyc, st, hev);
+    const auto p = detail::soc_temp_problem(model, cyc, st, hev);
     const auto s = solve(p, {st.soc0, st.temp0_C}, opt);
-    study_detail::fill(r, s, cyc, true, st.gear_control);
+    detail::fill(r, s, cyc, true, st.gear_control);
     r.soc_points = st.soc_points;
     r.temp_points = st.temp_points;
     r.control_points = p.controls.size();
@@ -415,7 +418,7 @@ inline StudyResult run_study_c(const ParallelHev& hev, const DriveCycle& cyc,
     r.evaluations = p.states.size() * p.controls.size() * p.stages();
   };
   if (st.coupled_battery) {
-    const BatteryElectricByTemp pack = study_detail::coupled_pack(st);
+    const BatteryElectricByTemp pack = detail::coupled_pack(st);
     if (st.gear_control)
       run(SocTempCoupledModel<2>{hev, pack});
     else
@@ -425,16 +428,16 @@ inline StudyResult run_study_c(const ParallelHev& hev, const DriveCycle& cyc,
   } else {
     run(SocTempModel<1>{hev});
   }
-  r.wall_s = detail::seconds_since(t0);
+  r.wall_s = dpems::detail::seconds_since(t0);
   return r;
 }
 
 // ---- the series hybrid (architecture "series" of a vehicle file) ------------------------------
 
-namespace study_detail {
+namespace detail {
 inline void check_series_cycle(const DriveCycle& cyc) {
   if (cyc.size() == 0)
-    detail::fail_input("drive cycle", "at least one stage", "an empty cycle", "");
+    dpems::detail::fail_input("drive cycle", "at least one stage", "an empty cycle", "");
 }
 inline ControlGrid<1> series_controls(const StudySettings& st, const SeriesHev& hev) {
   return ControlGrid<1>(Axis::uniform(0.0, hev.genset.max_power_W(), st.control_points));
@@ -458,21 +461,21 @@ Problem<Model> series_problem(const Model& m, const DriveCycle& cyc, const Study
         .dt_s = {cyc.dt_s},
         .target = {{st.soc_final_lo, st.temp_final_lo_C}, {st.soc_final_hi, st.temp_final_hi_C}}};
 }
-}  // namespace study_detail
+}  // namespace detail
 
 /// Checks study A (series) without solving.
 inline void check_series_a(const SeriesHev& hev, const DriveCycle& cyc, const StudySettings& st) {
   st.validate();
-  study_detail::check_series_cycle(cyc);
-  study_detail::preflight(study_detail::series_problem(SeriesSocModel{hev}, cyc, st), {st.soc0},
-                          study_detail::options_a(st), "A");
+  detail::check_series_cycle(cyc);
+  detail::preflight(detail::series_problem(SeriesSocModel{hev}, cyc, st), {st.soc0},
+                    detail::options_a(st), "A");
 }
 /// Checks study C (series) without solving.
 inline void check_series_c(const SeriesHev& hev, const DriveCycle& cyc, const StudySettings& st) {
   st.validate();
-  study_detail::check_series_cycle(cyc);
-  study_detail::preflight(study_detail::series_problem(SeriesSocTempModel{hev}, cyc, st),
-                          {st.soc0, st.temp0_C}, study_detail::options_c(st), "C");
+  detail::check_series_cycle(cyc);
+  detail::preflight(detail::series_problem(SeriesSocTempModel{hev}, cyc, st), {st.soc0, st.temp0_C},
+                    detail::options_c(st), "C");
 }
 
 /// Study A of a series hybrid: DP with state SOC, control the generator power. The `u` column
@@ -480,21 +483,21 @@ inline void check_series_c(const SeriesHev& hev, const DriveCycle& cyc, const St
 inline StudyResult run_series_a(const SeriesHev& hev, const DriveCycle& cyc,
                                 const StudySettings& st) {
   st.validate();
-  study_detail::check_series_cycle(cyc);
+  detail::check_series_cycle(cyc);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = "A";
-  const Options opt = study_detail::options_a(st);
+  const Options opt = detail::options_a(st);
   r.description = std::string("series hybrid, DP, state SOC, ") + to_string(opt.final_state);
   r.fuel_density_kg_per_l = st.fuel_density_kg_per_l;
-  const auto p = study_detail::series_problem(SeriesSocModel{hev}, cyc, st);
+  const auto p = detail::series_problem(SeriesSocModel{hev}, cyc, st);
   const auto s = solve(p, {st.soc0}, opt);
-  study_detail::fill(r, s, cyc, false, false);
+  detail::fill(r, s, cyc, false, false);
   r.soc_points = st.soc_points;
   r.control_points = p.controls.size();
   r.stages = p.stages();
   r.evaluations = p.states.size() * p.controls.size() * p.stages();
-  r.wall_s = detail::seconds_since(t0);
+  r.wall_s = dpems::detail::seconds_since(t0);
   return r;
 }
 
@@ -511,15 +514,15 @@ inline StudyResult run_series_b(const SeriesHev& hev, const DriveCycle& cyc,
     r.message = "study A has no trajectory: " + a.message;
     return r;
   }
-  auto p = study_detail::series_problem(SeriesSocTempModel{hev}, cyc, st);
+  auto p = detail::series_problem(SeriesSocTempModel{hev}, cyc, st);
   std::vector<Control<1>> u;
   for (const auto& c : a.controls) u.push_back({c[0]});
   const auto s = simulate(p, {st.soc0, st.temp0_C}, u);
-  study_detail::fill(r, s, cyc, true, false);
+  detail::fill(r, s, cyc, true, false);
   r.soc_points = a.soc_points;
   r.control_points = a.control_points;
   r.stages = cyc.size();
-  r.wall_s = detail::seconds_since(t0);
+  r.wall_s = dpems::detail::seconds_since(t0);
   return r;
 }
 
@@ -527,23 +530,23 @@ inline StudyResult run_series_b(const SeriesHev& hev, const DriveCycle& cyc,
 inline StudyResult run_series_c(const SeriesHev& hev, const DriveCycle& cyc,
                                 const StudySettings& st) {
   st.validate();
-  study_detail::check_series_cycle(cyc);
+  detail::check_series_cycle(cyc);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = "C";
-  const Options opt = study_detail::options_c(st);
+  const Options opt = detail::options_c(st);
   r.description =
       std::string("series hybrid, DP, states SOC and temperature, ") + to_string(opt.final_state);
   r.fuel_density_kg_per_l = st.fuel_density_kg_per_l;
-  const auto p = study_detail::series_problem(SeriesSocTempModel{hev}, cyc, st);
+  const auto p = detail::series_problem(SeriesSocTempModel{hev}, cyc, st);
   const auto s = solve(p, {st.soc0, st.temp0_C}, opt);
-  study_detail::fill(r, s, cyc, true, false);
+  detail::fill(r, s, cyc, true, false);
   r.soc_points = st.soc_points;
   r.temp_points = st.temp_points;
   r.control_points = p.controls.size();
   r.stages = p.stages();
   r.evaluations = p.states.size() * p.controls.size() * p.stages();
-  r.wall_s = detail::seconds_since(t0);
+  r.wall_s = dpems::detail::seconds_since(t0);
   return r;
 }
 

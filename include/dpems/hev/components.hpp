@@ -108,8 +108,8 @@ struct Engine {
     e.max_torque_Nm = Table1D(w, t.values("T_max_Nm"), path + " T_max_Nm");
     for (double v : e.efficiency.values())
       if (!(v > 0 && v <= 1))
-        detail::fail_input(path, "efficiencies in (0, 1]", detail::num(v),
-                           "efficiency is a ratio, not a percentage");
+        dpems::detail::fail_input(path, "efficiencies in (0, 1]", dpems::detail::num(v),
+                                  "efficiency is a ratio, not a percentage");
     return e;
   }
 };
@@ -143,16 +143,17 @@ struct Motor {
   static Motor from_tables(const CsvTable& m, const CsvTable& l) {
     const std::string& map_path = m.source;
     if (m.header.size() < 3)
-      detail::fail_input(map_path, "a speed column and at least 2 torque columns",
-                         std::to_string(m.header.size()) + " columns",
-                         "the header lists the map's torques in N m");
+      dpems::detail::fail_input(map_path, "a speed column and at least 2 torque columns",
+                                std::to_string(m.header.size()) + " columns",
+                                "the header lists the map's torques in N m");
     std::vector<double> torques;
     for (std::size_t i = 1; i < m.header.size(); ++i) {
       char* end = nullptr;
       const double v = std::strtod(m.header[i].c_str(), &end);
       if (end == m.header[i].c_str() || *end != '\0')
-        detail::fail_input(map_path + ":1", "torque values in the header row",
-                           "'" + m.header[i] + "'", "the header lists the map's torques in N m");
+        dpems::detail::fail_input(map_path + ":1", "torque values in the header row",
+                                  "'" + m.header[i] + "'",
+                                  "the header lists the map's torques in N m");
       torques.push_back(v);
     }
     std::vector<double> speeds, eta;
@@ -160,8 +161,8 @@ struct Motor {
       speeds.push_back(r[0]);
       for (std::size_t i = 1; i < r.size(); ++i) {
         if (!(r[i] > 0 && r[i] <= 1))
-          detail::fail_input(map_path, "efficiencies in (0, 1]", detail::num(r[i]),
-                             "efficiency is a ratio, not a percentage");
+          dpems::detail::fail_input(map_path, "efficiencies in (0, 1]", dpems::detail::num(r[i]),
+                                    "efficiency is a ratio, not a percentage");
         eta.push_back(r[i]);
       }
     }
@@ -199,8 +200,8 @@ struct BatteryElectric {
     for (const Table1D* tb : {&b.r_discharge_ohm, &b.r_charge_ohm})
       for (double v : tb->values())
         if (!(v > 0))
-          detail::fail_input(path, "positive resistances", detail::num(v),
-                             "resistances are in ohm and must be > 0");
+          dpems::detail::fail_input(path, "positive resistances", dpems::detail::num(v),
+                                    "resistances are in ohm and must be > 0");
     return b;
   }
 };
@@ -276,7 +277,8 @@ struct BatteryElectricByTemp {
                                           const std::string& r_dis_column = "r_dis_15Ah_ohm",
                                           const std::string& r_chg_column = "r_chg_15Ah_ohm") {
     const std::string& path = t.source;
-    if (cells < 1) detail::fail_input(path, "at least 1 cell in series", std::to_string(cells), "");
+    if (cells < 1)
+      dpems::detail::fail_input(path, "at least 1 cell in series", std::to_string(cells), "");
     const auto temp = t.values("temp_C"), soc = t.values("soc"), voc = t.values("voc_V"),
                rd = t.values(r_dis_column), rc = t.values(r_chg_column);
     std::vector<double> temps, socs;
@@ -285,26 +287,29 @@ struct BatteryElectricByTemp {
       if (temps.size() == 1) socs.push_back(soc[i]);
     }
     if (temps.size() * socs.size() != temp.size())
-      detail::fail_input(path, "rows grouped by temperature with the same SOC list in each",
-                         std::to_string(temp.size()) + " rows for " + std::to_string(temps.size()) +
-                             " temperatures",
-                         "sort by temp_C, then soc");
+      dpems::detail::fail_input(path, "rows grouped by temperature with the same SOC list in each",
+                                std::to_string(temp.size()) + " rows for " +
+                                    std::to_string(temps.size()) + " temperatures",
+                                "sort by temp_C, then soc");
     for (std::size_t i = 0; i < temp.size(); ++i)
       if (soc[i] != socs[i % socs.size()])
-        detail::fail_input(path + ":" + std::to_string(t.line[i]),
-                           "soc " + detail::num(socs[i % socs.size()]), detail::num(soc[i]),
-                           "every temperature group needs the same SOC breakpoints");
+        dpems::detail::fail_input(path + ":" + std::to_string(t.line[i]),
+                                  "soc " + dpems::detail::num(socs[i % socs.size()]),
+                                  dpems::detail::num(soc[i]),
+                                  "every temperature group needs the same SOC breakpoints");
     // the cell chemistry must be physical: a resistance <= 0 would make heat negative and an
     // "optimal" result meaningless, a voltage <= 0 would reverse the power flow
     for (std::size_t i = 0; i < temp.size(); ++i) {
       const std::string where = path + ":" + std::to_string(t.line[i]);
       if (!(voc[i] > 0))
-        detail::fail_input(where, "a positive open-circuit voltage voc_V", detail::num(voc[i]),
-                           "cell voltages are in V and must be > 0");
+        dpems::detail::fail_input(where, "a positive open-circuit voltage voc_V",
+                                  dpems::detail::num(voc[i]),
+                                  "cell voltages are in V and must be > 0");
       if (!(rd[i] > 0) || !(rc[i] > 0))
-        detail::fail_input(where, "positive resistances " + r_dis_column + " and " + r_chg_column,
-                           detail::num(rd[i]) + " and " + detail::num(rc[i]),
-                           "resistances are in ohm and must be > 0");
+        dpems::detail::fail_input(where,
+                                  "positive resistances " + r_dis_column + " and " + r_chg_column,
+                                  dpems::detail::num(rd[i]) + " and " + dpems::detail::num(rc[i]),
+                                  "resistances are in ohm and must be > 0");
     }
     const double n = cells;
     std::vector<double> v(voc), a(rd), c(rc);

@@ -25,7 +25,7 @@
 
 namespace dpems::hev {
 
-namespace csv_detail {
+namespace detail {
 inline std::string shown(std::string_view s);
 }
 
@@ -41,10 +41,10 @@ struct CsvTable {
     for (std::size_t i = 0; i < header.size(); ++i)
       if (header[i] == name) return i;
     std::string have;
-    for (const auto& h : header) have += (have.empty() ? "" : ", ") + csv_detail::shown(h);
+    for (const auto& h : header) have += (have.empty() ? "" : ", ") + detail::shown(h);
     if (have.size() > 400) have = have.substr(0, 400) + " ...";
-    detail::fail_input(source, std::string("a column named '") + std::string(name) + "'",
-                       "columns " + have, "check the header line of the file");
+    dpems::detail::fail_input(source, std::string("a column named '") + std::string(name) + "'",
+                              "columns " + have, "check the header line of the file");
   }
   /// All values of one column.
   std::vector<double> values(std::string_view name) const {
@@ -59,7 +59,7 @@ struct CsvTable {
 /// Largest file `read_csv` reads (64 MiB; the bundled files are a few kB).
 inline constexpr std::size_t csv_max_bytes = std::size_t{64} << 20;
 
-namespace csv_detail {
+namespace detail {
 /// A cell or name as shown in a message: at most 40 bytes, control and non-ASCII bytes as \xNN,
 /// with the full length when it was cut (a 10 MB cell is not echoed whole).
 inline std::string shown(std::string_view s) {
@@ -123,7 +123,7 @@ inline std::vector<std::string> split(std::string_view line) {
   }
   return out;
 }
-}  // namespace csv_detail
+}  // namespace detail
 
 /// Parses CSV text. `source` names it in messages (e.g. the file path).
 inline CsvTable parse_csv(std::string_view text, const std::string& source) {
@@ -139,52 +139,54 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
         text.substr(pos, nl == std::string_view::npos ? std::string_view::npos : nl - pos);
     pos = nl == std::string_view::npos ? text.size() + 1 : nl + 1;
     ++lineno;
-    const std::string line = csv_detail::trim(raw);
+    const std::string line = detail::trim(raw);
     if (line.empty()) continue;
-    const auto cells = csv_detail::split(line);
+    const auto cells = detail::split(line);
     if (!have_header) {
       t.header = cells;
       for (std::size_t i = 0; i < cells.size(); ++i)
         if (cells[i].empty())
-          detail::fail_input(source + ":" + std::to_string(lineno), "a header of column names",
-                             "an empty name in column " + std::to_string(i + 1),
-                             "the first non-empty line must name every column");
+          dpems::detail::fail_input(source + ":" + std::to_string(lineno),
+                                    "a header of column names",
+                                    "an empty name in column " + std::to_string(i + 1),
+                                    "the first non-empty line must name every column");
       for (std::size_t i = 0; i < cells.size(); ++i)
         for (std::size_t j = 0; j < i; ++j)
           if (cells[i] == cells[j])
-            detail::fail_input(source + ":" + std::to_string(lineno), "distinct column names",
-                               "'" + csv_detail::shown(cells[i]) + "' in columns " +
-                                   std::to_string(j + 1) + " and " + std::to_string(i + 1),
-                               "rename or remove one of the two columns");
+            dpems::detail::fail_input(source + ":" + std::to_string(lineno),
+                                      "distinct column names",
+                                      "'" + detail::shown(cells[i]) + "' in columns " +
+                                          std::to_string(j + 1) + " and " + std::to_string(i + 1),
+                                      "rename or remove one of the two columns");
       have_header = true;
       continue;
     }
     if (cells.size() != t.header.size())
-      detail::fail_input(source + ":" + std::to_string(lineno),
-                         std::to_string(t.header.size()) + " comma-separated values",
-                         std::to_string(cells.size()),
-                         "every row needs one value per header column");
+      dpems::detail::fail_input(source + ":" + std::to_string(lineno),
+                                std::to_string(t.header.size()) + " comma-separated values",
+                                std::to_string(cells.size()),
+                                "every row needs one value per header column");
     std::vector<double> row(cells.size());
     for (std::size_t i = 0; i < cells.size(); ++i) {
       const std::string& c = cells[i];
-      if (csv_detail::nan_or_inf(c))
-        detail::fail_input(source + ":" + std::to_string(lineno),
-                           "a finite number in column '" + csv_detail::shown(t.header[i]) + "'",
-                           "'" + csv_detail::shown(c) + "'", "replace NaN/inf values");
-      if (!csv_detail::plain_decimal(c))
-        detail::fail_input(source + ":" + std::to_string(lineno),
-                           "a number in column '" + csv_detail::shown(t.header[i]) + "'",
-                           "'" + csv_detail::shown(c) + "'",
-                           "use plain decimal numbers such as 12.5 or 1e-3");
+      if (detail::nan_or_inf(c))
+        dpems::detail::fail_input(source + ":" + std::to_string(lineno),
+                                  "a finite number in column '" + detail::shown(t.header[i]) + "'",
+                                  "'" + detail::shown(c) + "'", "replace NaN/inf values");
+      if (!detail::plain_decimal(c))
+        dpems::detail::fail_input(source + ":" + std::to_string(lineno),
+                                  "a number in column '" + detail::shown(t.header[i]) + "'",
+                                  "'" + detail::shown(c) + "'",
+                                  "use plain decimal numbers such as 12.5 or 1e-3");
       errno = 0;
       const double v = std::strtod(c.c_str(), nullptr);
       // ERANGE also flags results below the smallest normal double, which are kept (subnormal
       // or 0); only an overflow to +-HUGE_VAL is out of range
       if (!std::isfinite(v) || (errno == ERANGE && std::abs(v) == HUGE_VAL))
-        detail::fail_input(
+        dpems::detail::fail_input(
             source + ":" + std::to_string(lineno),
-            "a finite number in column '" + csv_detail::shown(t.header[i]) + "'",
-            "'" + csv_detail::shown(c) + "' (beyond the double range, about 1.8e308)",
+            "a finite number in column '" + detail::shown(t.header[i]) + "'",
+            "'" + detail::shown(c) + "' (beyond the double range, about 1.8e308)",
             "replace out-of-range values");
       row[i] = v;
     }
@@ -192,11 +194,11 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
     t.line.push_back(lineno);
   }
   if (!have_header)
-    detail::fail_input(source, "a header line and data rows", "an empty file",
-                       "check the path and the file's content");
+    dpems::detail::fail_input(source, "a header line and data rows", "an empty file",
+                              "check the path and the file's content");
   if (t.rows.empty())
-    detail::fail_input(source, "at least one data row after the header", "none",
-                       "the file holds only a header");
+    dpems::detail::fail_input(source, "at least one data row after the header", "none",
+                              "the file holds only a header");
   return t;
 }
 
@@ -206,18 +208,20 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
 inline std::string read_text_file(const std::string& path, std::size_t max_bytes = csv_max_bytes) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
   if (fd < 0)
-    detail::fail_input(path, "a readable file",
-                       std::string("one that cannot be opened (") + std::strerror(errno) + ")",
-                       "check the path (relative paths are taken from the working directory)");
+    dpems::detail::fail_input(
+        path, "a readable file",
+        std::string("one that cannot be opened (") + std::strerror(errno) + ")",
+        "check the path (relative paths are taken from the working directory)");
   struct Closer {
     int fd;
     ~Closer() { ::close(fd); }
   } closer{fd};
   struct stat st {};
   if (::fstat(fd, &st) != 0)
-    detail::fail_input(path, "a readable file",
-                       std::string("one whose type cannot be read (") + std::strerror(errno) + ")",
-                       "check the path");
+    dpems::detail::fail_input(
+        path, "a readable file",
+        std::string("one whose type cannot be read (") + std::strerror(errno) + ")",
+        "check the path");
   if (!S_ISREG(st.st_mode)) {
     const char* kind = S_ISDIR(st.st_mode)    ? "a directory"
                        : S_ISFIFO(st.st_mode) ? "a FIFO (named pipe)"
@@ -225,38 +229,38 @@ inline std::string read_text_file(const std::string& path, std::size_t max_bytes
                        : S_ISBLK(st.st_mode)  ? "a block device"
                        : S_ISSOCK(st.st_mode) ? "a socket"
                                               : "not a regular file";
-    detail::fail_input(path, "a regular file", kind,
-                       "pass the path of a CSV file; pipes and devices are not read");
+    dpems::detail::fail_input(path, "a regular file", kind,
+                              "pass the path of a CSV file; pipes and devices are not read");
   }
   const auto limit_text = [&] {
     return std::to_string(max_bytes) + " bytes (" + std::to_string(max_bytes >> 20) + " MiB)";
   };
   if (static_cast<std::size_t>(st.st_size) > max_bytes)
-    detail::fail_input(path, "a file of at most " + limit_text(),
-                       std::to_string(st.st_size) + " bytes",
-                       "pass the CSV file itself; dpems' data files are a few kB");
+    dpems::detail::fail_input(path, "a file of at most " + limit_text(),
+                              std::to_string(st.st_size) + " bytes",
+                              "pass the CSV file itself; dpems' data files are a few kB");
   std::string text;
   text.resize(static_cast<std::size_t>(st.st_size));
   std::size_t have = 0;
   for (;;) {
     if (have == text.size()) {
       if (have > max_bytes)
-        detail::fail_input(path, "a file of at most " + limit_text(),
-                           "a file that grew beyond it while being read", "");
+        dpems::detail::fail_input(path, "a file of at most " + limit_text(),
+                                  "a file that grew beyond it while being read", "");
       text.resize(std::min(max_bytes + 1, have + 65536));
     }
     const ssize_t n = ::read(fd, text.data() + have, text.size() - have);
     if (n < 0) {
       if (errno == EINTR) continue;
-      detail::fail_input(path, "a readable file",
-                         std::string("a read error (") + std::strerror(errno) + ")", "");
+      dpems::detail::fail_input(path, "a readable file",
+                                std::string("a read error (") + std::strerror(errno) + ")", "");
     }
     if (n == 0) break;
     have += static_cast<std::size_t>(n);
   }
   if (have > max_bytes)
-    detail::fail_input(path, "a file of at most " + limit_text(),
-                       "a file that grew beyond it while being read", "");
+    dpems::detail::fail_input(path, "a file of at most " + limit_text(),
+                              "a file that grew beyond it while being read", "");
   text.resize(have);
   return text;
 }

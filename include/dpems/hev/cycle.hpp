@@ -85,45 +85,48 @@ inline DriveCycle from_speed_trace(const std::vector<double>& time_s,
                             : std::string(" at sample ") + std::to_string(i);
   };
   if (time_s.size() != speed_mps.size())
-    detail::fail_input(
+    dpems::detail::fail_input(
         name, "as many speeds as times",
         std::to_string(speed_mps.size()) + " speeds, " + std::to_string(time_s.size()) + " times",
         "pass matching columns");
   if (time_s.size() < 2)
-    detail::fail_input(name, "a speed trace of at least 2 samples", std::to_string(time_s.size()),
-                       "check the file");
+    dpems::detail::fail_input(name, "a speed trace of at least 2 samples",
+                              std::to_string(time_s.size()), "check the file");
   const double dt = time_s[1] - time_s[0];
   for (std::size_t i = 0; i < time_s.size(); ++i) {
     if (!std::isfinite(time_s[i]) || !std::isfinite(speed_mps[i]))
-      detail::fail_input(name, "finite times and speeds", "a non-finite value" + at(i),
-                         "replace NaN/inf entries");
+      dpems::detail::fail_input(name, "finite times and speeds", "a non-finite value" + at(i),
+                                "replace NaN/inf entries");
     if (speed_mps[i] < 0)
-      detail::fail_input(name, "speeds >= 0", detail::num(speed_mps[i]) + " m/s" + at(i),
-                         "dpems drives forward only; check the sign and the unit (m/s)");
+      dpems::detail::fail_input(name, "speeds >= 0",
+                                dpems::detail::num(speed_mps[i]) + " m/s" + at(i),
+                                "dpems drives forward only; check the sign and the unit (m/s)");
     if (speed_mps[i] > cycle_max_speed_mps)
-      detail::fail_input(name, "speeds <= " + detail::num(cycle_max_speed_mps) + " m/s",
-                         detail::num(speed_mps[i]) + " m/s" + at(i),
-                         "check the unit: speeds are in m/s (km/h / 3.6)");
+      dpems::detail::fail_input(name,
+                                "speeds <= " + dpems::detail::num(cycle_max_speed_mps) + " m/s",
+                                dpems::detail::num(speed_mps[i]) + " m/s" + at(i),
+                                "check the unit: speeds are in m/s (km/h / 3.6)");
     if (i > 0) {
       const double d = time_s[i] - time_s[i - 1];
       if (!(d > 0))
-        detail::fail_input(name, "strictly increasing times",
-                           detail::num(time_s[i - 1]) + " then " + detail::num(time_s[i]) + at(i),
-                           "sort the trace and remove duplicate times");
+        dpems::detail::fail_input(
+            name, "strictly increasing times",
+            dpems::detail::num(time_s[i - 1]) + " then " + dpems::detail::num(time_s[i]) + at(i),
+            "sort the trace and remove duplicate times");
       if (std::abs(d - dt) > 1e-6 * std::max(1.0, dt))
-        detail::fail_input(name, "a constant time step of " + detail::num(dt) + " s",
-                           "a step of " + detail::num(d) + " s" + at(i),
-                           "resample the trace to a constant step");
+        dpems::detail::fail_input(name, "a constant time step of " + dpems::detail::num(dt) + " s",
+                                  "a step of " + dpems::detail::num(d) + " s" + at(i),
+                                  "resample the trace to a constant step");
     }
   }
   for (std::size_t i = 1; i < time_s.size(); ++i) {
     const double a = (speed_mps[i] - speed_mps[i - 1]) / dt;
     if (!(std::abs(a) <= cycle_max_accel_mps2))
-      detail::fail_input(name,
-                         "accelerations within +-" + detail::num(cycle_max_accel_mps2) + " m/s^2",
-                         detail::num(a) + " m/s^2 (speed " + detail::num(speed_mps[i - 1]) +
-                             " then " + detail::num(speed_mps[i]) + " m/s)" + at(i),
-                         "check the units (m/s, s) and the time step");
+      dpems::detail::fail_input(
+          name, "accelerations within +-" + dpems::detail::num(cycle_max_accel_mps2) + " m/s^2",
+          dpems::detail::num(a) + " m/s^2 (speed " + dpems::detail::num(speed_mps[i - 1]) +
+              " then " + dpems::detail::num(speed_mps[i]) + " m/s)" + at(i),
+          "check the units (m/s, s) and the time step");
   }
   DriveCycle c;
   c.name = name;
@@ -161,20 +164,23 @@ inline DriveCycle stage_table_from_table(const CsvTable& t, double dt_s = 1.0) {
     const auto& r = t.rows[i];
     const std::string where = path + ":" + std::to_string(t.line[i]);
     if (r[cs] != static_cast<double>(i))
-      detail::fail_input(where, "stage " + std::to_string(i) + " (stages numbered 0, 1, 2, ...)",
-                         detail::num(r[cs]), "sort the rows by stage and fill gaps");
+      dpems::detail::fail_input(where,
+                                "stage " + std::to_string(i) + " (stages numbered 0, 1, 2, ...)",
+                                dpems::detail::num(r[cs]), "sort the rows by stage and fill gaps");
     if (r[cv] < 0)
-      detail::fail_input(where, "a speed >= 0", detail::num(r[cv]), "check the sign and unit");
+      dpems::detail::fail_input(where, "a speed >= 0", dpems::detail::num(r[cv]),
+                                "check the sign and unit");
     if (r[cv] > cycle_max_speed_mps)
-      detail::fail_input(where, "a speed <= " + detail::num(cycle_max_speed_mps) + " m/s",
-                         detail::num(r[cv]), "check the unit: speeds are in m/s (km/h / 3.6)");
+      dpems::detail::fail_input(
+          where, "a speed <= " + dpems::detail::num(cycle_max_speed_mps) + " m/s",
+          dpems::detail::num(r[cv]), "check the unit: speeds are in m/s (km/h / 3.6)");
     if (!(std::abs(r[ca]) <= cycle_max_accel_mps2))
-      detail::fail_input(where,
-                         "an acceleration within +-" + detail::num(cycle_max_accel_mps2) + " m/s^2",
-                         detail::num(r[ca]), "check the unit (m/s^2) and the sign");
+      dpems::detail::fail_input(
+          where, "an acceleration within +-" + dpems::detail::num(cycle_max_accel_mps2) + " m/s^2",
+          dpems::detail::num(r[ca]), "check the unit (m/s^2) and the sign");
     if (!(r[cg] >= 0 && r[cg] <= 99) || r[cg] != std::floor(r[cg]))
-      detail::fail_input(where, "a whole gear number in 0..99", detail::num(r[cg]),
-                         "gears are 1-based integers, 0 = clutch open");
+      dpems::detail::fail_input(where, "a whole gear number in 0..99", dpems::detail::num(r[cg]),
+                                "gears are 1-based integers, 0 = clutch open");
     c.stages.push_back({r[cv], r[ca], static_cast<int>(r[cg])});
   }
   return c;
@@ -212,8 +218,8 @@ struct ShiftRule {
   /// Gear for each stage of the cycle, following the speeds in order.
   std::vector<int> gears(const DriveCycle& c) const {
     if (static_cast<int>(upshift_mps.size()) < max_gear - 1)
-      detail::fail_input("ShiftRule", std::to_string(max_gear - 1) + " upshift speeds",
-                         std::to_string(upshift_mps.size()), "one threshold per upshift");
+      dpems::detail::fail_input("ShiftRule", std::to_string(max_gear - 1) + " upshift speeds",
+                                std::to_string(upshift_mps.size()), "one threshold per upshift");
     std::vector<int> g(c.size(), 1);
     int cur = 1;
     for (std::size_t k = 0; k < c.size(); ++k) {

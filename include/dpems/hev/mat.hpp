@@ -24,7 +24,7 @@
 
 namespace dpems::hev {
 
-namespace mat_detail {
+namespace detail {
 /// Closes a mat_t on scope exit.
 struct File {
   mat_t* m = nullptr;
@@ -45,17 +45,18 @@ extern "C" inline void quiet_log(int, char*) {}
 inline void open(File& f, const std::string& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0)
-    detail::fail_input(path, "a readable MATLAB file",
-                       std::string("one that cannot be opened (") + std::strerror(errno) + ")",
-                       "check the path (relative paths are taken from the working directory)");
+    dpems::detail::fail_input(
+        path, "a readable MATLAB file",
+        std::string("one that cannot be opened (") + std::strerror(errno) + ")",
+        "check the path (relative paths are taken from the working directory)");
   if (!S_ISREG(st.st_mode))
-    detail::fail_input(path, "a regular file", "not a regular file",
-                       "pass the path of a .mat file; pipes and devices are not read");
+    dpems::detail::fail_input(path, "a regular file", "not a regular file",
+                              "pass the path of a .mat file; pipes and devices are not read");
   Mat_LogInitFunc("dpems", quiet_log);  // matio's own messages would go to stderr
   f.m = Mat_Open(path.c_str(), MAT_ACC_RDONLY);
   if (!f.m)
-    detail::fail_input(path, "a MATLAB file (v4, v5 or v7.3)", "a file matio cannot open",
-                       "save it from MATLAB with save(..., '-v7') or '-v7.3'");
+    dpems::detail::fail_input(path, "a MATLAB file (v4, v5 or v7.3)", "a file matio cannot open",
+                              "save it from MATLAB with save(..., '-v7') or '-v7.3'");
 }
 
 /// Names of the variables in an open file.
@@ -81,24 +82,26 @@ inline NumericArray read(File& f, const std::string& path, const std::string& na
   v.v = Mat_VarRead(f.m, name.c_str());
   if (!v.v) {
     std::string have;
-    for (const auto& n : names(f)) have += (have.empty() ? "" : ", ") + csv_detail::shown(n);
+    for (const auto& n : names(f)) have += (have.empty() ? "" : ", ") + detail::shown(n);
     if (have.size() > 400) have = have.substr(0, 400) + " ...";
-    detail::fail_input(path, "a variable named '" + csv_detail::shown(name) + "'",
-                       have.empty() ? "no variables" : "variables " + have,
-                       "choose the variable name (phev_study: --mat-speed, --mat-time, ...)");
+    dpems::detail::fail_input(
+        path, "a variable named '" + detail::shown(name) + "'",
+        have.empty() ? "no variables" : "variables " + have,
+        "choose the variable name (phev_study: --mat-speed, --mat-time, ...)");
   }
   const std::string where = path + " variable '" + name + "'";
   if (v.v->isComplex)
-    detail::fail_input(where, "real numbers", "a complex array", "save the real part");
+    dpems::detail::fail_input(where, "real numbers", "a complex array", "save the real part");
   if (v.v->rank != 2)
-    detail::fail_input(where, "a vector or matrix", std::to_string(v.v->rank) + "-D array", "");
+    dpems::detail::fail_input(where, "a vector or matrix", std::to_string(v.v->rank) + "-D array",
+                              "");
   NumericArray a;
   a.rows = v.v->dims[0];
   a.cols = v.v->dims[1];
   const std::size_t n = a.rows * a.cols;
   std::vector<double> col(n);
   const void* d = v.v->data;
-  if (n > 0 && !d) detail::fail_input(where, "numeric data", "an empty variable", "");
+  if (n > 0 && !d) dpems::detail::fail_input(where, "numeric data", "an empty variable", "");
   switch (v.v->class_type) {
     case MAT_C_DOUBLE:
       convert<double>(d, n, col);
@@ -131,9 +134,9 @@ inline NumericArray read(File& f, const std::string& path, const std::string& na
       convert<std::uint64_t>(d, n, col);
       break;
     default:
-      detail::fail_input(where, "a numeric array (double, single or integer)",
-                         "a variable of another class (struct, cell, char, sparse, ...)",
-                         "store the data as a plain numeric vector or matrix");
+      dpems::detail::fail_input(where, "a numeric array (double, single or integer)",
+                                "a variable of another class (struct, cell, char, sparse, ...)",
+                                "store the data as a plain numeric vector or matrix");
   }
   // MATLAB stores column-major; NumericArray is row-major
   a.values.resize(n);
@@ -141,9 +144,9 @@ inline NumericArray read(File& f, const std::string& path, const std::string& na
     for (std::size_t j = 0; j < a.cols; ++j) a.values[i * a.cols + j] = col[j * a.rows + i];
   for (std::size_t i = 0; i < n; ++i)
     if (!std::isfinite(a.values[i]))
-      detail::fail_input(where, "finite values",
-                         "a non-finite value at element " + std::to_string(i + 1),
-                         "replace NaN/inf entries");
+      dpems::detail::fail_input(where, "finite values",
+                                "a non-finite value at element " + std::to_string(i + 1),
+                                "replace NaN/inf entries");
   return a;
 }
 
@@ -159,23 +162,23 @@ inline std::string pick(const std::vector<std::string>& names,
     if (has(names, c)) return c;
   return "";
 }
-}  // namespace mat_detail
+}  // namespace detail
 
 /// Reads numeric variable `name` of MATLAB file `path` (double, single or integer; real; 2-D)
 /// as a row-major array. Throws InvalidInput naming the file, the variable and, when it is
 /// missing, the variables the file has.
 inline NumericArray read_mat_array(const std::string& path, const std::string& name) {
-  mat_detail::File f;
-  mat_detail::open(f, path);
-  return mat_detail::read(f, path, name);
+  detail::File f;
+  detail::open(f, path);
+  return detail::read(f, path, name);
 }
 
 /// Reads a vector variable (1 x n or n x 1).
 inline std::vector<double> read_mat_vector(const std::string& path, const std::string& name) {
   const NumericArray a = read_mat_array(path, name);
   if (a.rows != 1 && a.cols != 1)
-    detail::fail_input(path + " variable '" + name + "'", "a vector (1 x n or n x 1)",
-                       std::to_string(a.rows) + " x " + std::to_string(a.cols), "");
+    dpems::detail::fail_input(path + " variable '" + name + "'", "a vector (1 x n or n x 1)",
+                              std::to_string(a.rows) + " x " + std::to_string(a.cols), "");
   return a.values;
 }
 
@@ -196,25 +199,25 @@ struct MatCycleNames {
 /// acceleration and (optionally) gear, as DPM stores them (`speed_vector`,
 /// `acceleration_vector`, `gearnumber_vector`), with the checks of `load_stage_table`.
 inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& names = {}) {
-  using namespace mat_detail;
+  using namespace detail;
   File f;
   open(f, path);
-  const std::vector<std::string> vars = mat_detail::names(f);
+  const std::vector<std::string> vars = detail::names(f);
   const std::string base = path.substr(path.find_last_of('/') + 1);
   const std::string speed =
       !names.speed.empty() ? names.speed : pick(vars, {"speed_vector", "speed_mps", "speed", "v"});
   if (speed.empty()) {
     std::string have;
-    for (const auto& n : vars) have += (have.empty() ? "" : ", ") + csv_detail::shown(n);
-    detail::fail_input(path, "a speed variable (speed_vector, speed_mps, speed or v)",
-                       have.empty() ? "no variables" : "variables " + have,
-                       "name it with phev_study --mat-speed NAME");
+    for (const auto& n : vars) have += (have.empty() ? "" : ", ") + detail::shown(n);
+    dpems::detail::fail_input(path, "a speed variable (speed_vector, speed_mps, speed or v)",
+                              have.empty() ? "no variables" : "variables " + have,
+                              "name it with phev_study --mat-speed NAME");
   }
   const auto vec = [&](const std::string& n) {
     const NumericArray a = read(f, path, n);
     if (a.rows != 1 && a.cols != 1)
-      detail::fail_input(path + " variable '" + n + "'", "a vector (1 x n or n x 1)",
-                         std::to_string(a.rows) + " x " + std::to_string(a.cols), "");
+      dpems::detail::fail_input(path + " variable '" + n + "'", "a vector (1 x n or n x 1)",
+                                std::to_string(a.rows) + " x " + std::to_string(a.cols), "");
     return a.values;
   };
   const std::string accel =
@@ -225,22 +228,23 @@ inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& n
   const bool trace = names.accel.empty() && !time.empty() && (!names.time.empty() || accel.empty());
   if (trace) return from_speed_trace(vec(time), v, base);
   if (accel.empty())
-    detail::fail_input(path,
-                       "a time variable (time_s, time, t) or per-stage accelerations "
-                       "(acceleration_vector, accel_mps2)",
-                       "only '" + speed + "'", "name them with --mat-time or --mat-accel");
+    dpems::detail::fail_input(path,
+                              "a time variable (time_s, time, t) or per-stage accelerations "
+                              "(acceleration_vector, accel_mps2)",
+                              "only '" + speed + "'", "name them with --mat-time or --mat-accel");
   const std::vector<double> a = vec(accel);
   if (a.size() != v.size())
-    detail::fail_input(path, "as many accelerations as speeds (" + std::to_string(v.size()) + ")",
-                       std::to_string(a.size()) + " in '" + accel + "'", "");
+    dpems::detail::fail_input(path,
+                              "as many accelerations as speeds (" + std::to_string(v.size()) + ")",
+                              std::to_string(a.size()) + " in '" + accel + "'", "");
   const std::string gear =
       !names.gear.empty() ? names.gear : pick(vars, {"gearnumber_vector", "gear"});
   std::vector<double> g(v.size(), 1.0);
   if (!gear.empty()) {
     g = vec(gear);
     if (g.size() != v.size())
-      detail::fail_input(path, "as many gears as speeds (" + std::to_string(v.size()) + ")",
-                         std::to_string(g.size()) + " in '" + gear + "'", "");
+      dpems::detail::fail_input(path, "as many gears as speeds (" + std::to_string(v.size()) + ")",
+                                std::to_string(g.size()) + " in '" + gear + "'", "");
   }
   double dt = names.dt_s;
   if (!(dt > 0)) {
@@ -249,9 +253,9 @@ inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& n
     if (!d.empty()) {
       const auto x = vec(d);
       if (x.size() != 1 || !(x[0] > 0))
-        detail::fail_input(path + " variable '" + d + "'", "one positive stage duration in s",
-                           x.size() == 1 ? detail::num(x[0]) : std::to_string(x.size()) + " values",
-                           "");
+        dpems::detail::fail_input(
+            path + " variable '" + d + "'", "one positive stage duration in s",
+            x.size() == 1 ? dpems::detail::num(x[0]) : std::to_string(x.size()) + " values", "");
       dt = x[0];
     }
   }
@@ -263,8 +267,8 @@ inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& n
     t.line.push_back(i + 1);
   }
   if (t.rows.empty())
-    detail::fail_input(path + " variable '" + speed + "'", "at least one stage", "an empty vector",
-                       "");
+    dpems::detail::fail_input(path + " variable '" + speed + "'", "at least one stage",
+                              "an empty vector", "");
   DriveCycle c = stage_table_from_table(t, dt);
   c.name = base;
   c.has_gears = !gear.empty();
@@ -278,8 +282,8 @@ inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& n
 inline bool write_mat(const std::string& path,
                       const std::vector<std::pair<std::string, NumericArray>>& vars,
                       mat_ft version = MAT_FT_MAT5) {
-  mat_detail::File f;
-  Mat_LogInitFunc("dpems", mat_detail::quiet_log);
+  detail::File f;
+  Mat_LogInitFunc("dpems", detail::quiet_log);
   f.m = Mat_CreateVer(path.c_str(), nullptr, version);
   if (!f.m) return false;
   for (const auto& [name, a] : vars) {
@@ -287,7 +291,7 @@ inline bool write_mat(const std::string& path,
     for (std::size_t i = 0; i < a.rows; ++i)
       for (std::size_t j = 0; j < a.cols; ++j) col[j * a.rows + i] = a.values[i * a.cols + j];
     std::size_t dims[2] = {a.rows, a.cols};
-    mat_detail::Var v;
+    detail::Var v;
     v.v = Mat_VarCreate(name.c_str(), MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, col.data(),
                         MAT_F_DONT_COPY_DATA);
     if (!v.v) return false;

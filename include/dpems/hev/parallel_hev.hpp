@@ -167,7 +167,7 @@ inline constexpr std::array<std::string_view, 12> hev_signal_names{"gear",
                                                                    "fuel_rate_kg_s",
                                                                    "open_circuit_V"};
 
-namespace hev_detail {
+namespace detail {
 inline std::array<double, 12> signals_of(const Powertrain& p, const BatteryPoint& b) {
   return {static_cast<double>(p.gear),
           p.wheel_torque_Nm,
@@ -283,7 +283,7 @@ inline BatteryFlow battery_at(const ParallelHev& h, const BatteryPointData& d,
   const BatteryElectric& e = h.battery;  // (loaded unconditionally: no masked loads)
   return battery_at(d, P_W, e.charge_efficiency, e.max_discharge_A, e.max_charge_A);
 }
-}  // namespace hev_detail
+}  // namespace detail
 
 /// Study A: state SOC; stage cost = fuel mass (kg).
 template <std::size_t C = 1>
@@ -296,7 +296,7 @@ struct SocModel {
   /// Per-stage input: the cycle stage.
   using Exogenous = CycleStage;
   /// State-independent part of a step.
-  using Prepared = hev_detail::PreparedPowertrain;
+  using Prepared = detail::PreparedPowertrain;
   /// Names of the recorded signals.
   static constexpr auto signal_names = hev_signal_names;
 
@@ -304,20 +304,20 @@ struct SocModel {
   ParallelHev hev;
 
   /// Per-grid-point battery data.
-  using PointData = hev_detail::BatteryPointData;
+  using PointData = detail::BatteryPointData;
 
   /// The powertrain of control u at stage w (once per stage and control).
   Prepared prepare(const Control<C>& u, const CycleStage& w, const Stage& s) const noexcept {
-    return hev_detail::prepare_powertrain<C>(hev, u, w, s);
+    return detail::prepare_powertrain<C>(hev, u, w, s);
   }
   /// (no Stage: the engine computes it once per grid point for the whole solve)
   PointData point_data(const State<1>& x) const noexcept {
-    return hev_detail::battery_point_data(hev, x[0], 0.0);
+    return detail::battery_point_data(hev, x[0], 0.0);
   }
   /// The battery step of a prepared control at a grid point.
   StepResult<1> step_point(const State<1>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
-    const hev_detail::BatteryFlow b = hev_detail::battery_at(hev, d, p.motor_power_W);
+    const detail::BatteryFlow b = detail::battery_at(hev, d, p.motor_power_W);
     StepResult<1> r;
     r.feasible = p.feasible & b.feasible;
     // (dt / capacity is loop-invariant: no division per evaluation)
@@ -337,8 +337,8 @@ struct SocModel {
   /// Signals along a trajectory.
   std::array<double, 12> signals(const State<1>& x, const Control<C>& u, const CycleStage& w,
                                  const Stage&) const {
-    const Powertrain p = hev.powertrain(u[0], hev_detail::gear_of<C>(u, w), w);
-    return hev_detail::signals_of(p, hev.battery_point(x[0], p.motor_power_W));
+    const Powertrain p = hev.powertrain(u[0], detail::gear_of<C>(u, w), w);
+    return detail::signals_of(p, hev.battery_point(x[0], p.motor_power_W));
   }
 };
 
@@ -353,7 +353,7 @@ struct SocTempModel {
   /// Per-stage input: the cycle stage.
   using Exogenous = CycleStage;
   /// State-independent part of a step.
-  using Prepared = hev_detail::PreparedPowertrain;
+  using Prepared = detail::PreparedPowertrain;
   /// Names of the recorded signals.
   static constexpr auto signal_names = hev_signal_names;
 
@@ -361,21 +361,21 @@ struct SocTempModel {
   ParallelHev hev;
 
   /// Per-grid-point battery data.
-  using PointData = hev_detail::BatteryPointData;
+  using PointData = detail::BatteryPointData;
 
   /// The powertrain of control u at stage w (once per stage and control).
   Prepared prepare(const Control<C>& u, const CycleStage& w, const Stage& s) const noexcept {
-    return hev_detail::prepare_powertrain<C>(hev, u, w, s);
+    return detail::prepare_powertrain<C>(hev, u, w, s);
   }
   /// (no Stage: the engine computes it once per grid point for the whole solve)
   PointData point_data(const State<2>& x) const noexcept {
-    return hev_detail::battery_point_data(hev, x[0], hev.thermal.heat_removed_W(x[1]));
+    return detail::battery_point_data(hev, x[0], hev.thermal.heat_removed_W(x[1]));
   }
   /// The battery step of a prepared control at a grid point.
   StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
-    return hev_detail::soc_temp_step(hev, x, hev_detail::battery_at(hev, d, p.motor_power_W), p, s,
-                                     hev.battery.capacity_As);
+    return detail::soc_temp_step(hev, x, detail::battery_at(hev, d, p.motor_power_W), p, s,
+                                 hev.battery.capacity_As);
   }
   /// `step_point` with the point data computed here.
   StepResult<2> step_prepared(const State<2>& x, const Prepared& p, const Stage& s) const noexcept {
@@ -389,8 +389,8 @@ struct SocTempModel {
   /// Signals along a trajectory.
   std::array<double, 12> signals(const State<2>& x, const Control<C>& u, const CycleStage& w,
                                  const Stage&) const {
-    const Powertrain p = hev.powertrain(u[0], hev_detail::gear_of<C>(u, w), w);
-    return hev_detail::signals_of(p, hev.battery_point(x[0], p.motor_power_W));
+    const Powertrain p = hev.powertrain(u[0], detail::gear_of<C>(u, w), w);
+    return detail::signals_of(p, hev.battery_point(x[0], p.motor_power_W));
   }
 };
 
@@ -405,7 +405,7 @@ struct SocTempCoupledModel {
   /// Per-stage input: the cycle stage.
   using Exogenous = CycleStage;
   /// State-independent part of a step.
-  using Prepared = hev_detail::PreparedPowertrain;
+  using Prepared = detail::PreparedPowertrain;
   /// Names of the recorded signals.
   static constexpr auto signal_names = hev_signal_names;
 
@@ -425,24 +425,24 @@ struct SocTempCoupledModel {
   }
   /// The powertrain of control u at stage w (once per stage and control).
   Prepared prepare(const Control<C>& u, const CycleStage& w, const Stage& s) const noexcept {
-    return hev_detail::prepare_powertrain<C>(hev, u, w, s);
+    return detail::prepare_powertrain<C>(hev, u, w, s);
   }
   /// Per-grid-point battery data.
-  using PointData = hev_detail::BatteryPointData;
+  using PointData = detail::BatteryPointData;
   /// V_oc, R and 1/(2R) from the pack's (theta, SOC) tables, and the cooling at theta (no
   /// Stage: the engine computes it once per grid point for the whole solve).
   PointData point_data(const State<2>& x) const noexcept {
     const double soc = x[0], theta = x[1];
-    return hev_detail::battery_point_data(
+    return detail::battery_point_data(
         pack.open_circuit_V.clamped(theta, soc), pack.r_discharge_ohm.clamped(theta, soc),
         pack.r_charge_ohm.clamped(theta, soc), hev.thermal.heat_removed_W(theta));
   }
   /// The battery step of a prepared control at a grid point.
   StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
-    const hev_detail::BatteryFlow b = hev_detail::battery_at(
-        d, p.motor_power_W, pack.charge_efficiency, pack.max_discharge_A, pack.max_charge_A);
-    return hev_detail::soc_temp_step(hev, x, b, p, s, pack.capacity_As);
+    const detail::BatteryFlow b = detail::battery_at(d, p.motor_power_W, pack.charge_efficiency,
+                                                     pack.max_discharge_A, pack.max_charge_A);
+    return detail::soc_temp_step(hev, x, b, p, s, pack.capacity_As);
   }
   /// `step_point` with the point data computed here.
   StepResult<2> step_prepared(const State<2>& x, const Prepared& p, const Stage& s) const noexcept {
@@ -456,8 +456,8 @@ struct SocTempCoupledModel {
   /// Signals along a trajectory.
   std::array<double, 12> signals(const State<2>& x, const Control<C>& u, const CycleStage& w,
                                  const Stage&) const {
-    const Powertrain p = hev.powertrain(u[0], hev_detail::gear_of<C>(u, w), w);
-    return hev_detail::signals_of(p, battery_point(x[0], x[1], p.motor_power_W));
+    const Powertrain p = hev.powertrain(u[0], detail::gear_of<C>(u, w), w);
+    return detail::signals_of(p, battery_point(x[0], x[1], p.motor_power_W));
   }
 };
 

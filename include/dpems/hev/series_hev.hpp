@@ -57,14 +57,15 @@ struct GenSet {
                            const std::string& name = "genset") {
     for (std::size_t i = 0; i < power_W.size(); ++i)
       if (!(power_W[i] >= 0))
-        detail::fail_input(name, "electric powers >= 0 W",
-                           detail::num(power_W[i]) + " at index " + std::to_string(i),
-                           "the set delivers power; the off state is P_g = 0");
+        dpems::detail::fail_input(name, "electric powers >= 0 W",
+                                  dpems::detail::num(power_W[i]) + " at index " + std::to_string(i),
+                                  "the set delivers power; the off state is P_g = 0");
     for (std::size_t i = 0; i < fuel_kg_s.size(); ++i)
       if (!(fuel_kg_s[i] >= 0))
-        detail::fail_input(name, "fuel rates >= 0 kg/s",
-                           detail::num(fuel_kg_s[i]) + " at index " + std::to_string(i),
-                           "fuel rates are in kg/s");
+        dpems::detail::fail_input(
+            name, "fuel rates >= 0 kg/s",
+            dpems::detail::num(fuel_kg_s[i]) + " at index " + std::to_string(i),
+            "fuel rates are in kg/s");
     GenSet g;
     g.speed_rad_s.assign(power_W.size(), std::nan(""));
     g.torque_Nm.assign(power_W.size(), std::nan(""));
@@ -82,16 +83,17 @@ struct GenSet {
                                std::size_t speed_steps = 400, double min_power_W = 1000.0,
                                const std::string& name = "genset") {
     if (points < 2 || speed_steps < 2)
-      detail::fail_input(name, "at least 2 power points and 2 speed steps",
-                         std::to_string(points) + " and " + std::to_string(speed_steps), "");
+      dpems::detail::fail_input(name, "at least 2 power points and 2 speed steps",
+                                std::to_string(points) + " and " + std::to_string(speed_steps), "");
     const double w_lo = std::max({e.idle_speed_rad_s, gen.efficiency.x_axis().lo(), 1e-9});
     const double w_hi = std::min(e.max_torque_Nm.x_max(), gen.efficiency.x_axis().hi());
     if (!(w_hi > w_lo))
-      detail::fail_input(name, "an engine speed range that overlaps the generator map",
-                         "engine " + detail::num(w_lo) + ".." +
-                             detail::num(e.max_torque_Nm.x_max()) + " rad/s, generator up to " +
-                             detail::num(gen.efficiency.x_axis().hi()),
-                         "check the units of both maps (rad/s)");
+      dpems::detail::fail_input(name, "an engine speed range that overlaps the generator map",
+                                "engine " + dpems::detail::num(w_lo) + ".." +
+                                    dpems::detail::num(e.max_torque_Nm.x_max()) +
+                                    " rad/s, generator up to " +
+                                    dpems::detail::num(gen.efficiency.x_axis().hi()),
+                                "check the units of both maps (rad/s)");
     std::vector<double> ws(speed_steps);
     for (std::size_t i = 0; i < speed_steps; ++i)
       ws[i] = w_lo + (w_hi - w_lo) * static_cast<double>(i) / static_cast<double>(speed_steps - 1);
@@ -109,9 +111,10 @@ struct GenSet {
       if (T > 0) p_max = std::max(p_max, power_at(w, T));
     }
     if (!(p_max > min_power_W))
-      detail::fail_input(name, "an operating line above " + detail::num(min_power_W) + " W",
-                         "a largest electric power of " + detail::num(p_max) + " W",
-                         "check the engine's full-load torque and the generator's limit");
+      dpems::detail::fail_input(name,
+                                "an operating line above " + dpems::detail::num(min_power_W) + " W",
+                                "a largest electric power of " + dpems::detail::num(p_max) + " W",
+                                "check the engine's full-load torque and the generator's limit");
     GenSet g;
     std::vector<double> P(points), fuel(points);
     g.speed_rad_s.resize(points);
@@ -207,7 +210,7 @@ inline constexpr std::array<std::string_view, 12> series_signal_names{
     "motor_power_W",         "generator_power_W", "battery_power_W", "battery_current_A",
     "battery_soc_current_A", "battery_heat_W",    "fuel_rate_kg_s",  "open_circuit_V"};
 
-namespace series_detail {
+namespace detail {
 /// What `prepare` hands to the per-point remainder of a series model.
 struct Prepared {
   bool feasible = true;          ///< false: the control is vetoed for every state of the stage
@@ -246,35 +249,35 @@ inline std::array<double, 12> signals(const SeriesHev& h, double soc, double P_g
           h.genset.fuel_kg_s(P_g),
           b.open_circuit_V};
 }
-}  // namespace series_detail
+}  // namespace detail
 
 /// Series hybrid, state SOC; control: generator electric power P_g (W); stage cost: fuel (kg).
 struct SeriesSocModel {
-  static constexpr std::size_t state_dim = 1;      ///< SOC
-  static constexpr std::size_t control_dim = 1;    ///< P_g
-  using Exogenous = CycleStage;                    ///< speed and acceleration (gear unused)
-  using Prepared = series_detail::Prepared;        ///< traction + genset of one (stage, control)
-  using PointData = hev_detail::BatteryPointData;  ///< V_oc, R, 1/(2R) at a grid point
+  static constexpr std::size_t state_dim = 1;    ///< SOC
+  static constexpr std::size_t control_dim = 1;  ///< P_g
+  using Exogenous = CycleStage;                  ///< speed and acceleration (gear unused)
+  using Prepared = detail::Prepared;             ///< traction + genset of one (stage, control)
+  using PointData = detail::BatteryPointData;    ///< V_oc, R, 1/(2R) at a grid point
   static constexpr auto signal_names = series_signal_names;  ///< recorded signals
 
   SeriesHev hev;  ///< the vehicle
 
   /// Traction chain and genset of control u at stage w.
   Prepared prepare(const Control<1>& u, const CycleStage& w, const Stage& s) const noexcept {
-    return series_detail::prepare(hev, u[0], w, s);
+    return detail::prepare(hev, u[0], w, s);
   }
   /// Battery data at a grid point (stage-free: computed once per point for the whole solve).
   PointData point_data(const State<1>& x) const noexcept {
-    return hev_detail::battery_point_data(hev.battery.open_circuit_V(x[0]),
-                                          hev.battery.r_discharge_ohm(x[0]),
-                                          hev.battery.r_charge_ohm(x[0]), 0.0);
+    return detail::battery_point_data(hev.battery.open_circuit_V(x[0]),
+                                      hev.battery.r_discharge_ohm(x[0]),
+                                      hev.battery.r_charge_ohm(x[0]), 0.0);
   }
   /// The battery step for a prepared control at a point.
   StepResult<1> step_point(const State<1>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
     const BatteryElectric& e = hev.battery;
-    const hev_detail::BatteryFlow b = hev_detail::battery_at(
-        d, p.battery_power_W, e.charge_efficiency, e.max_discharge_A, e.max_charge_A);
+    const detail::BatteryFlow b = detail::battery_at(d, p.battery_power_W, e.charge_efficiency,
+                                                     e.max_discharge_A, e.max_charge_A);
     StepResult<1> r;
     r.feasible = p.feasible & b.feasible;
     r.next[0] = x[0] - b.soc_current_A * (s.dt_s / e.capacity_As);
@@ -293,29 +296,29 @@ struct SeriesSocModel {
   /// Signals along a trajectory (`series_signal_names`).
   std::array<double, 12> signals(const State<1>& x, const Control<1>& u, const CycleStage& w,
                                  const Stage&) const {
-    return series_detail::signals(hev, x[0], u[0], w, hev.battery);
+    return detail::signals(hev, x[0], u[0], w, hev.battery);
   }
 };
 
 /// Series hybrid, states (SOC, battery temperature in deg C) with the two-channel thermal model
 /// of the reference (`BatteryThermal`); control and cost as `SeriesSocModel`.
 struct SeriesSocTempModel {
-  static constexpr std::size_t state_dim = 2;      ///< SOC, theta (deg C)
-  static constexpr std::size_t control_dim = 1;    ///< P_g
-  using Exogenous = CycleStage;                    ///< speed and acceleration (gear unused)
-  using Prepared = series_detail::Prepared;        ///< traction + genset of one (stage, control)
-  using PointData = hev_detail::BatteryPointData;  ///< V_oc, R, 1/(2R), cooling at a point
+  static constexpr std::size_t state_dim = 2;    ///< SOC, theta (deg C)
+  static constexpr std::size_t control_dim = 1;  ///< P_g
+  using Exogenous = CycleStage;                  ///< speed and acceleration (gear unused)
+  using Prepared = detail::Prepared;             ///< traction + genset of one (stage, control)
+  using PointData = detail::BatteryPointData;    ///< V_oc, R, 1/(2R), cooling at a point
   static constexpr auto signal_names = series_signal_names;  ///< recorded signals
 
   SeriesHev hev;  ///< the vehicle
 
   /// Traction chain and genset of control u at stage w.
   Prepared prepare(const Control<1>& u, const CycleStage& w, const Stage& s) const noexcept {
-    return series_detail::prepare(hev, u[0], w, s);
+    return detail::prepare(hev, u[0], w, s);
   }
   /// Battery data and cooling at a grid point (stage-free).
   PointData point_data(const State<2>& x) const noexcept {
-    return hev_detail::battery_point_data(
+    return detail::battery_point_data(
         hev.battery.open_circuit_V(x[0]), hev.battery.r_discharge_ohm(x[0]),
         hev.battery.r_charge_ohm(x[0]), hev.thermal.heat_removed_W(x[1]));
   }
@@ -323,8 +326,8 @@ struct SeriesSocTempModel {
   StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
     const BatteryElectric& e = hev.battery;
-    const hev_detail::BatteryFlow b = hev_detail::battery_at(
-        d, p.battery_power_W, e.charge_efficiency, e.max_discharge_A, e.max_charge_A);
+    const detail::BatteryFlow b = detail::battery_at(d, p.battery_power_W, e.charge_efficiency,
+                                                     e.max_discharge_A, e.max_charge_A);
     StepResult<2> r;
     r.feasible = p.feasible & b.feasible;
     r.next[0] = x[0] - b.soc_current_A * (s.dt_s / e.capacity_As);
@@ -345,7 +348,7 @@ struct SeriesSocTempModel {
   /// Signals along a trajectory (`series_signal_names`).
   std::array<double, 12> signals(const State<2>& x, const Control<1>& u, const CycleStage& w,
                                  const Stage&) const {
-    return series_detail::signals(hev, x[0], u[0], w, hev.battery);
+    return detail::signals(hev, x[0], u[0], w, hev.battery);
   }
 };
 

@@ -13,7 +13,7 @@
 
 namespace dpems::hev {
 
-namespace table_detail {
+namespace detail {
 /// Axis::breakpoints with `where` (the file and column) in its message instead of "Axis".
 inline Axis named_axis(std::vector<double> x, const std::string& where) {
   try {
@@ -25,7 +25,7 @@ inline Axis named_axis(std::vector<double> x, const std::string& where) {
     throw InvalidInput("dpems: " + where + ": " + m);
   }
 }
-}  // namespace table_detail
+}  // namespace detail
 
 /// y(x) by linear interpolation over strictly increasing breakpoints. Uniform breakpoints use
 /// an O(1) lookup.
@@ -36,13 +36,13 @@ class Table1D {
   Table1D(std::vector<double> x, std::vector<double> y, const std::string& name = "table")
       : axis_(make_axis(std::move(x), name)), y_(std::move(y)) {
     if (y_.size() != axis_.size())
-      detail::fail_input(name, std::to_string(axis_.size()) + " values (one per breakpoint)",
-                         std::to_string(y_.size()), "give one value per breakpoint");
+      dpems::detail::fail_input(name, std::to_string(axis_.size()) + " values (one per breakpoint)",
+                                std::to_string(y_.size()), "give one value per breakpoint");
     for (std::size_t i = 0; i < y_.size(); ++i)
       if (!std::isfinite(y_[i]))
-        detail::fail_input(name, "finite values",
-                           detail::num(y_[i]) + " at index " + std::to_string(i),
-                           "replace NaN/inf entries");
+        dpems::detail::fail_input(name, "finite values",
+                                  dpems::detail::num(y_[i]) + " at index " + std::to_string(i),
+                                  "replace NaN/inf entries");
   }
 
   /// Linear interpolation; outside the breakpoints the first/last segment is extended.
@@ -65,10 +65,10 @@ class Table1D {
 
  private:
   static Axis make_axis(std::vector<double> x, const std::string& name) {
-    using table_detail::named_axis;
+    using detail::named_axis;
     if (x.size() < 2)
-      detail::fail_input(name, "at least 2 breakpoints", std::to_string(x.size()),
-                         "a table needs two points to interpolate");
+      dpems::detail::fail_input(name, "at least 2 breakpoints", std::to_string(x.size()),
+                                "a table needs two points to interpolate");
     return named_axis(std::move(x), name + " breakpoints");
   }
   Axis axis_;
@@ -87,17 +87,17 @@ class Table2D {
         y_(make_axis(std::move(y), name, "second")),
         z_(std::move(z)) {
     if (x_.size() < 2 || y_.size() < 2)
-      detail::fail_input(name, "at least 2 breakpoints on each axis",
-                         std::to_string(x_.size()) + " x " + std::to_string(y_.size()),
-                         "a map needs two points per axis to interpolate");
+      dpems::detail::fail_input(name, "at least 2 breakpoints on each axis",
+                                std::to_string(x_.size()) + " x " + std::to_string(y_.size()),
+                                "a map needs two points per axis to interpolate");
     if (z_.size() != x_.size() * y_.size())
-      detail::fail_input(name, std::to_string(x_.size() * y_.size()) + " values",
-                         std::to_string(z_.size()), "give one value per (x, y) pair");
+      dpems::detail::fail_input(name, std::to_string(x_.size() * y_.size()) + " values",
+                                std::to_string(z_.size()), "give one value per (x, y) pair");
     for (std::size_t i = 0; i < z_.size(); ++i)
       if (!std::isfinite(z_[i]))
-        detail::fail_input(name, "finite values",
-                           detail::num(z_[i]) + " at index " + std::to_string(i),
-                           "replace NaN/inf entries");
+        dpems::detail::fail_input(name, "finite values",
+                                  dpems::detail::num(z_[i]) + " at index " + std::to_string(i),
+                                  "replace NaN/inf entries");
   }
   /// True when (x, y) lies inside the map's breakpoint ranges.
   bool contains(double x, double y) const noexcept { return x_.contains(x) && y_.contains(y); }
@@ -124,7 +124,7 @@ class Table2D {
 
  private:
   static Axis make_axis(std::vector<double> v, const std::string& name, const char* which) {
-    return table_detail::named_axis(std::move(v), name + " " + which + "-axis breakpoints");
+    return detail::named_axis(std::move(v), name + " " + which + "-axis breakpoints");
   }
   Axis x_, y_;
   std::vector<double> z_;

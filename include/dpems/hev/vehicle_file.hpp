@@ -75,7 +75,7 @@ struct VehicleFile {
   bool is_series() const noexcept { return architecture == "series"; }  ///< a series hybrid
 };
 
-namespace vehicle_detail {
+namespace detail {
 using json = nlohmann::json;
 
 inline std::string type_name(const json& j) {
@@ -98,9 +98,9 @@ inline std::string type_name(const json& j) {
       return "an unsupported value";
   }
 }
-inline std::string shown(const json& j) {
-  if (j.is_number()) return detail::num(j.get<double>());
-  if (j.is_string()) return "\"" + csv_detail::shown(j.get<std::string>()) + "\"";
+inline std::string shown_json(const json& j) {
+  if (j.is_number()) return dpems::detail::num(j.get<double>());
+  if (j.is_string()) return "\"" + detail::shown(j.get<std::string>()) + "\"";
   return type_name(j);
 }
 
@@ -121,7 +121,7 @@ class Node {
 
   [[noreturn]] void fail(const std::string& expected, const std::string& got,
                          const std::string& hint) const {
-    detail::fail_input(c_->file + ": " + (ptr_.empty() ? "/" : ptr_), expected, got, hint);
+    dpems::detail::fail_input(c_->file + ": " + (ptr_.empty() ? "/" : ptr_), expected, got, hint);
   }
   /// Checks that this is an object whose keys are all in `allowed`.
   const Node& object(std::initializer_list<std::string_view> allowed) const {
@@ -134,7 +134,7 @@ class Node {
         for (auto a : allowed) keys += (keys.empty() ? "" : ", ") + std::string(a);
         Node(it.value(), ptr_ + "/" + it.key(), *c_)
             .fail("a known key (" + keys + ")",
-                  "the unknown key \"" + csv_detail::shown(it.key()) + "\"",
+                  "the unknown key \"" + detail::shown(it.key()) + "\"",
                   "check the spelling; unknown keys are errors so that typos are not ignored");
       }
     }
@@ -156,12 +156,12 @@ class Node {
   /// A finite number within [lo, hi] (or (lo, hi] when `open_lo`); `unit` is shown.
   double number(double lo, double hi, const std::string& unit, bool open_lo = false,
                 const std::string& hint = "") const {
-    const std::string range = (open_lo ? "(" : "[") + detail::num(lo) + ", " + detail::num(hi) +
-                              "]" + (unit.empty() ? "" : " " + unit);
-    if (!j_->is_number()) fail("a number in " + range, shown(*j_), hint);
+    const std::string range = (open_lo ? "(" : "[") + dpems::detail::num(lo) + ", " +
+                              dpems::detail::num(hi) + "]" + (unit.empty() ? "" : " " + unit);
+    if (!j_->is_number()) fail("a number in " + range, shown_json(*j_), hint);
     const double v = j_->get<double>();
     if (!std::isfinite(v) || (open_lo ? !(v > lo) : !(v >= lo)) || !(v <= hi))
-      fail("a number in " + range, detail::num(v),
+      fail("a number in " + range, dpems::detail::num(v),
            hint.empty() ? "check the unit in the key's name" : hint);
     return v;
   }
@@ -169,20 +169,20 @@ class Node {
   std::size_t count(std::size_t lo, std::size_t hi) const {
     const std::string range =
         "a whole number from " + std::to_string(lo) + " to " + std::to_string(hi);
-    if (!j_->is_number()) fail(range, shown(*j_), "");
+    if (!j_->is_number()) fail(range, shown_json(*j_), "");
     const double v = j_->get<double>();
     if (!(v >= static_cast<double>(lo) && v <= static_cast<double>(hi)) || v != std::floor(v))
-      fail(range, detail::num(v), "");
+      fail(range, dpems::detail::num(v), "");
     return static_cast<std::size_t>(v);
   }
   std::string string() const {
-    if (!j_->is_string()) fail("a string", shown(*j_), "");
+    if (!j_->is_string()) fail("a string", shown_json(*j_), "");
     return j_->get<std::string>();
   }
   /// An array of finite numbers (at least `min_size`), each in [lo, hi].
   std::vector<double> numbers(std::size_t min_size, double lo, double hi,
                               const std::string& unit) const {
-    if (!j_->is_array()) fail("an array of numbers", shown(*j_), "");
+    if (!j_->is_array()) fail("an array of numbers", shown_json(*j_), "");
     if (j_->size() < min_size)
       fail("an array of at least " + std::to_string(min_size) + " numbers",
            std::to_string(j_->size()) + " entries", "");
@@ -194,7 +194,8 @@ class Node {
   std::pair<double, double> range(double lo, double hi, const std::string& unit) const {
     const auto v = numbers(2, lo, hi, unit);
     if (v.size() != 2) fail("[lo, hi]", std::to_string(v.size()) + " numbers", "");
-    if (v[0] > v[1]) fail("lo <= hi", detail::num(v[0]) + " > " + detail::num(v[1]), "");
+    if (v[0] > v[1])
+      fail("lo <= hi", dpems::detail::num(v[0]) + " > " + dpems::detail::num(v[1]), "");
     return {v[0], v[1]};
   }
   /// A file path relative to the vehicle file's folder (absolute paths as they are).
@@ -245,8 +246,7 @@ inline CsvTable columns_table(const Node& n, const std::vector<std::string>& col
       std::string list;
       for (auto k : keys) list += (list.empty() ? "" : ", ") + std::string(k);
       Node(it.value(), n.pointer() + "/" + it.key(), c)
-          .fail("a known key (" + list + ")",
-                "the unknown key \"" + csv_detail::shown(it.key()) + "\"",
+          .fail("a known key (" + list + ")", "the unknown key \"" + detail::shown(it.key()) + "\"",
                 "check the spelling; unknown keys are errors");
     }
   }
@@ -272,7 +272,7 @@ inline CsvTable columns_table(const Node& n, const std::vector<std::string>& col
             for (const auto& k : columns) known = known || it.key() == k;
             if (!known)
               Node(it.value(), vs.pointer() + "/" + it.key(), c)
-                  .fail("one of the map's columns", "\"" + csv_detail::shown(it.key()) + "\"", "");
+                  .fail("one of the map's columns", "\"" + detail::shown(it.key()) + "\"", "");
           }
           if (vs.has(col)) var = vs.at(col).string();
         }
@@ -462,7 +462,8 @@ inline BatteryElectric read_battery(const Node& n) {
   BatteryElectric b = BatteryElectric::from_table(t);
   for (double v : b.open_circuit_V.values())
     if (!(v > 0))
-      n.at("tables").fail("open-circuit voltages > 0 V", detail::num(v), "voltages are in V");
+      n.at("tables").fail("open-circuit voltages > 0 V", dpems::detail::num(v),
+                          "voltages are in V");
   b.capacity_As =
       n.at("capacity_Ah").number(0, 1e4, "Ah", true, "the capacity is in Ah") * p * 3600.0;
   b.charge_efficiency =
@@ -504,7 +505,8 @@ inline BatteryThermal read_thermal(const Node& n) {
   if (q.size() != 2)
     n.at("air_flow_m3_s").fail("2 flows (one per channel)", std::to_string(q.size()), "");
   for (std::size_t i = 0; i < 2; ++i)
-    if (!(q[i] > 0)) n.at("air_flow_m3_s")[i].fail("a flow > 0 m^3/s", detail::num(q[i]), "");
+    if (!(q[i] > 0))
+      n.at("air_flow_m3_s")[i].fail("a flow > 0 m^3/s", dpems::detail::num(q[i]), "");
   t.air_flow_m3_s = {q[0], q[1]};
   t.air_density_kg_m3 = n.at("air_density_kg_m3").number(0, 10, "kg/m^3", true);
   t.air_specific_heat_J_per_kgK =
@@ -521,7 +523,8 @@ inline void read_axis(const Node& n, double lo, double hi, const std::string& un
   n.object({"min", "max", "points"});
   a = n.at("min").number(lo, hi, unit);
   b = n.at("max").number(lo, hi, unit);
-  if (!(b > a)) n.at("max").fail("max > min (" + detail::num(a) + ")", detail::num(b), "");
+  if (!(b > a))
+    n.at("max").fail("max > min (" + dpems::detail::num(a) + ")", dpems::detail::num(b), "");
   points = n.at("points").count(2, 1'000'000);
 }
 
@@ -566,13 +569,13 @@ inline GenSet read_genset(const Node& n) {
   const double pmin = o.has("min_power_W") ? o.at("min_power_W").number(0, 1e7, "W", true) : 1000.0;
   return GenSet::operating_line(e, gen, points, steps, pmin, o.context().file + ": " + o.pointer());
 }
-}  // namespace vehicle_detail
+}  // namespace detail
 
 /// Parses a vehicle description from JSON text; `path` names it in messages and is the base of
 /// relative map paths. `mat` reads maps from MATLAB files (may be empty).
 inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& path,
                                       const ArrayReader& mat = {}) {
-  using namespace vehicle_detail;
+  using namespace detail;
   Context c;
   c.file = path;
   const auto slash = path.find_last_of('/');
@@ -584,8 +587,9 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
   } catch (const json::parse_error& e) {
     std::string m = e.what();
     const auto p = m.find("parse error");
-    detail::fail_input(path, "a JSON document", m.substr(p == std::string::npos ? 0 : p),
-                       "check the syntax near the byte offset shown (a missing comma or quote)");
+    dpems::detail::fail_input(
+        path, "a JSON document", m.substr(p == std::string::npos ? 0 : p),
+        "check the syntax near the byte offset shown (a missing comma or quote)");
   }
   const Node root(j, "", c);
   VehicleFile v;
@@ -601,13 +605,13 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
                  "grids", "initial", "targets", "fuel_density_kg_per_l"});
   } else {
     root.at("architecture")
-        .fail("\"parallel\" or \"series\"", shown(root.at("architecture").value()), "");
+        .fail("\"parallel\" or \"series\"", shown_json(root.at("architecture").value()), "");
   }
   if (root.at("format").string() != "dpems-vehicle")
-    root.at("format").fail("\"dpems-vehicle\"", shown(root.at("format").value()),
+    root.at("format").fail("\"dpems-vehicle\"", shown_json(root.at("format").value()),
                            "is this a dpems vehicle file?");
   if (root.at("version").count(1, 1000) != 1)
-    root.at("version").fail("version 1", shown(root.at("version").value()),
+    root.at("version").fail("version 1", shown_json(root.at("version").value()),
                             "this dpems reads version 1 of the schema");
   v.architecture = arch;
   if (root.has("name")) v.name = root.at("name").string();
