@@ -169,11 +169,9 @@ concept PlainOptOut = requires {
 /// The richest form a model offers (plain for an opted-out model).
 template <class M>
 constexpr ModelForm form_of() noexcept {
-  if constexpr (PlainOptOut<M>)
-    return ModelForm::plain;
-  else if constexpr (PointSplitModel<M>)
+  if constexpr (!PlainOptOut<M> && PointSplitModel<M>)
     return ModelForm::point_split;
-  else if constexpr (SplitModel<M>)
+  else if constexpr (!PlainOptOut<M> && SplitModel<M>)
     return ModelForm::split;
   else
     return ModelForm::plain;

@@ -247,7 +247,8 @@ class ForwardPass {
       }
       if (score >= 1.0) break;
     }
-    return ok ? std::max(best, std::nextafter(none, 0.0)) : none;
+    if (!ok) return none;
+    return std::max(best, std::numeric_limits<double>::lowest());
   }
 
   void simulate_from(const State<N>& x0, SolutionOf<M>& s) {

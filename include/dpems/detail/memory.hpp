@@ -78,9 +78,9 @@ MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
                              Bytes::mul(kept_stages(opt, K), table, "kept cost-to-go tables"));
   // per stage: reachable share, lo, hi (in the backward result and the solution's copy), the
   // boundary lines and their diagnostics; the trajectory: states, controls, stage costs, signals
-  std::size_t per_stage = 3 * 2 * sizeof(double);
+  std::size_t per_stage = sizeof(double) * 6;
   if (opt.final_state == FinalStateMethod::boundary_line)
-    per_stage += sizeof(BoundaryLine) + 2 * 2 * sizeof(double);
+    per_stage += sizeof(BoundaryLine) + sizeof(double) * 4;
   std::size_t signals = 0;
   if constexpr (HasSignals<M>) signals = M::signal_names.size();
   per_stage += (N + Mc + 1 + signals) * sizeof(double);

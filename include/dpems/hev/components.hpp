@@ -305,11 +305,16 @@ struct BatteryElectricByTemp {
         dpems::detail::fail_input(where, "a positive open-circuit voltage voc_V",
                                   dpems::detail::num(voc[i]),
                                   "cell voltages are in V and must be > 0");
-      if (!(rd[i] > 0) || !(rc[i] > 0))
-        dpems::detail::fail_input(where,
-                                  "positive resistances " + r_dis_column + " and " + r_chg_column,
-                                  dpems::detail::num(rd[i]) + " and " + dpems::detail::num(rc[i]),
-                                  "resistances are in ohm and must be > 0");
+      if (!(rd[i] > 0) || !(rc[i] > 0)) {
+        std::string expected = "positive resistances ";
+        expected += r_dis_column;
+        expected += " and ";
+        expected += r_chg_column;
+        std::string got = dpems::detail::num(rd[i]);
+        got += " and ";
+        got += dpems::detail::num(rc[i]);
+        dpems::detail::fail_input(where, expected, got, "resistances are in ohm and must be > 0");
+      }
     }
     const double n = cells;
     std::vector<double> v(voc), a(rd), c(rc);
