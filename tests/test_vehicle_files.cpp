@@ -96,7 +96,10 @@ TEST_CASE("vehicle file errors name the file and the JSON path") {
              Catch::Contains("/battery/charge_efficiency: expected a number in (0, 1]") &&
                  Catch::Contains("not a percentage"));
   CHECK_THAT(message_of("../parallel_hev/engine.csv", "../parallel_hev/no_such_engine.csv"),
-             Catch::Contains("no_such_engine.csv: expected a readable file"));
+             Catch::Contains(
+                 "/engine/map: expected an existing file (relative to the vehicle file's folder") &&
+                 Catch::Contains("no_such_engine.csv") &&
+                 Catch::Contains("copy the maps beside it, or give absolute paths"));
   CHECK_THAT(
       message_of("\"lower_heating_value_J_per_kg\": 42.5e6",
                  "\"lower_heating_value_J_per_kg\": 42.5"),

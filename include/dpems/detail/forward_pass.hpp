@@ -152,8 +152,17 @@ class ForwardPass {
     }
     const bool reachable = m_.start_reachable(b_, x0);
     simulate_from(x0, s);
-    if (!reachable) return unreachable(x0, s);
-    return s;
+    if (reachable) return s;
+    // The grid said "unreachable" (the interpolated level or cost at x0), but a simulated
+    // trajectory that meets every constraint is a proof of the opposite (the level set diffuses
+    // under interpolation): it is reported, not discarded.
+    if (s.status == Status::optimal) {
+      s.message =
+          "optimal (the target looked unreachable from x0 on the grid, but the simulated "
+          "trajectory reaches it; a finer grid makes the two agree)";
+      return s;
+    }
+    return unreachable(x0, s);
   }
 
  private:
@@ -184,7 +193,7 @@ class ForwardPass {
       m_.offer(b_, k + 1, r.next, r.cost, static_cast<double>(c), mn);
     }
     if (!mn.any()) return false;
-    u = p_.controls.control(mn.best(Method::level));
+    u = p_.controls.control(mn.best());
     return try_arc(k, x, u, res);
   }
 

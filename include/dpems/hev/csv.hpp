@@ -211,7 +211,9 @@ inline std::string read_text_file(const std::string& path, std::size_t max_bytes
     dpems::detail::fail_input(
         path, "a readable file",
         std::string("one that cannot be opened (") + std::strerror(errno) + ")",
-        "check the path (relative paths are taken from the working directory)");
+        path.empty() || path[0] == '/'
+            ? "check the path"
+            : "check the path (it is relative to the working directory)");
   struct Closer {
     int fd;
     ~Closer() { ::close(fd); }

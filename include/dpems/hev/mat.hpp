@@ -48,7 +48,9 @@ inline void open(File& f, const std::string& path) {
     dpems::detail::fail_input(
         path, "a readable MATLAB file",
         std::string("one that cannot be opened (") + std::strerror(errno) + ")",
-        "check the path (relative paths are taken from the working directory)");
+        path.empty() || path[0] == '/'
+            ? "check the path"
+            : "check the path (it is relative to the working directory)");
   if (!S_ISREG(st.st_mode))
     dpems::detail::fail_input(path, "a regular file", "not a regular file",
                               "pass the path of a .mat file; pipes and devices are not read");

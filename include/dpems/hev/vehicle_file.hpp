@@ -23,6 +23,8 @@
 #include <utility>
 #include <vector>
 
+#include <unistd.h>
+
 #include "dpems/error.hpp"
 #include "dpems/hev/components.hpp"
 #include "dpems/hev/csv.hpp"
@@ -202,8 +204,22 @@ class Node {
   std::string path() const {
     const std::string p = string();
     if (p.empty()) fail("a file path", "an empty string", "");
-    if (p[0] == '/' || c_->dir.empty()) return p;
-    return c_->dir + "/" + p;
+    return (p[0] == '/' || c_->dir.empty()) ? p : c_->dir + "/" + p;
+  }
+  /// `path()` of a file that must exist, or an error that says where it was looked for.
+  std::string existing_path() const {
+    const std::string full = path();
+    if (::access(full.c_str(), F_OK) != 0) {
+      const std::string p = string();
+      const std::string where = p[0] == '/'
+                                    ? std::string("(an absolute path)")
+                                    : "(relative to the vehicle file's folder " +
+                                          (c_->dir.empty() ? std::string(".") : c_->dir) + ")";
+      fail("an existing file " + where, shown_json(*j_) + " (" + full + ")",
+           "a vehicle file copied to another folder keeps its relative map paths: copy the maps "
+           "beside it, or give absolute paths (e.g. to the repository's data/ folder)");
+    }
+    return full;
   }
 
  private:
@@ -229,7 +245,7 @@ inline CsvTable columns_table(const Node& n, const std::vector<std::string>& col
   const Context& c = n.context();
   const std::string where = c.file + ": " + n.pointer();
   if (n.value().is_string()) {
-    CsvTable t = read_csv(n.path());
+    CsvTable t = read_csv(n.existing_path());
     for (const auto& col : columns) (void)t.column(col);
     return t;
   }
@@ -330,7 +346,7 @@ inline CsvTable columns_table(const Node& n, const std::vector<std::string>& col
 /// {"speed_rad_s": [...], "torque_Nm": [...], "efficiency": [[row per speed], ...]}.
 inline CsvTable efficiency_map_table(const Node& n) {
   const Context& c = n.context();
-  if (n.value().is_string()) return read_csv(n.path());
+  if (n.value().is_string()) return read_csv(n.existing_path());
   n.object({"file", "variables", "speed_rad_s", "torque_Nm", "efficiency"});
   std::vector<double> w, T, eta;
   std::size_t rows = 0, cols = 0;
@@ -620,11 +636,16 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     ParallelHev& h = v.parallel;
     h.vehicle = read_vehicle(root.at("vehicle"));
     const Node t = root.at("transmission");
-    t.object({"ratios", "efficiency"});
+    t.object({"ratios", "efficiency", "final_drive_ratio"});
     h.transmission.ratios = t.at("ratios").numbers(1, 0, 1000, "");
     for (std::size_t i = 0; i < h.transmission.ratios.size(); ++i)
       if (!(h.transmission.ratios[i] > 0))
         t.at("ratios")[i].fail("a ratio > 0", "0", "gear 0 (clutch open) is implicit");
+    // optional: gearbox ratios and a final drive given apart (total = ratio x final drive)
+    if (t.has("final_drive_ratio")) {
+      const double f = t.at("final_drive_ratio").number(0, 100, "", true, "");
+      for (double& r : h.transmission.ratios) r *= f;
+    }
     h.transmission.efficiency =
         t.at("efficiency").number(0, 1, "", true, "a ratio, not a percentage");
     h.engine = read_engine(root.at("engine"), true);

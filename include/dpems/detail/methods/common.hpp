@@ -90,9 +90,9 @@ struct Minima {
     return ch;
   }
   bool any() const noexcept { return aJ >= 0 || aJt >= 0 || aL >= 0; }
-  /// The control index of the choice (level set or not).
-  std::uint32_t best(bool level) const noexcept {
-    const double a = aJ >= 0 ? aJ : (level && aJt >= 0 ? aJt : aL);
+  /// The control index of the value-based forward choice: the first tier that has one.
+  std::uint32_t best() const noexcept {
+    const double a = aJ >= 0 ? aJ : (aJt >= 0 ? aJt : aL);
     return static_cast<std::uint32_t>(a);
   }
 };

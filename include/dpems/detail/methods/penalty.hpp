@@ -42,10 +42,16 @@ struct PenaltyMethod {
   double score(const BackwardResult<N, Mc>& b, std::size_t k1, const State<N>& next) const {
     return reach_score(b, k1, next);
   }
+  /// Value-based forward: the cheapest arc whose next state depends on reachable grid points
+  /// only (bJ), else the cheapest arc (bJt). With a penalty scaled to the problem, a next state
+  /// with a small weight on an unreachable corner can look cheapest and end the trajectory just
+  /// outside the target; the backward pass's choice is the same as before.
   template <std::size_t Mc>
   void offer(const BackwardResult<N, Mc>& b, std::size_t k1, const State<N>& next, double cost,
              double c, Minima& m) const {
-    m.offer(cost + interpolate(b.states, b.cost[k1].data(), next), c);
+    const double j = cost + interpolate(b.states, b.cost[k1].data(), next);
+    if (reach_score(b, k1, next) >= 1.0) m.offer(j, c);
+    if (j < m.bJt) m.bJt = j, m.aJt = c;
   }
 };
 
