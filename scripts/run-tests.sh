@@ -43,12 +43,13 @@ cmake --build "$root/build/ci-gcc" --target dpems_docs
 configure_build_test clang -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
   -DDPEMS_PACKAGE_TESTS=OFF
 configure_build_test asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
-  -DDPEMS_SANITIZE=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF
+  -DDPEMS_SANITIZE=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF
 
 echo "=== tsan: configure, build and run the threaded tests"
 tsan="$root/build/ci-tsan"
 cmake -S "$root" -B "$tsan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
-  -DDPEMS_TSAN=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF >/dev/null
+  -DDPEMS_TSAN=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF \
+  >/dev/null
 cmake --build "$tsan" -j "$jobs" --target test_invariants test_errors test_pipeline
 TSAN_OPTIONS="halt_on_error=1" ctest --test-dir "$tsan" --output-on-failure -R "threads|NaN"
 

@@ -31,19 +31,23 @@ endforeach()
 # MATLAB files: only the tests that read or write them link libmatio
 target_link_libraries(test_vehicle_files PRIVATE dpems_matio)
 
-# Every public header compiles on its own (and twice in one TU: include guards).
-file(GLOB_RECURSE DPEMS_PUBLIC_HEADERS RELATIVE ${PROJECT_SOURCE_DIR}/include
-     ${PROJECT_SOURCE_DIR}/include/dpems/*.hpp)
-set(header_sources "")
-foreach(h IN LISTS DPEMS_PUBLIC_HEADERS)
-  string(MAKE_C_IDENTIFIER "${h}" id)
-  set(src ${CMAKE_CURRENT_BINARY_DIR}/headers/${id}.cpp)
-  file(WRITE ${src}.in "#include <${h}>\n#include <${h}>\n")
-  configure_file(${src}.in ${src} COPYONLY)
-  list(APPEND header_sources ${src})
-endforeach()
-add_library(test_headers OBJECT ${header_sources})
-target_link_libraries(test_headers PRIVATE dpems_dev dpems_matio)
+# Every public header compiles on its own (and twice in one TU: include guards). A compile-only
+# check: the sanitizer stages of CI turn it off (it would add one instrumented TU per header).
+option(DPEMS_HEADER_TESTS "Compile every public header on its own" ON)
+if(DPEMS_HEADER_TESTS)
+  file(GLOB_RECURSE DPEMS_PUBLIC_HEADERS RELATIVE ${PROJECT_SOURCE_DIR}/include
+       ${PROJECT_SOURCE_DIR}/include/dpems/*.hpp)
+  set(header_sources "")
+  foreach(h IN LISTS DPEMS_PUBLIC_HEADERS)
+    string(MAKE_C_IDENTIFIER "${h}" id)
+    set(src ${CMAKE_CURRENT_BINARY_DIR}/headers/${id}.cpp)
+    file(WRITE ${src}.in "#include <${h}>\n#include <${h}>\n")
+    configure_file(${src}.in ${src} COPYONLY)
+    list(APPEND header_sources ${src})
+  endforeach()
+  add_library(test_headers OBJECT ${header_sources})
+  target_link_libraries(test_headers PRIVATE dpems_dev dpems_matio)
+endif()
 
 # Models that break the concept must not compile, with a message naming the requirement.
 function(dpems_compile_fail name regex)
