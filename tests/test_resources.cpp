@@ -29,6 +29,18 @@ using testmodels::None;
 
 namespace {
 
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool sanitized = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+constexpr bool sanitized = true;
+#else
+constexpr bool sanitized = false;
+#endif
+#else
+constexpr bool sanitized = false;
+#endif
+
 /// Runs `child` in a forked process and returns what it wrote to its pipe ("" when it died or
 /// overran `seconds`).
 std::string in_child(const std::function<std::string()>& child, int seconds) {
@@ -170,6 +182,10 @@ std::size_t measured_peak(const std::function<std::size_t()>& solve_and_estimate
 
 TEST_CASE("the memory estimate is within 20 % of the measured peak, short and long horizons",
           "[resources][memory]") {
+  if (sanitized) {
+    WARN("skipped: a sanitizer's shadow memory and redzones inflate the resident memory");
+    return;
+  }
   SECTION("a two-state grid, 40 stages, every table kept (value-based forward)") {
     const auto p = [] {
       auto q = tanks_problem();
