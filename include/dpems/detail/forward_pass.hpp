@@ -175,7 +175,8 @@ class ForwardPass {
   bool try_arc(std::size_t k, const State<N>& x, const Control<Mc>& u, StepResult<N>& r) const {
     const Stage st = p_.stage(k);
     r = evaluate_arc(p_.model, form_, x, u, p_.exogenous[k], st);
-    const ArcVerdict v = admission_into(p_, k, opt_.out_of_grid)(r);
+    if (admit_stage_ != k) admit_ = admission_into(p_, k, opt_.out_of_grid), admit_stage_ = k;
+    const ArcVerdict v = admit_(r);
     if (v == ArcVerdict::bad)
       fail_non_finite(std::string("model step at stage ") + std::to_string(k) + ", state " +
                           state_str(x) + ", control " + vec_str(u.data(), Mc),
@@ -321,6 +322,9 @@ class ForwardPass {
   Method m_;
   const ModelForm form_;
   const bool value_;
+  // the admission rule of the current stage, made once per stage rather than once per arc
+  mutable std::size_t admit_stage_ = std::numeric_limits<std::size_t>::max();
+  mutable Admission<N> admit_{};
 };
 
 }  // namespace dpems::detail
