@@ -5,6 +5,7 @@
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <string>
 
 #include "baseline.hpp"
 #include "bench_common.hpp"
@@ -50,6 +51,7 @@ void time_backward(benchmark::State& state, const dpems::Problem<M>& p, const dp
     d = b.diagnostics;
     benchmark::DoNotOptimize(b.cost0.data());
   }
+  state.SetLabel(std::string(dpems::to_string(d.kernel)) + " " + dpems::to_string(d.model_form));
   report(state, d, p.states.size() * p.controls.size() * p.stages());
 }
 
@@ -106,6 +108,47 @@ void BM_StudyC(benchmark::State& state) {
   time_backward(state, study_c(state), o);
 }
 
+// The kernels on one problem, all threads: range(3) = 0 AVX-512, 1 AVX2, 2 portable (a kernel
+// the CPU or build lacks is skipped). With the portable build (no -march) this is what CPUs
+// with and without AVX-512 run.
+dpems::Kernel kernel_arg(std::int64_t k) {
+  return k == 0 ? dpems::Kernel::avx512 : (k == 1 ? dpems::Kernel::avx2 : dpems::Kernel::portable);
+}
+
+template <class M>
+void time_kernel(benchmark::State& state, const dpems::Problem<M>& p, dpems::Options o,
+                 std::int64_t k) {
+  o.kernel = kernel_arg(k);
+  try {  // the kernel choice as backward makes it: one that cannot run here is skipped
+    (void)dpems::detail::choose_kernel(p.states, o, dpems::detail::form_for<M>(o));
+  } catch (const dpems::InvalidInput& e) {
+    state.SkipWithError(e.what());
+    return;
+  }
+  time_backward(state, p, o);
+}
+
+void BM_KernelA(benchmark::State& state) {
+  dpems::Options o;
+  o.final_state = dpems::FinalStateMethod::level_set;
+  time_kernel(state, study_a(state), o, state.range(2));
+}
+
+// The final-state methods on study A, all threads, the automatic kernel: range(2) = 0 level
+// set, 1 boundary line, 2 penalty.
+void BM_MethodA(benchmark::State& state) {
+  dpems::Options o;
+  const std::int64_t m = state.range(2);
+  o.final_state =
+      m == 0 ? dpems::FinalStateMethod::level_set
+             : (m == 1 ? dpems::FinalStateMethod::boundary_line : dpems::FinalStateMethod::penalty);
+  time_backward(state, study_a(state), o);
+}
+
+void BM_KernelC(benchmark::State& state) {
+  time_kernel(state, study_c(state), dpems::Options{}, state.range(3));
+}
+
 // Generic engine vs hand-written loops, same problem.
 void BM_GenericA(benchmark::State& state) {
   time_backward(state, study_a(state), baseline_options(state.range(2)));
@@ -157,6 +200,22 @@ BENCHMARK(BM_StudyC)
     ->Args({201, 101, 81, 0})
     ->Args({801, 301, 21, 0})
     ->Args({801, 301, 81, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+// Kernels: AVX-512, AVX2, portable on one problem (range "kernel": 0, 1, 2).
+BENCHMARK(BM_KernelC)
+    ->ArgNames({"soc", "temp", "u", "kernel"})
+    ->ArgsProduct({{201}, {101}, {81}, {0, 1, 2}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_KernelA)
+    ->ArgNames({"soc", "u", "kernel"})
+    ->ArgsProduct({{4001}, {81}, {0, 1, 2}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_MethodA)
+    ->ArgNames({"soc", "u", "method"})
+    ->ArgsProduct({{1001, 4001}, {81}, {0, 1, 2}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 // Thread scaling on the largest case.

@@ -1,8 +1,9 @@
-// The AVX-512 pass 2 against the portable pass 2 on the same inputs (consecutive, window and
-// gather paths, masked points, non-finite model results, clamping, partial vectors), and its use
-// by the engine. The kernel is built on x86-64 and runs where the CPU has AVX-512 F and DQ; CI
-// sets DPEMS_EXPECT_AVX512=1 on such machines so that a kernel that was not built or not used
-// fails here instead of passing vacuously.
+// The AVX-512 and AVX2 passes 2 against the portable pass 2 on the same inputs (consecutive,
+// window and gather paths, masked points, non-finite model results, clamping, partial vectors,
+// one to four states), and their use by the engine. The kernels are built on x86-64 and run
+// where the CPU has AVX-512 F and DQ (AVX2 and FMA); CI sets DPEMS_EXPECT_AVX512=1 on such
+// machines (they have both) so that a kernel that was not built or not used fails here instead
+// of passing vacuously.
 
 #include <catch2/catch.hpp>
 
@@ -18,7 +19,7 @@ namespace {
   return e && std::string(e) == "1";
 }
 
-#if defined(DPEMS_HAVE_AVX512_PASS2)
+#if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
 constexpr std::size_t L = dpems::detail::segment_length;
 
 struct Minima {
@@ -50,10 +51,32 @@ void require_same(const Minima& a, const Minima& b, std::size_t len) {
   }
 }
 
+enum class Isa { avx512, avx2 };
+
+/// The vector pass 2 of instruction set I over a batch (clamping as `clamp` says).
+template <Isa I, std::size_t N, bool Level>
+void vector_pass2(bool clamp, const dpems::detail::SimdAxes<N>& ax, const double* batch,
+                  const double* controls, std::size_t nb, std::size_t len, const double* jn,
+                  const double* ln, Minima& m, double* okv, double* nfv,
+                  dpems::detail::SimdPathCounts& counts) {
+  const dpems::detail::SimdMinima mins{m.bJ, m.aJ, m.bJt, m.aJt, m.bL, m.aL, m.jL};
+  const auto run = [&]<bool Clamp>() {
+    if constexpr (I == Isa::avx512) {
+      if constexpr (N <= 2)
+        dpems::detail::pass2_avx512<N, Level, Clamp, L>(ax, batch, controls, nb, len, jn, ln, 1e-3,
+                                                        mins, okv, nfv, counts);
+    } else {
+      dpems::detail::pass2_avx2<N, Level, Clamp, L>(ax, batch, controls, nb, len, jn, ln, 1e-3,
+                                                    mins, okv, nfv, counts);
+    }
+  };
+  clamp ? run.template operator()<true>() : run.template operator()<false>();
+}
+
 /// Runs the kernels over six random controls of one segment and compares every output.
-template <std::size_t N, bool Level>
-dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std::size_t len,
-                                        double spread, std::mt19937& rng) {
+template <Isa I, std::size_t N, bool Level>
+dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::size_t len,
+                                      double spread, std::mt19937& rng) {
   const std::size_t P = g.size();
   std::uniform_real_distribution<double> U(0.0, 1.0);
   std::vector<double> jn(P), ln(P);
@@ -63,7 +86,7 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
   }
   const dpems::detail::FastGrid<N> fg(g);
   dpems::State<N> nlo, nhi;
-  dpems::detail::Avx512Axes<N> ax{};
+  dpems::detail::SimdAxes<N> ax{};
   for (std::size_t d = 0; d < N; ++d) {
     const Axis& a = g.axis(d);
     // next-stage bounds cut off a little of each axis
@@ -77,14 +100,14 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
     ax.next_lo[d] = nlo[d];
     ax.next_hi[d] = nhi[d];
   }
-  ax.stride1 = N == 2 ? static_cast<std::int64_t>(g.stride(N - 1)) : 0;
+  for (std::size_t d = 0; d < N; ++d) ax.stride[d] = static_cast<std::int64_t>(g.stride(d));
   ax.table_size = static_cast<std::int64_t>(P);
 
   // a: portable pass, one control at a time; b: AVX-512, one control per call; m: AVX-512,
   // all controls in one batch (minima in registers across controls)
   constexpr std::size_t nc = 6, slot_size = (N + 2) * L;
   Minima a, b, m;
-  dpems::detail::Avx512PathCounts paths, batch_counts;
+  dpems::detail::SimdPathCounts paths, batch_counts;
   std::vector<double> batch(nc * slot_size);  // (the kernel needs no alignment of it)
   double* const batch0 = batch.data();
   double controls[nc];
@@ -119,14 +142,9 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
     dpems::detail::pass2<N, Level, true>(fg, nlo, nhi, clamp, nx, cost, feas, len, jn.data(),
                                          ln.data(), 1e-3, cd, a.bJ, a.aJ, a.bJt, a.aJt, a.bL, a.aL,
                                          a.jL, a.okv, a.nfv);
-    dpems::detail::Avx512PathCounts counts;
-    const auto avx = [&]<bool Clamp>() {
-      dpems::detail::pass2_avx512<N, Level, Clamp, L>(
-          ax, nx, &controls[c], 1, len, jn.data(), ln.data(), 1e-3,
-          dpems::detail::Avx512Minima{b.bJ, b.aJ, b.bJt, b.aJt, b.bL, b.aL, b.jL}, b.okv, b.nfv,
-          counts);
-    };
-    clamp ? avx.template operator()<true>() : avx.template operator()<false>();
+    dpems::detail::SimdPathCounts counts;
+    vector_pass2<I, N, Level>(clamp, ax, nx, &controls[c], 1, len, jn.data(), ln.data(), b, b.okv,
+                              b.nfv, counts);
     paths.window += counts.window;
     paths.gather += counts.gather;
     paths.consecutive += counts.consecutive;
@@ -146,13 +164,8 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
     }
     require_same<Level>(a, b, len);
   }
-  const auto avx_batch = [&]<bool Clamp>() {
-    dpems::detail::pass2_avx512<N, Level, Clamp, L>(
-        ax, batch0, controls, nc, len, jn.data(), ln.data(), 1e-3,
-        dpems::detail::Avx512Minima{m.bJ, m.aJ, m.bJt, m.aJt, m.bL, m.aL, m.jL}, nullptr, nullptr,
-        batch_counts);
-  };
-  clamp ? avx_batch.template operator()<true>() : avx_batch.template operator()<false>();
+  vector_pass2<I, N, Level>(clamp, ax, batch0, controls, nc, len, jn.data(), ln.data(), m, nullptr,
+                            nullptr, batch_counts);
   REQUIRE(static_cast<double>(batch_counts.reachable) == reachable_all);
   REQUIRE(static_cast<double>(batch_counts.nonfinite) == nonfinite_all);
   require_same<Level>(a, m, len);
@@ -162,15 +175,15 @@ dpems::detail::Avx512PathCounts compare(const dpems::Grid<N>& g, bool clamp, std
 }  // namespace
 
 TEST_CASE("AVX-512 pass 2 equals the portable pass 2", "[kernel]") {
-#if defined(DPEMS_HAVE_AVX512_PASS2)
+#if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
   if (!dpems::detail::avx512_available()) {
     REQUIRE_FALSE(avx512_expected());  // CI's AVX-512 machines: the kernel must run
     WARN("this CPU has no AVX-512 F/DQ: only the portable pass 2 runs here");
     return;
   }
   std::mt19937 rng(20261213);
-  dpems::detail::Avx512PathCounts total;
-  const auto add = [&](dpems::detail::Avx512PathCounts p) {
+  dpems::detail::SimdPathCounts total;
+  const auto add = [&](dpems::detail::SimdPathCounts p) {
     total.window += p.window;
     total.gather += p.gather;
     total.consecutive += p.consecutive;
@@ -180,10 +193,10 @@ TEST_CASE("AVX-512 pass 2 equals the portable pass 2", "[kernel]") {
   for (std::size_t len : {std::size_t{256}, std::size_t{61}, std::size_t{3}})
     for (double spread : {0.0, 0.5, 40.0})
       for (bool clamp : {false, true}) {
-        add(compare<1, false>(g1, clamp, len, spread, rng));
-        add(compare<1, true>(g1, clamp, len, spread, rng));
-        add(compare<2, false>(g2, clamp, len, spread, rng));
-        add(compare<2, true>(g2, clamp, len, spread, rng));
+        add(compare<Isa::avx512, 1, false>(g1, clamp, len, spread, rng));
+        add(compare<Isa::avx512, 1, true>(g1, clamp, len, spread, rng));
+        add(compare<Isa::avx512, 2, false>(g2, clamp, len, spread, rng));
+        add(compare<Isa::avx512, 2, true>(g2, clamp, len, spread, rng));
       }
   // every path ran: consecutive cells, other windows, gathers
   CHECK(total.consecutive > 100);
@@ -192,6 +205,48 @@ TEST_CASE("AVX-512 pass 2 equals the portable pass 2", "[kernel]") {
 #else
   REQUIRE_FALSE(avx512_expected());  // CI's native stage: the kernel must be built in
   WARN("not built for AVX-512: only the portable pass 2 exists in this build");
+#endif
+}
+
+TEST_CASE("AVX2 pass 2 equals the portable pass 2, one to four states", "[kernel]") {
+#if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
+  if (!dpems::detail::avx2_available()) {
+    REQUIRE_FALSE(avx512_expected());  // CI's AVX-512 machines have AVX2 too
+    WARN("this CPU has no AVX2/FMA: only the portable pass 2 runs here");
+    return;
+  }
+  std::mt19937 rng(20261215);
+  dpems::detail::SimdPathCounts total;
+  const auto add = [&](dpems::detail::SimdPathCounts p) {
+    total.consecutive += p.consecutive;
+    total.window += p.window;
+    total.gather += p.gather;
+  };
+  const dpems::Grid<1> g1(Axis::uniform(0.3, 0.8, 301));
+  const dpems::Grid<2> g2(Axis::uniform(0.3, 0.8, 301), Axis::uniform(20, 60, 41));
+  const dpems::Grid<3> g3(Axis::uniform(0.3, 0.8, 101), Axis::uniform(20, 60, 11),
+                          Axis::uniform(-1, 1, 5));
+  const dpems::Grid<4> g4(Axis::uniform(0.3, 0.8, 61), Axis::uniform(20, 60, 7),
+                          Axis::uniform(-1, 1, 5), Axis::uniform(0, 2, 4));
+  for (std::size_t len : {std::size_t{256}, std::size_t{61}, std::size_t{3}})
+    for (double spread : {0.0, 0.5, 40.0})
+      for (bool clamp : {false, true}) {
+        add(compare<Isa::avx2, 1, false>(g1, clamp, len, spread, rng));
+        add(compare<Isa::avx2, 1, true>(g1, clamp, len, spread, rng));
+        add(compare<Isa::avx2, 2, false>(g2, clamp, len, spread, rng));
+        add(compare<Isa::avx2, 2, true>(g2, clamp, len, spread, rng));
+        add(compare<Isa::avx2, 3, false>(g3, clamp, len, spread, rng));
+        add(compare<Isa::avx2, 3, true>(g3, clamp, len, spread, rng));
+        add(compare<Isa::avx2, 4, false>(g4, clamp, len, spread, rng));
+        add(compare<Isa::avx2, 4, true>(g4, clamp, len, spread, rng));
+      }
+  // every path ran: consecutive cells (plain loads), windows (permutes) and gathers
+  CHECK(total.consecutive > 100);
+  CHECK(total.window - total.consecutive > 100);
+  CHECK(total.gather > 100);
+#else
+  REQUIRE_FALSE(avx512_expected());
+  WARN("not built with the AVX2 kernel: only the portable pass 2 exists in this build");
 #endif
 }
 
@@ -223,63 +278,70 @@ TEST_CASE("the engine reports its kernel and takes the window path on the HEV", 
 }
 
 namespace {
-/// The backward pass of a study problem with three kernels: the default (the fused AVX-512
-/// kernel for these point-split models where the CPU has AVX-512), without the split (the model
-/// pass, then the AVX-512 pass 2) and the portable one. They agree to rounding (fused
-/// multiply-adds in the vector code): the same feasible sets, costs within 1e-9 relative,
-/// nearly all argmins equal (a different argmin only where two controls tie to rounding).
+/// Two backward passes of one problem agree to rounding (fused multiply-adds in the vector code):
+/// costs (and levels) at stage 0 within 1e-9 relative, nearly all argmins equal (a different
+/// argmin only where two controls tie to rounding).
+template <class R>
+void require_agree(const R& x, const R& c, bool level, std::size_t stages, const char* what) {
+  const std::size_t P = c.cost0.size();
+  double worst = 0;
+  for (std::size_t q = 0; q < P; ++q) {
+    worst =
+        std::max(worst, std::abs(x.cost0[q] - c.cost0[q]) / std::max(1.0, std::abs(c.cost0[q])));
+    if (level)
+      worst = std::max(worst,
+                       std::abs(x.level0[q] - c.level0[q]) / std::max(1.0, std::abs(c.level0[q])));
+  }
+  std::size_t same = 0, n = 0;
+  for (std::size_t k = 0; k < stages; ++k)
+    for (std::size_t q = 0; q < P; ++q, ++n) same += x.control_index(k, q) == c.control_index(k, q);
+  INFO(what << ": worst difference " << worst << ", equal argmins " << same << " of " << n);
+  CHECK(worst <= 1e-9);
+  CHECK(static_cast<double>(same) >= 0.999 * static_cast<double>(n));
+}
+
+/// The backward pass of a study problem with every kernel the CPU has: the default (the fused
+/// AVX-512 kernel for these point-split models where the CPU has AVX-512) and the AVX2 kernel,
+/// each with and without the split (the model pass, then the vector pass 2), against the
+/// portable one: the same evaluations and feasible sets, costs and argmins as require_agree.
 template <class Model>
 void kernels_agree(const dpems::Problem<Model>& p, const char* fused_name, dpems::Options o = {}) {
   o.threads = 1;
-  const auto a = dpems::backward(p, o);
-  o.use_split = false;
-  const auto b = dpems::backward(p, o);
-  o.use_split = true;
   o.kernel = dpems::Kernel::portable;
   const auto c = dpems::backward(p, o);
-  REQUIRE(std::string(dpems::to_string(c.diagnostics.kernel)) == "portable");
-#if defined(DPEMS_HAVE_AVX512_PASS2)
-  if (dpems::detail::avx512_available()) {
-    REQUIRE(std::string(dpems::to_string(a.diagnostics.kernel)) == fused_name);
-    REQUIRE(std::string(dpems::to_string(b.diagnostics.kernel)) == "avx512");
-  } else {
-    REQUIRE_FALSE(avx512_expected());
-  }
-#else
-  (void)fused_name;
-  REQUIRE_FALSE(avx512_expected());
-#endif
-  REQUIRE(a.diagnostics.evaluations == c.diagnostics.evaluations);
-  REQUIRE(a.diagnostics.infeasible_arcs == c.diagnostics.infeasible_arcs);
   o.use_split = false;  // (every control evaluated: no veto by `prepare`)
   const auto d = dpems::backward(p, o);
-  REQUIRE(b.diagnostics.evaluations == d.diagnostics.evaluations);
-  REQUIRE(b.diagnostics.infeasible_arcs == d.diagnostics.infeasible_arcs);
-  const std::size_t P = p.states.size();
-  std::size_t same_a = 0, same_b = 0, n = 0;
-  double worst = 0;
+  REQUIRE(std::string(dpems::to_string(c.diagnostics.kernel)) == "portable");
+  struct Case {
+    dpems::Kernel kernel;
+    std::string fused, split_free;
+  };
+  std::vector<Case> cases;
+#if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
+  if (dpems::detail::avx512_available())
+    cases.push_back({dpems::Kernel::automatic, fused_name, "avx512"});
+  if (dpems::detail::avx2_available())
+    cases.push_back({dpems::Kernel::avx2, std::string(fused_name).replace(0, 6, "avx2"), "avx2"});
+#else
+  (void)fused_name;
+#endif
+  if (cases.size() < 2) REQUIRE_FALSE(avx512_expected());
   const bool level = o.final_state == dpems::FinalStateMethod::level_set;
-  for (std::size_t q = 0; q < P; ++q) {
-    const double sj = std::max(1.0, std::abs(c.cost0[q]));
-    worst = std::max(
-        {worst, std::abs(a.cost0[q] - c.cost0[q]) / sj, std::abs(b.cost0[q] - c.cost0[q]) / sj});
-    if (level) {
-      const double sl = std::max(1.0, std::abs(c.level0[q]));
-      worst = std::max({worst, std::abs(a.level0[q] - c.level0[q]) / sl,
-                        std::abs(b.level0[q] - c.level0[q]) / sl});
-    }
+  for (const Case& k : cases) {
+    o.kernel = k.kernel;
+    o.use_split = true;
+    const auto a = dpems::backward(p, o);
+    o.use_split = false;
+    const auto b = dpems::backward(p, o);
+    REQUIRE(std::string(dpems::to_string(a.diagnostics.kernel)) == k.fused);
+    REQUIRE(std::string(dpems::to_string(b.diagnostics.kernel)) == k.split_free);
+    REQUIRE(a.diagnostics.evaluations == c.diagnostics.evaluations);
+    REQUIRE(a.diagnostics.infeasible_arcs == c.diagnostics.infeasible_arcs);
+    REQUIRE(b.diagnostics.evaluations == d.diagnostics.evaluations);
+    REQUIRE(b.diagnostics.infeasible_arcs == d.diagnostics.infeasible_arcs);
+    require_agree(a, c, level, p.stages(), k.fused.c_str());
+    require_agree(b, c, level, p.stages(), k.split_free.c_str());
   }
-  for (std::size_t k = 0; k < p.stages(); ++k)
-    for (std::size_t q = 0; q < P; ++q) {
-      same_a += a.control_index(k, q) == c.control_index(k, q) ? 1 : 0;
-      same_b += b.control_index(k, q) == c.control_index(k, q) ? 1 : 0;
-      ++n;
-    }
-  INFO("worst difference " << worst << ", equal argmins " << same_a << " and " << same_b << " of "
-                           << n);
-  CHECK(worst <= 1e-9);
-  CHECK(static_cast<double>(same_a) >= 0.999 * static_cast<double>(n));
-  CHECK(static_cast<double>(same_b) >= 0.999 * static_cast<double>(n));
 }
 }  // namespace
 
@@ -310,6 +372,19 @@ TEST_CASE("the fused, split-free and portable kernels agree on the HEV studies",
     kernels_agree(
         dpems::hev::detail::soc_problem(dpems::hev::SocModel<1>{hev}, short_cycle, s, hev),
         "avx512-fused", o);
+  }
+  SECTION("study A, boundary line") {
+    dpems::Options b;
+    b.final_state = dpems::FinalStateMethod::boundary_line;
+    kernels_agree(dpems::hev::detail::soc_problem(dpems::hev::SocModel<1>{hev}, cyc, s, hev),
+                  "avx512-fused", b);
+  }
+  SECTION("study A, boundary line, clamped") {
+    dpems::Options b = o;
+    b.final_state = dpems::FinalStateMethod::boundary_line;
+    kernels_agree(
+        dpems::hev::detail::soc_problem(dpems::hev::SocModel<1>{hev}, short_cycle, s, hev),
+        "avx512-fused", b);
   }
   SECTION("study C, penalty, clamped") {
     kernels_agree(
@@ -364,4 +439,39 @@ TEST_CASE("point data stored as structs (not words) take the fused kernel and ag
       .exogenous = std::vector<FloatPoints::Exogenous>(15),
       .target = {{0.4, 0.0}, {0.6, 1.0}}};
   kernels_agree(p, "avx512-fused");
+}
+
+TEST_CASE("the boundary lines folded into the table interpolate as boundary_interp", "[kernel]") {
+  std::mt19937 rng(20261215);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  const Axis ax = Axis::uniform(0.3, 0.8, 26);
+  std::size_t folded = 0, refused = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    std::vector<double> J(ax.size()), out;
+    for (double& j : J) j = 5 + U(rng);
+    dpems::BoundaryLine bl;
+    bl.empty = false;
+    // lines anywhere, often in one cell, sometimes exactly on grid points or at the axis ends
+    bl.lo = 0.3 + 0.5 * U(rng);
+    bl.hi = std::min(0.8, bl.lo + (trial % 3 == 0 ? 0.02 * U(rng) : 0.5 * U(rng)));
+    if (trial % 7 == 0) bl.lo = ax[static_cast<std::size_t>(U(rng) * 20)];
+    if (trial % 11 == 0) bl.hi = 0.8;
+    if (bl.hi < bl.lo) std::swap(bl.lo, bl.hi);
+    bl.cost_lo = 4 + U(rng);
+    bl.cost_hi = 4 + U(rng);
+    if (!dpems::detail::fold_lines(ax, bl, J, out)) {
+      ++refused;
+      continue;
+    }
+    ++folded;
+    for (int i = 0; i <= 50; ++i) {
+      const double x = bl.lo + (bl.hi - bl.lo) * i / 50.0;
+      const auto c = ax.locate(x);
+      const double plain = out[c.index] + c.weight * (out[c.index + 1] - out[c.index]);
+      INFO("trial " << trial << ", lines " << bl.lo << " " << bl.hi << ", x " << x);
+      REQUIRE(plain == Approx(dpems::detail::boundary_interp(ax, J.data(), bl, x)).epsilon(1e-12));
+    }
+  }
+  CHECK(folded > 1900);  // refused only where a line is within 1/1000 of a cell of a grid point
+  CHECK(refused < 100);
 }

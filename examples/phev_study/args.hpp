@@ -85,6 +85,8 @@ inline const char* usage =
     "                           (0 = automatic: twice a bound of any path's cost; default)\n"
     "  --forward auto|policy|value       forward simulation (auto: value if it fits)\n"
     "  --threads N              threads of the backward pass (0 = all cores, at most 1024)\n"
+    "  --kernel auto|avx512|avx2|portable   inner loop of the backward pass (auto: the best\n"
+    "                           this CPU and problem allow; a choice that cannot run is an error)\n"
     "  --gear-control           let the DP pick the gear (a second, discrete control)\n"
     "  --battery reference|temp-dependent|both   pack electrics of study C (both)\n"
     "  --data-dir DIR           folder with cycles/ and parallel_hev/ (the repository's data/)\n"
@@ -183,8 +185,8 @@ inline Args parse_args(const std::vector<std::string>& args,
   app.set_help_flag();  // our own --help with the usage text above
   app.allow_extras();   // unknown arguments are reported below in the house style
   std::string study, cycle, soc_points, temp_points, control_points, soc0, temp0, soc_final,
-      temp_final, final_state, infeasible, forward, threads, battery, data_dir, out, vehicle,
-      mat_time, mat_speed, mat_accel, mat_gear, mat_dt;
+      temp_final, final_state, infeasible, forward, threads, kernel, battery, data_dir, out,
+      vehicle, mat_time, mat_speed, mat_accel, mat_gear, mat_dt;
   bool help = false, gear_control = false, force = false, no_plots = false, json = false,
        quiet = false;
   const auto last = CLI::MultiOptionPolicy::TakeLast;  // a repeated option: the last one counts
@@ -203,6 +205,7 @@ inline Args parse_args(const std::vector<std::string>& args,
       {"--infeasible-cost", &infeasible},
       {"--forward", &forward},
       {"--threads", &threads},
+      {"--kernel", &kernel},
       {"--battery", &battery},
       {"--data-dir", &data_dir},
       {"--out", &out},
@@ -290,6 +293,18 @@ inline Args parse_args(const std::vector<std::string>& args,
       a.st.options.forward = dpems::ForwardMode::value;
     else
       bad_arg("--forward", "auto, policy or value", forward);
+  }
+  if (given("--kernel")) {
+    if (kernel == "auto")
+      a.st.options.kernel = dpems::Kernel::automatic;
+    else if (kernel == "avx512")
+      a.st.options.kernel = dpems::Kernel::avx512;
+    else if (kernel == "avx2")
+      a.st.options.kernel = dpems::Kernel::avx2;
+    else if (kernel == "portable")
+      a.st.options.kernel = dpems::Kernel::portable;
+    else
+      bad_arg("--kernel", "auto, avx512, avx2 or portable", kernel);
   }
   if (given("--threads"))
     a.st.options.threads = static_cast<unsigned>(to_count("--threads", threads, 0, 1024));

@@ -59,11 +59,24 @@ enum class Kernel {
   portable,
   /// The AVX-512 kernel, or an InvalidInput naming why it cannot run (CPU, grid or method).
   avx512,
+  /// The AVX2 kernel (x86-64 CPUs with AVX2 and FMA: four points per vector), or an
+  /// InvalidInput naming why it cannot run. On an AVX-512 machine it measures what CPUs
+  /// without AVX-512 get.
+  avx2,
 };
 
-/// "automatic", "portable" or "avx512".
+/// "automatic", "portable", "avx512" or "avx2".
 inline const char* to_string(Kernel k) noexcept {
-  return k == Kernel::portable ? "portable" : (k == Kernel::avx512 ? "avx512" : "automatic");
+  switch (k) {
+    case Kernel::portable:
+      return "portable";
+    case Kernel::avx512:
+      return "avx512";
+    case Kernel::avx2:
+      return "avx2";
+    default:
+      return "automatic";
+  }
 }
 
 /// "level_set", "penalty" or "boundary_line".

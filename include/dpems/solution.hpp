@@ -64,18 +64,32 @@ enum class KernelUsed {
   portable,      ///< the portable loops (any CPU, any grid, every final-state method)
   avx512,        ///< AVX-512 pass 2 (one or two uniform axes), the model pass separate
   avx512_fused,  ///< AVX-512 with a point-split model's pass fused in
+  avx2,          ///< AVX2 pass 2 (one to four uniform axes), the model pass separate
+  avx2_fused,    ///< AVX2 with a point-split model's pass fused in
 };
 
-/// "portable", "avx512" or "avx512-fused".
+/// "portable", "avx512", "avx512-fused", "avx2" or "avx2-fused".
 inline const char* to_string(KernelUsed k) noexcept {
-  return k == KernelUsed::portable ? "portable"
-                                   : (k == KernelUsed::avx512 ? "avx512" : "avx512-fused");
+  switch (k) {
+    case KernelUsed::avx512:
+      return "avx512";
+    case KernelUsed::avx512_fused:
+      return "avx512-fused";
+    case KernelUsed::avx2:
+      return "avx2";
+    case KernelUsed::avx2_fused:
+      return "avx2-fused";
+    default:
+      return "portable";
+  }
 }
 
-/// How the AVX-512 kernel read the corners of its blocks of 8 points (zero for the portable one).
+/// How the vector kernels read the corners of their blocks of 8 (AVX-512) or 4 (AVX2) points
+/// (zero for the portable one).
 struct KernelPaths {
-  std::size_t window = 0;       ///< blocks within 16 cells of one row: two loads per table row
-  std::size_t consecutive = 0;  ///< of those, blocks in 8 consecutive cells: plain loads
+  /// blocks read with loads: within 16 cells of one row (AVX-512), or consecutive cells
+  std::size_t window = 0;
+  std::size_t consecutive = 0;  ///< of those, blocks in consecutive cells: plain loads
   std::size_t gather = 0;       ///< blocks whose corners were gathered
 };
 
@@ -94,7 +108,7 @@ struct Diagnostics {
   unsigned threads_requested = 1;
   ModelForm model_form = ModelForm::plain;         ///< the form the model was evaluated in
   KernelUsed kernel = KernelUsed::portable;        ///< the inner loop of the backward pass
-  KernelPaths kernel_paths{};                      ///< AVX-512 kernel: how corners were read
+  KernelPaths kernel_paths{};                      ///< vector kernels: how corners were read
   ForwardMode forward_mode = ForwardMode::policy;  ///< forward mode that ran
   /// Forward simulation: stages whose control was chosen value-based (all with
   /// ForwardMode::value, the kept tail with ForwardMode::automatic, none with policy).

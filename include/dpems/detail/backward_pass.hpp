@@ -18,8 +18,10 @@
 #include "dpems/concepts.hpp"
 #include "dpems/detail/admission.hpp"
 #include "dpems/detail/forms.hpp"
+#include "dpems/detail/kernels/avx2.hpp"
 #include "dpems/detail/kernels/fused_avx512.hpp"
 #include "dpems/detail/kernels/portable.hpp"
+#include "dpems/detail/kernels/simd_common.hpp"
 #include "dpems/detail/methods/boundary_line.hpp"
 #include "dpems/detail/methods/common.hpp"
 #include "dpems/detail/thread_pool.hpp"
@@ -61,6 +63,8 @@ class BackwardPass {
     Box<N> cur;
     Admission<N> admit;
     const double *jn, *ln;
+    const double* jv;  ///< the next cost-to-go as the vector kernels read it (see fold_lines)
+    bool vector;       ///< whether the vector kernel runs this stage (else the portable one)
   };
   /// One segment: row `row` of the contiguous axis, points [i0, i0 + len).
   struct Segment {
@@ -159,7 +163,9 @@ class BackwardPass {
                 p_.bounds_at(k),
                 admission_into(p_, k, opt_.out_of_grid),
                 Jn_.data(),
-                Method::level ? Ln_.data() : nullptr};
+                Method::level ? Ln_.data() : nullptr,
+                Jn_.data(),
+                kernel_ != KernelUsed::portable};
     if constexpr (form_of<M>() != ModelForm::plain) {
       if (form_ != ModelForm::plain)
         for (std::size_t c = 0; c < C(); ++c)
@@ -172,6 +178,12 @@ class BackwardPass {
     }
     if constexpr (requires { m_.begin_stage(p_, form_, k, Jn_); })
       m_.begin_stage(p_, form_, k, Jn_);
+    if constexpr (Method::id == FinalStateMethod::boundary_line) {
+      if (v.vector) {
+        v.vector = fold_lines(g_.axis(0), r_.boundary[k + 1], Jn_, Jfold_);
+        v.jv = Jfold_.data();
+      }
+    }
     const auto job = [&](std::size_t task, unsigned worker) {
       (this->*segment_fn_)(v, task, worker);
     };
@@ -188,41 +200,60 @@ class BackwardPass {
 
   // ---- segments -------------------------------------------------------------------------
 
-  void select_segment_fn() {
-    const bool avx = kernel_ != KernelUsed::portable;
-    if (form_ == ModelForm::point_split) {
-      if constexpr (form_of<M>() == ModelForm::point_split)
-        segment_fn_ = avx ? &BackwardPass::segment<ModelForm::point_split, true>
-                          : &BackwardPass::segment<ModelForm::point_split, false>;
-    } else if (form_ == ModelForm::split) {
-      if constexpr (form_of<M>() != ModelForm::plain)
-        segment_fn_ = avx ? &BackwardPass::segment<ModelForm::split, true>
-                          : &BackwardPass::segment<ModelForm::split, false>;
-    } else {
-      segment_fn_ = avx ? &BackwardPass::segment<ModelForm::plain, true>
-                        : &BackwardPass::segment<ModelForm::plain, false>;
+  /// The instruction set of a segment function.
+  enum class Isa { portable, avx2, avx512 };
+
+  template <ModelForm F>
+  void select_for_form() {
+    switch (kernel_) {
+      case KernelUsed::avx512:
+      case KernelUsed::avx512_fused:
+        segment_fn_ = &BackwardPass::segment<F, Isa::avx512>;
+        break;
+      case KernelUsed::avx2:
+      case KernelUsed::avx2_fused:
+        segment_fn_ = &BackwardPass::segment<F, Isa::avx2>;
+        break;
+      default:
+        segment_fn_ = &BackwardPass::segment<F, Isa::portable>;
     }
   }
 
-  template <ModelForm F, bool Avx>
+  void select_segment_fn() {
+    if (form_ == ModelForm::point_split) {
+      if constexpr (form_of<M>() == ModelForm::point_split)
+        select_for_form<ModelForm::point_split>();
+    } else if (form_ == ModelForm::split) {
+      if constexpr (form_of<M>() != ModelForm::plain) select_for_form<ModelForm::split>();
+    } else {
+      select_for_form<ModelForm::plain>();
+    }
+  }
+
+  template <ModelForm F, Isa I>
   void segment(const StageView& v, std::size_t task, unsigned worker) {
     Work& s = *work_[worker];
     Segment seg = begin_segment<F>(v, task, s);
     if (seg.active != 0) {
-      if constexpr (Avx && avx512_capable())
-        avx512_controls<F>(v, seg, s);
+      if constexpr (I != Isa::portable && simd_capable<I>())
+        v.vector ? simd_controls<F, I>(v, seg, s) : portable_controls<F>(v, seg, s);
       else
         portable_controls<F>(v, seg, s);
     }
     write_back(v, seg, s);
   }
 
-  static constexpr bool avx512_capable() noexcept {
+  /// Whether this build has a vector kernel of instruction set I for this state count and
+  /// method (the run-time conditions are choose_kernel's).
+  template <Isa I>
+  static constexpr bool simd_capable() noexcept {
 #if defined(DPEMS_HAVE_AVX512_PASS2)
-    return N <= 2 && Method::id != FinalStateMethod::boundary_line;
-#else
-    return false;
+    if (I == Isa::avx512 && N <= 2) return true;
 #endif
+#if defined(DPEMS_HAVE_AVX2_PASS2)
+    if (I == Isa::avx2 && N <= 4) return true;
+#endif
+    return false;
   }
 
   /// Bounds flags, reset minima and (once, or per stage) point data of a segment.
@@ -305,74 +336,102 @@ class BackwardPass {
     }
   }
 
-#if defined(DPEMS_HAVE_AVX512_PASS2)
-  /// The AVX-512 kernel: batches of 8 controls, pass 1 per control then pass 2 over the batch,
-  /// or (point split) both fused per block of 8 points.
-  template <ModelForm F>
-  void avx512_controls(const StageView& v, const Segment& seg, Work& s) {
-    if constexpr (avx512_capable()) {
-      constexpr bool fused = F == ModelForm::point_split;
-      Avx512Axes<N> ax = avx_axes_;
-      for (std::size_t d = 0; d < N; ++d)
-        ax.next_lo[d] = v.admit.lo[d], ax.next_hi[d] = v.admit.hi[d];
-      const double* ax0 = g_.axis(0).points().data() + seg.i0;
-      if constexpr (fused)
-        for (std::size_t t = 0; t < L; ++t) s.x0s[t] = ax0[std::min(t, seg.len - 1)];
-      std::size_t nb = 0;
-      const auto flush = [&] {
-        opt_.out_of_grid == OutOfGrid::clamp ? avx512_flush<F, true>(v, seg, s, ax, nb)
-                                             : avx512_flush<F, false>(v, seg, s, ax, nb);
-        nb = 0;
-      };
-      for (std::size_t c = 0; c < C(); ++c) {
-        if (veto_[c]) continue;
-        s.evals += seg.active;
-        if constexpr (fused) {
-          s.batch_preps[nb] = &prepared_[c];
-        } else {
-          double* slot = s.batch[nb];
-          model_pass<F>(v, seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
-        }
-        s.batch_controls[nb++] = static_cast<double>(c);
-        if (nb == control_batch) flush();
-      }
-      if (nb != 0) flush();
+  /// The vector kernels: batches of 8 controls, pass 1 per control then pass 2 over the batch,
+  /// or (point split) both fused per block of points.
+  template <ModelForm F, Isa I>
+  void simd_controls(const StageView& v, const Segment& seg, Work& s) {
+    constexpr bool fused = F == ModelForm::point_split;
+    SimdAxes<N> ax = simd_axes_;
+    for (std::size_t d = 0; d < N; ++d)
+      ax.next_lo[d] = v.admit.lo[d], ax.next_hi[d] = v.admit.hi[d];
+    if constexpr (Method::id == FinalStateMethod::boundary_line) {
+      // between the next stage's lines (with slack), then onto them (boundary_pass2)
+      const BoundaryLine& bl = r_.boundary[v.k + 1];
+      const double sl = m_.s.slack[0], inf = std::numeric_limits<double>::infinity();
+      ax.next_lo[0] = bl.empty ? inf : std::max(ax.next_lo[0], bl.lo - sl);
+      ax.next_hi[0] = bl.empty ? -inf : std::min(ax.next_hi[0], bl.hi + sl);
+      ax.line_lo[0] = bl.lo;
+      ax.line_hi[0] = bl.hi;
     }
+    const double* ax0 = g_.axis(0).points().data() + seg.i0;
+    if constexpr (fused)
+      for (std::size_t t = 0; t < L; ++t) s.x0s[t] = ax0[std::min(t, seg.len - 1)];
+    std::size_t nb = 0;
+    constexpr unsigned lines = Method::id == FinalStateMethod::boundary_line ? clamp_lines : 0U;
+    const auto flush = [&] {
+      opt_.out_of_grid == OutOfGrid::clamp ? simd_flush<F, I, clamp_grid | lines>(v, seg, s, ax, nb)
+                                           : simd_flush<F, I, lines>(v, seg, s, ax, nb);
+      nb = 0;
+    };
+    for (std::size_t c = 0; c < C(); ++c) {
+      if (veto_[c]) continue;
+      s.evals += seg.active;
+      if constexpr (fused) {
+        s.batch_preps[nb] = &prepared_[c];
+      } else {
+        double* slot = s.batch[nb];
+        model_pass<F>(v, seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
+      }
+      s.batch_controls[nb++] = static_cast<double>(c);
+      if (nb == control_batch) flush();
+    }
+    if (nb != 0) flush();
   }
 
-  /// Pass 2 over a batch (fused: passes 1 and 2), counts, and the non-finite search.
-  template <ModelForm F, bool Clamp>
-  void avx512_flush(const StageView& v, const Segment& seg, Work& s, const Avx512Axes<N>& ax,
-                    std::size_t nb) {
-    if constexpr (avx512_capable()) {
-      constexpr bool Lv = Method::level;
-      Avx512PathCounts paths;
-      const Avx512Minima mins{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL};
-      if constexpr (F == ModelForm::point_split)
-        fused_avx512<N, Lv, Clamp>(ax, p_.model, s.x0s, seg.x, *seg.pd, s.batch_preps,
-                                   s.batch_controls, nb, v.st, seg.len, s.inb, v.jn, v.ln,
-                                   m_.s.tolerance, mins, paths);
-      else
-        pass2_avx512<N, Lv, Clamp, L>(ax, &s.batch[0][0], s.batch_controls, nb, seg.len, v.jn, v.ln,
-                                      m_.s.tolerance, mins, nullptr, nullptr, paths);
-      s.paths.window += paths.window;
-      s.paths.gather += paths.gather;
-      s.paths.consecutive += paths.consecutive;
-      s.infeasible += nb * seg.active - paths.reachable;
-      if (paths.nonfinite != 0)
-        for (std::size_t b = 0; b < nb; ++b) {
-          const auto c = static_cast<std::size_t>(s.batch_controls[b]);
-          double* slot = s.batch[b];
-          if constexpr (F == ModelForm::point_split)
-            model_pass<F>(v, seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
-          find_bad(seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
-        }
-    }
-  }
-#else
-  template <ModelForm F>
-  void avx512_controls(const StageView&, const Segment&, Work&) {}
+  /// The vector pass 2 of instruction set I over a batch (fused: passes 1 and 2).
+  template <ModelForm F, Isa I, unsigned Clamp>
+  void simd_pass(const StageView& v, const Segment& seg, Work& s, const SimdAxes<N>& ax,
+                 std::size_t nb, SimdPathCounts& paths) const {
+    constexpr bool Lv = Method::level;
+    const SimdMinima mins{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL};
+    const double tol = m_.s.tolerance;
+    if constexpr (I == Isa::avx512) {
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+      if constexpr (N <= 2) {
+        if constexpr (F == ModelForm::point_split)
+          fused_avx512<N, Lv, Clamp>(ax, p_.model, s.x0s, seg.x, *seg.pd, s.batch_preps,
+                                     s.batch_controls, nb, v.st, seg.len, s.inb, v.jv, v.ln, tol,
+                                     mins, paths);
+        else
+          pass2_avx512<N, Lv, Clamp, L>(ax, &s.batch[0][0], s.batch_controls, nb, seg.len, v.jv,
+                                        v.ln, tol, mins, nullptr, nullptr, paths);
+      }
 #endif
+    } else {
+#if defined(DPEMS_HAVE_AVX2_PASS2)
+      if constexpr (N <= 4) {
+        if constexpr (F == ModelForm::point_split)
+          fused_avx2<N, Lv, Clamp>(ax, p_.model, s.x0s, seg.x, *seg.pd, s.batch_preps,
+                                   s.batch_controls, nb, v.st, seg.len, s.inb, v.jv, v.ln, tol,
+                                   mins, paths);
+        else
+          pass2_avx2<N, Lv, Clamp, L>(ax, &s.batch[0][0], s.batch_controls, nb, seg.len, v.jv, v.ln,
+                                      tol, mins, nullptr, nullptr, paths);
+      }
+#endif
+    }
+    (void)v, (void)seg, (void)s, (void)ax, (void)nb, (void)paths, (void)mins, (void)tol;
+  }
+
+  /// Pass 2 over a batch, counts, and the non-finite search.
+  template <ModelForm F, Isa I, unsigned Clamp>
+  void simd_flush(const StageView& v, const Segment& seg, Work& s, const SimdAxes<N>& ax,
+                  std::size_t nb) {
+    SimdPathCounts paths;
+    simd_pass<F, I, Clamp>(v, seg, s, ax, nb, paths);
+    s.paths.window += paths.window;
+    s.paths.gather += paths.gather;
+    s.paths.consecutive += paths.consecutive;
+    s.infeasible += nb * seg.active - paths.reachable;
+    if (paths.nonfinite != 0)
+      for (std::size_t b = 0; b < nb; ++b) {
+        const auto c = static_cast<std::size_t>(s.batch_controls[b]);
+        double* slot = s.batch[b];
+        if constexpr (F == ModelForm::point_split)
+          model_pass<F>(v, seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
+        find_bad(seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
+      }
+  }
 
   /// Rare: the first feasible point of control c with a non-finite result, for the message.
   void find_bad(const Segment& seg, Work& s, std::size_t c, const double* nx, const double* cost,
@@ -491,6 +550,7 @@ class BackwardPass {
   std::size_t first_kept_ = 0;
   std::vector<Control<Mc>> cvals_;
   std::vector<double> Jn_, Ln_, Jc_, Lc_;
+  std::vector<double> Jfold_;  ///< boundary lines: Jn_ with the lines folded in
   std::vector<Prep> prepared_;
   const Prep none_{};
   const PD none_pd_{};
@@ -498,25 +558,23 @@ class BackwardPass {
   std::vector<PointStore<PD, L>> pd_cache_;
   std::unique_ptr<ThreadPool> pool_;
   std::vector<std::unique_ptr<Work>> work_;
-#if defined(DPEMS_HAVE_AVX512_PASS2)
-  Avx512Axes<(N <= 2 ? N : 1)> avx_axes_ = make_avx_axes();
-  Avx512Axes<(N <= 2 ? N : 1)> make_avx_axes() const {
-    Avx512Axes<(N <= 2 ? N : 1)> a{};
-    if constexpr (N <= 2) {
-      const bool clamp = opt_.out_of_grid == OutOfGrid::clamp;
-      for (std::size_t d = 0; d < N; ++d) {
-        a.lo[d] = fg_.lo[d];
-        a.inv_step[d] = fg_.inv_step[d];
-        a.max_cell[d] = fg_.max_cell[d];
-        a.clamp_lo[d] = clamp ? g_.axis(d).lo() : -std::numeric_limits<double>::infinity();
-        a.clamp_hi[d] = clamp ? g_.axis(d).hi() : std::numeric_limits<double>::infinity();
-      }
-      a.stride1 = N == 2 ? static_cast<std::int64_t>(g_.stride(N - 1)) : 0;
-      a.table_size = static_cast<std::int64_t>(P());
+  SimdAxes<N> simd_axes_ = make_simd_axes();
+  SimdAxes<N> make_simd_axes() const {
+    SimdAxes<N> a{};
+    const bool clamp = opt_.out_of_grid == OutOfGrid::clamp;
+    for (std::size_t d = 0; d < N; ++d) {
+      a.lo[d] = fg_.lo[d];
+      a.inv_step[d] = fg_.inv_step[d];
+      a.max_cell[d] = fg_.max_cell[d];
+      a.clamp_lo[d] = clamp ? g_.axis(d).lo() : -std::numeric_limits<double>::infinity();
+      a.clamp_hi[d] = clamp ? g_.axis(d).hi() : std::numeric_limits<double>::infinity();
+      a.stride[d] = static_cast<std::int64_t>(g_.stride(d));
+      a.line_lo[d] = -std::numeric_limits<double>::infinity();
+      a.line_hi[d] = std::numeric_limits<double>::infinity();
     }
+    a.table_size = static_cast<std::int64_t>(P());
     return a;
   }
-#endif
 };
 
 }  // namespace dpems::detail

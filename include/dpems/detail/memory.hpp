@@ -73,8 +73,10 @@ MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
   MemoryEstimate e;
   e.control_maps = heap(Bytes::mul(K, P, "control map"), ControlMap::width_for(C), "control map");
   e.reachability = ReachableMap::bytes_for(K, P);
-  // current + next stage, the stage-0 copy in the result, the kept stages
-  e.cost_tables = Bytes::add(Bytes::mul(3, table, "cost table"),
+  // current + next stage, the stage-0 copy in the result, the kept stages (and with the
+  // boundary lines the next stage's table with the lines folded in, for the vector kernels)
+  const std::size_t tables = opt.final_state == FinalStateMethod::boundary_line ? 4 : 3;
+  e.cost_tables = Bytes::add(Bytes::mul(tables, table, "cost table"),
                              Bytes::mul(kept_stages(opt, K), table, "kept cost-to-go tables"));
   // per stage: reachable share, lo, hi (in the backward result and the solution's copy), the
   // boundary lines and their diagnostics; the trajectory: states, controls, stage costs, signals

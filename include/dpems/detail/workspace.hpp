@@ -11,7 +11,9 @@
 
 #include "dpems/concepts.hpp"
 #include "dpems/detail/forms.hpp"
+#include "dpems/detail/kernels/avx2.hpp"
 #include "dpems/detail/kernels/fused_avx512.hpp"
+#include "dpems/detail/kernels/simd_common.hpp"
 #include "dpems/detail/thread_pool.hpp"
 #include "dpems/error.hpp"
 #include "dpems/grid.hpp"
@@ -77,35 +79,64 @@ inline unsigned threads_for(const Options& opt, std::size_t points, std::size_t 
   return hardware_threads();
 }
 
-/// Why the AVX-512 kernel cannot run this problem (nullptr: it can).
+/// Why no vector kernel can run this problem, whatever the CPU (nullptr: one can).
 template <std::size_t N>
-const char* avx512_obstacle(const Grid<N>& g, FinalStateMethod method) noexcept {
-#if defined(DPEMS_HAVE_AVX512_PASS2)
-  if (N > 2) return "more than two states";
+const char* simd_obstacle(const Grid<N>& g) noexcept {
   for (std::size_t d = 0; d < N; ++d)
     if (!g.axis(d).is_uniform()) return "a non-uniform state axis";
-  if (method == FinalStateMethod::boundary_line)
-    return "the boundary-line method (it runs its own scalar pass 2)";
+  if (g.size() >= (std::size_t{1} << 31)) return "a grid of 2^31 points or more";
+  return nullptr;
+}
+
+/// Why the AVX-512 kernel cannot run this problem (nullptr: it can).
+template <std::size_t N>
+const char* avx512_obstacle(const Grid<N>& g) noexcept {
+#if defined(DPEMS_HAVE_AVX512_PASS2)
+  if (N > 2) return "more than two states (the AVX2 kernel runs up to four)";
+  if (const char* why = simd_obstacle(g)) return why;
   if (!avx512_available()) return "a CPU without AVX-512 F and DQ";
   return nullptr;
 #else
-  (void)g, (void)method;
+  (void)g;
   return "a build without the AVX-512 kernel (not x86-64 with GCC or clang, or DPEMS_NO_AVX512)";
 #endif
 }
 
+/// Why the AVX2 kernel cannot run this problem (nullptr: it can).
+template <std::size_t N>
+const char* avx2_obstacle(const Grid<N>& g) noexcept {
+#if defined(DPEMS_HAVE_AVX2_PASS2)
+  if (N > 4) return "more than four states";
+  if (const char* why = simd_obstacle(g)) return why;
+  if (!avx2_available()) return "a CPU without AVX2 and FMA";
+  return nullptr;
+#else
+  (void)g;
+  return "a build without the AVX2 kernel (not x86-64 with GCC or clang, or DPEMS_NO_AVX2)";
+#endif
+}
+
 /// The one kernel choice of a backward pass: it drives the dispatch and `Diagnostics::kernel`.
+/// Automatic: AVX-512 where it can run, else AVX2, else the portable loops.
 template <std::size_t N>
 KernelUsed choose_kernel(const Grid<N>& g, const Options& opt, ModelForm form) {
   if (opt.kernel == Kernel::portable) return KernelUsed::portable;
-  const char* why = avx512_obstacle(g, opt.final_state);
-  if (why) {
-    if (opt.kernel == Kernel::avx512)
-      fail_input("Options::kernel", "a problem and CPU the AVX-512 kernel can run",
-                 std::string(why), "use Kernel::automatic (it falls back to the portable loops)");
-    return KernelUsed::portable;
+  const bool fused = form == ModelForm::point_split;
+  const auto refuse = [&](const char* what, const char* why) {
+    fail_input("Options::kernel", std::string("a problem and CPU the ") + what + " kernel can run",
+               std::string(why),
+               "use Kernel::automatic (it takes the best kernel that can run, down to the "
+               "portable loops)");
+  };
+  if (opt.kernel != Kernel::avx2) {
+    const char* why = avx512_obstacle(g);
+    if (!why) return fused ? KernelUsed::avx512_fused : KernelUsed::avx512;
+    if (opt.kernel == Kernel::avx512) refuse("AVX-512", why);
   }
-  return form == ModelForm::point_split ? KernelUsed::avx512_fused : KernelUsed::avx512;
+  const char* why = avx2_obstacle(g);
+  if (!why) return fused ? KernelUsed::avx2_fused : KernelUsed::avx2;
+  if (opt.kernel == Kernel::avx2) refuse("AVX2", why);
+  return KernelUsed::portable;
 }
 
 }  // namespace dpems::detail

@@ -31,6 +31,8 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "dpems/detail/kernels/simd_common.hpp"
+
 // GCC 12's AVX-512 headers start min/max/... from `_mm512_undefined_pd()`, which -Wall reports
 // as (maybe-)uninitialized once inlined (GCC bug 105593, fixed in GCC 13; the sanitizer builds
 // say "is used uninitialized"): silenced for this file.
@@ -51,23 +53,6 @@ inline bool avx512_available() noexcept {
   return ok;
 #endif
 }
-
-/// Loop constants of the AVX-512 pass 2 (N = 1 or 2 uniform axes).
-template <std::size_t N>
-struct Avx512Axes {
-  double lo[N], inv_step[N], max_cell[N];  ///< uniform cell look-up
-  double clamp_lo[N], clamp_hi[N];         ///< -inf / +inf unless out-of-grid clamps
-  double next_lo[N], next_hi[N];           ///< the next stage's bounds (with slack)
-  std::int64_t stride1 = 0;                ///< points per row of axis 1 (N = 2)
-  std::int64_t table_size = 0;             ///< points of the grid
-};
-
-/// Running minima of one segment (see the engine's Scratch): best cost strictly inside the
-/// level set (bJ), within the tolerance (bJt), smallest level (bL, its cost jL); argmins as
-/// control indices held in doubles.
-struct Avx512Minima {
-  double *bJ, *aJ, *bJt, *aJt, *bL, *aL, *jL;
-};
 
 /// Corner values of the table rows `row` (and `row + stride1` when N = 2) for the eight cells
 /// `cell0` of axis 0, as the two x-corners of each row.
@@ -150,14 +135,6 @@ DPEMS_AVX512_TARGET inline __m512d avx512_blend(const Avx512Corners& k, __m512d 
   }
 }
 
-/// What one call counted: blocks that took the window and the gather path (for benchmarks and
-/// tests), points that reached the next grid, feasible points with a non-finite result.
-struct Avx512PathCounts {
-  std::size_t window = 0, gather = 0;
-  std::size_t consecutive = 0;  ///< window blocks whose points lie in consecutive cells
-  std::size_t reachable = 0, nonfinite = 0;
-};
-
 /// The sum of the eight lanes (a count of reachable points).
 DPEMS_AVX512_TARGET inline std::size_t avx512_lane_sum(__m512i v) noexcept {
   return static_cast<std::size_t>(_mm512_reduce_add_epi64(v));
@@ -180,7 +157,7 @@ struct Avx512Block {
 
 /// The running minima of the block at point t.
 template <bool Level>
-DPEMS_AVX512_TARGET inline Avx512Block avx512_load_block(const Avx512Minima& mins,
+DPEMS_AVX512_TARGET inline Avx512Block avx512_load_block(const SimdMinima& mins,
                                                          std::size_t t) noexcept {
   Avx512Block m{};
   m.bJ = _mm512_load_pd(mins.bJ + t);
@@ -197,7 +174,7 @@ DPEMS_AVX512_TARGET inline Avx512Block avx512_load_block(const Avx512Minima& min
 
 /// Stores the running minima of the block at point t.
 template <bool Level>
-DPEMS_AVX512_TARGET inline void avx512_store_block(const Avx512Minima& mins, std::size_t t,
+DPEMS_AVX512_TARGET inline void avx512_store_block(const SimdMinima& mins, std::size_t t,
                                                    const Avx512Block& m) noexcept {
   _mm512_store_pd(mins.bJ + t, m.bJ);
   _mm512_store_pd(mins.aJ + t, m.aJ);
@@ -218,8 +195,7 @@ inline __mmask8 avx512_live(std::size_t len, std::size_t t) noexcept {
 
 /// Adds the counts of one call (`c`, kept in a local: stores through `paths` would alias the
 /// tables for GCC) and the reachable points counted in the lanes of `reach` to `paths`.
-DPEMS_AVX512_TARGET inline void avx512_add_counts(Avx512PathCounts& paths,
-                                                  const Avx512PathCounts& c,
+DPEMS_AVX512_TARGET inline void avx512_add_counts(SimdPathCounts& paths, const SimdPathCounts& c,
                                                   __m512i reach) noexcept {
   paths.window += c.window;
   paths.gather += c.gather;
@@ -228,13 +204,13 @@ DPEMS_AVX512_TARGET inline void avx512_add_counts(Avx512PathCounts& paths,
   paths.nonfinite += c.nonfinite;
 }
 
-/// The loop constants of `Avx512Axes` as vectors, made once per call (broadcasts inside the
+/// The loop constants of `SimdAxes` as vectors, made once per call (broadcasts inside the
 /// loop would compete with the compares and permutes for the one port that runs them).
 template <std::size_t N>
 struct Avx512Consts {
   __m512d lo[N], inv_step[N], max_cell[N], cell_hi[N], clamp_lo[N], clamp_hi[N];
-  __m512d next_lo[N], next_hi[N];
-  DPEMS_AVX512_TARGET explicit Avx512Consts(const Avx512Axes<N>& ax) noexcept {
+  __m512d next_lo[N], next_hi[N], line_lo[N], line_hi[N];
+  DPEMS_AVX512_TARGET explicit Avx512Consts(const SimdAxes<N>& ax) noexcept {
     for (std::size_t d = 0; d < N; ++d) {
       lo[d] = _mm512_set1_pd(ax.lo[d]);
       inv_step[d] = _mm512_set1_pd(ax.inv_step[d]);
@@ -244,6 +220,8 @@ struct Avx512Consts {
       clamp_hi[d] = _mm512_set1_pd(ax.clamp_hi[d]);
       next_lo[d] = _mm512_set1_pd(ax.next_lo[d]);
       next_hi[d] = _mm512_set1_pd(ax.next_hi[d]);
+      line_lo[d] = _mm512_set1_pd(ax.line_lo[d]);
+      line_hi[d] = _mm512_set1_pd(ax.line_hi[d]);
     }
   }
 };
@@ -252,15 +230,16 @@ struct Avx512Consts {
 /// and the update of the running minima `m`. Reachable points are counted in the lanes of
 /// `reach`; non-finite results and the paths in `paths`. The slot's rows are read as whole
 /// vectors (they are L long): lanes past `live` are masked.
-template <std::size_t N, bool Level, bool Clamp, std::size_t L>
-DPEMS_AVX512_TARGET inline void avx512_block(const Avx512Axes<N>& ax, const Avx512Consts<N>& kc,
+template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
+DPEMS_AVX512_TARGET inline void avx512_block(const SimdAxes<N>& ax, const Avx512Consts<N>& kc,
                                              const double* __restrict slot, std::size_t t,
                                              __mmask8 live, const double* __restrict jn,
                                              const double* __restrict ln, __m512d tol, __m512d cv,
                                              Avx512Block& m, __m512i& reach, double* __restrict okv,
                                              double* __restrict nfv,
-                                             Avx512PathCounts& paths) noexcept {
-  constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;  // QNaN, +inf, -inf, SNaN
+                                             SimdPathCounts& paths) noexcept {
+  constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;         // QNaN, +inf, -inf, SNaN
+  const std::int64_t stride1 = N == 2 ? ax.stride[N - 1] : 0;  // rows of axis 1
   const __m512d zero = _mm512_setzero_pd();
   const double* cost = slot + N * L;
   const double* feas = slot + (N + 1) * L;
@@ -284,9 +263,13 @@ DPEMS_AVX512_TARGET inline void avx512_block(const Avx512Axes<N>& ax, const Avx5
   __mmask8 ok = static_cast<__mmask8>(f & ~nf);
   for (std::size_t d = 0; d < N; ++d) {
     // as std::min(std::max(v, lo), hi): NaN stays NaN and fails both bounds
-    if constexpr (Clamp) v[d] = _mm512_min_pd(kc.clamp_hi[d], _mm512_max_pd(kc.clamp_lo[d], v[d]));
+    if constexpr ((Clamp & clamp_grid) != 0)
+      v[d] = _mm512_min_pd(kc.clamp_hi[d], _mm512_max_pd(kc.clamp_lo[d], v[d]));
     ok = _mm512_mask_cmp_pd_mask(ok, v[d], kc.next_lo[d], _CMP_GE_OQ);
     ok = _mm512_mask_cmp_pd_mask(ok, v[d], kc.next_hi[d], _CMP_LE_OQ);
+    // the boundary-line method: between the lines with slack, then onto them
+    if constexpr ((Clamp & clamp_lines) != 0)
+      v[d] = _mm512_min_pd(kc.line_hi[d], _mm512_max_pd(kc.line_lo[d], v[d]));
   }
   if (okv) {
     const __m512d one = _mm512_set1_pd(1.0);
@@ -322,9 +305,9 @@ DPEMS_AVX512_TARGET inline void avx512_block(const Avx512Axes<N>& ax, const Avx5
   if constexpr (N == 2) {
     const __m512i f1 = _mm512_permutexvar_epi64(first, cell[1]);
     outside = static_cast<__mmask8>(outside | _mm512_mask_cmpneq_epi64_mask(ok, cell[1], f1));
-    row = _mm_cvtsi128_si64(_mm512_castsi512_si128(f1)) * ax.stride1;
+    row = _mm_cvtsi128_si64(_mm512_castsi512_si128(f1)) * stride1;
   }
-  const bool window = outside == 0 && row + (N == 2 ? ax.stride1 : 0) + c0 + 16 <= ax.table_size;
+  const bool window = outside == 0 && row + (N == 2 ? stride1 : 0) + c0 + 16 <= ax.table_size;
   Avx512Corners kj, kl;
   // the eight points in eight consecutive cells (the common case): the corners are plain
   // unaligned loads, no permutes
@@ -332,19 +315,19 @@ DPEMS_AVX512_TARGET inline void avx512_block(const Avx512Axes<N>& ax, const Avx5
   if (window && _mm512_mask_cmpneq_epi64_mask(ok, rel, iota) == 0) {
     ++paths.window;
     ++paths.consecutive;
-    kj = avx512_consecutive<N>(jn, row + c0, ax.stride1);
-    if constexpr (Level) kl = avx512_consecutive<N>(ln, row + c0, ax.stride1);
+    kj = avx512_consecutive<N>(jn, row + c0, stride1);
+    if constexpr (Level) kl = avx512_consecutive<N>(ln, row + c0, stride1);
   } else if (window) {
     ++paths.window;
-    kj = avx512_window<N>(jn, row + c0, ax.stride1, rel);
-    if constexpr (Level) kl = avx512_window<N>(ln, row + c0, ax.stride1, rel);
+    kj = avx512_window<N>(jn, row + c0, stride1, rel);
+    if constexpr (Level) kl = avx512_window<N>(ln, row + c0, stride1, rel);
   } else {
     ++paths.gather;
     __m512i base = cell[0];
     if constexpr (N == 2)
-      base = _mm512_add_epi64(base, _mm512_mullo_epi64(cell[1], _mm512_set1_epi64(ax.stride1)));
-    kj = avx512_gather<N>(jn, ok, base, ax.stride1);
-    if constexpr (Level) kl = avx512_gather<N>(ln, ok, base, ax.stride1);
+      base = _mm512_add_epi64(base, _mm512_mullo_epi64(cell[1], _mm512_set1_epi64(stride1)));
+    kj = avx512_gather<N>(jn, ok, base, stride1);
+    if constexpr (Level) kl = avx512_gather<N>(ln, ok, base, stride1);
   }
   const __m512d j = _mm512_add_pd(ct, avx512_blend<N>(kj, w[0], w[N - 1]));
   // updates where a control is strictly better (the first minimum wins, as in the portable
@@ -367,16 +350,16 @@ DPEMS_AVX512_TARGET inline void avx512_block(const Avx512Axes<N>& ax, const Avx5
 /// engine's portable pass 2 for their meaning). The running minima stay in registers over the
 /// batch. The per-point flags `okv` / `nfv` (of the batch's last control) are written only when
 /// given (tests); their counts always.
-template <std::size_t N, bool Level, bool Clamp, std::size_t L>
+template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
 [[gnu::noinline]] DPEMS_AVX512_TARGET void pass2_avx512(
-    const Avx512Axes<N>& ax, const double* __restrict batch, const double* __restrict controls,
+    const SimdAxes<N>& ax, const double* __restrict batch, const double* __restrict controls,
     std::size_t nb, std::size_t len, const double* __restrict jn, const double* __restrict ln,
-    double ltol, const Avx512Minima& mins, double* __restrict okv, double* __restrict nfv,
-    Avx512PathCounts& paths) noexcept {
+    double ltol, const SimdMinima& mins, double* __restrict okv, double* __restrict nfv,
+    SimdPathCounts& paths) noexcept {
   static_assert(N == 1 || N == 2, "pass2_avx512: one or two states");
   static_assert(L % 8 == 0, "pass2_avx512: segments are whole vectors");
   const __m512d tol = _mm512_set1_pd(ltol);
-  Avx512PathCounts counts;  // a local: stores through `paths` would alias the tables for GCC
+  SimdPathCounts counts;  // a local: stores through `paths` would alias the tables for GCC
   const Avx512Consts<N> kc(ax);
   __m512i reach = _mm512_setzero_si512();
   for (std::size_t t = 0; t < len; t += 8) {

@@ -7,11 +7,9 @@
 #include "dpems/concepts.hpp"
 #include "dpems/detail/forms.hpp"
 #include "dpems/detail/kernels/avx512.hpp"
+#include "dpems/detail/kernels/simd_common.hpp"
 
 namespace dpems::detail {
-
-/// Controls per batch of the AVX-512 kernel (its running minima stay in registers over a batch).
-inline constexpr std::size_t control_batch = 8;
 
 #if defined(DPEMS_HAVE_AVX512_PASS2)
 /// Passes 1 and 2 fused per block of 8 points, for point-split models on AVX-512 (one- and
@@ -24,19 +22,19 @@ inline constexpr std::size_t control_batch = 8;
 /// `x0` and `inb` have L entries (those past `len` are read, and masked); `preps[b]` is the
 /// prepared part of control `controls[b]`. Non-finite model results are only counted: the
 /// caller reruns pass 1 to find them.
-template <std::size_t N, bool Level, bool Clamp, class M, class D, class P>
+template <std::size_t N, bool Level, unsigned Clamp, class M, class D, class P>
 [[gnu::noinline]] DPEMS_AVX512_TARGET void fused_avx512(
-    const Avx512Axes<N>& ax, const M& m, const double* __restrict x0, const State<N> x,
+    const SimdAxes<N>& ax, const M& m, const double* __restrict x0, const State<N> x,
     const PointStore<D, segment_length>& store, const P* const* __restrict preps,
     const double* __restrict controls, std::size_t nb, const Stage st, std::size_t len,
     const double* __restrict inb, const double* __restrict jn, const double* __restrict ln,
-    double ltol, const Avx512Minima& mins, Avx512PathCounts& paths) {
+    double ltol, const SimdMinima& mins, SimdPathCounts& paths) {
   static_assert(N == 1 || N == 2, "fused_avx512: one or two states");
   constexpr std::size_t B = 8;
   const __m512d tol = _mm512_set1_pd(ltol);
   const Avx512Consts<N> kc(ax);
   __m512i reach = _mm512_setzero_si512();
-  Avx512PathCounts counts;
+  SimdPathCounts counts;
   for (std::size_t t = 0; t < len; t += B) {
     const __mmask8 live = avx512_live(len, t);
     Avx512Block blk = avx512_load_block<Level>(mins, t);

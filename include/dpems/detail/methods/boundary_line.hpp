@@ -73,6 +73,40 @@ inline void boundary_pass2(const Axis& ax, const BoundaryLine& bl, const Admissi
   }
 }
 
+/// The next stage's table `J` with its lines folded in, for the vector kernels (which
+/// interpolate on the plain grid): in the cell that holds a line, the grid value beyond the line
+/// is replaced by the extrapolation of the segment between the line (its exact cost) and the
+/// cell's other end, so that ordinary interpolation between the lines equals boundary_interp.
+/// False where that would not be exact to rounding (a line within 1/1000 of a cell of a grid
+/// point or of the other line): the stage then runs the scalar pass 2.
+inline bool fold_lines(const Axis& ax, const BoundaryLine& bl, const std::vector<double>& J,
+                       std::vector<double>& out) {
+  out.assign(J.begin(), J.end());
+  if (bl.empty) return true;  // the kernel's bounds (empty) reject every arc
+  constexpr double min_share = 1e-3;
+  const std::size_t a = ax.locate(bl.lo).index, b = ax.locate(bl.hi).index;
+  const bool at_lo = ax[a]<bl.lo, at_hi = ax[b + 1]> bl.hi;  // boundary_interp's tests
+  const double ha = ax[a + 1] - ax[a], hb = ax[b + 1] - ax[b];
+  if (a == b && at_lo && at_hi) {  // both lines in one cell: the segment between them
+    if (!(bl.hi - bl.lo >= min_share * ha)) return false;
+    const double slope = (bl.cost_hi - bl.cost_lo) / (bl.hi - bl.lo);
+    out[a] = bl.cost_lo + (ax[a] - bl.lo) * slope;
+    out[a + 1] = bl.cost_lo + (ax[a + 1] - bl.lo) * slope;
+    return true;
+  }
+  if (at_lo) {
+    const double d = ax[a + 1] - bl.lo;
+    if (!(d >= min_share * ha)) return false;
+    out[a] = J[a + 1] + (bl.cost_lo - J[a + 1]) * (ha / d);
+  }
+  if (at_hi) {
+    const double d = bl.hi - ax[b];
+    if (!(d >= min_share * hb)) return false;
+    out[b + 1] = J[b] + (bl.cost_hi - J[b]) * (hb / d);
+  }
+  return true;
+}
+
 /// Lines of stage k from those of stage k+1 (`cost_next`: the stage-(k+1) cost-to-go table).
 template <class M>
 BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,

@@ -1,0 +1,408 @@
+#pragma once
+/// \file detail/kernels/avx2.hpp
+/// Pass 2 of the backward kernel written with AVX2 and FMA intrinsics, four points at a time,
+/// for one to four states on uniform axes: bounds check, multilinear interpolation of the next
+/// cost-to-go (and level set), running minima. The kernel of CPUs without AVX-512 (Zen 2/3, most
+/// laptops), and of three and four states everywhere.
+///
+/// When the four points' corners lie at four consecutive offsets of the table (neighbouring
+/// points move to neighbouring cells, the common case on physical dynamics) they are read with
+/// two unaligned loads per table row; when they lie within 6 entries above the first one's, with
+/// two loads and permutes; otherwise they are gathered (AMD's gathers are slow). All paths use
+/// the same arithmetic (the blend of the AVX-512 kernel), so the result does not depend on the
+/// path.
+///
+/// Built on x86-64 with GCC or clang unless `DPEMS_NO_AVX2` is defined. When the translation
+/// unit targets AVX2 and FMA it is ordinary code; otherwise its functions carry
+/// `target("avx2,fma")` and the engine calls them only when the CPU reports both
+/// (`avx2_available()`, checked once): a default build takes this path on any AVX2 machine.
+
+#if !defined(DPEMS_NO_AVX2) && defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define DPEMS_HAVE_AVX2_PASS2 1
+#if defined(__AVX2__) && defined(__FMA__)
+#define DPEMS_AVX2_TARGET
+#else
+#define DPEMS_AVX2_TARGET [[gnu::target("avx2,fma")]]
+#endif
+
+#include <immintrin.h>
+
+#include <cstddef>
+#include <cstdint>
+
+#include "dpems/concepts.hpp"
+#include "dpems/detail/forms.hpp"
+#include "dpems/detail/kernels/simd_common.hpp"
+
+namespace dpems::detail {
+
+/// True when the CPU executes AVX2 and FMA (always, when the compiler targets them).
+inline bool avx2_available() noexcept {
+#if defined(__AVX2__) && defined(__FMA__)
+  return true;
+#else
+  static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return ok;
+#endif
+}
+
+/// Rows of axis 0 that a point's corners span: one per corner of axes 1..N-1.
+template <std::size_t N>
+inline constexpr std::size_t avx2_rows = std::size_t{1} << (N - 1);
+
+/// The loop constants of `SimdAxes` as vectors, made once per call.
+template <std::size_t N>
+struct Avx2Consts {
+  __m256d lo[N], inv_step[N], max_cell[N], cell_hi[N], clamp_lo[N], clamp_hi[N];
+  __m256d next_lo[N], next_hi[N], line_lo[N], line_hi[N];
+  __m128i stride[N];                     ///< 32-bit strides (tables of < 2^31 points)
+  __m128i row_offset[avx2_rows<N>];      ///< table offset of each corner row (bit d-1: axis d)
+  std::int64_t row_start[avx2_rows<N>];  ///< the same as scalars
+  std::int64_t span = 0;                 ///< the largest row offset
+  DPEMS_AVX2_TARGET explicit Avx2Consts(const SimdAxes<N>& ax) noexcept {
+    for (std::size_t d = 0; d < N; ++d) {
+      lo[d] = _mm256_set1_pd(ax.lo[d]);
+      inv_step[d] = _mm256_set1_pd(ax.inv_step[d]);
+      max_cell[d] = _mm256_set1_pd(ax.max_cell[d]);
+      cell_hi[d] = _mm256_set1_pd(ax.max_cell[d] + 1.0);
+      clamp_lo[d] = _mm256_set1_pd(ax.clamp_lo[d]);
+      clamp_hi[d] = _mm256_set1_pd(ax.clamp_hi[d]);
+      next_lo[d] = _mm256_set1_pd(ax.next_lo[d]);
+      next_hi[d] = _mm256_set1_pd(ax.next_hi[d]);
+      line_lo[d] = _mm256_set1_pd(ax.line_lo[d]);
+      line_hi[d] = _mm256_set1_pd(ax.line_hi[d]);
+      stride[d] = _mm_set1_epi32(static_cast<int>(ax.stride[d]));
+    }
+    for (std::size_t r = 0; r < avx2_rows<N>; ++r) {
+      std::int64_t off = 0;
+      for (std::size_t d = 1; d < N; ++d)
+        if ((r >> (d - 1)) & 1U) off += ax.stride[d];
+      row_start[r] = off;
+      row_offset[r] = _mm_set1_epi32(static_cast<int>(off));
+      span = off > span ? off : span;
+    }
+  }
+};
+
+/// Running minima of one block of 4 points, held in registers while a batch of controls runs.
+struct Avx2Block {
+  __m256d bJ, aJ, bJt, aJt, bL, aL, jL;
+};
+
+/// The running minima of the block at point t.
+template <bool Level>
+DPEMS_AVX2_TARGET inline Avx2Block avx2_load_block(const SimdMinima& mins, std::size_t t) noexcept {
+  Avx2Block m{};
+  m.bJ = _mm256_load_pd(mins.bJ + t);
+  m.aJ = _mm256_load_pd(mins.aJ + t);
+  if constexpr (Level) {
+    m.bJt = _mm256_load_pd(mins.bJt + t);
+    m.aJt = _mm256_load_pd(mins.aJt + t);
+    m.bL = _mm256_load_pd(mins.bL + t);
+    m.aL = _mm256_load_pd(mins.aL + t);
+    m.jL = _mm256_load_pd(mins.jL + t);
+  }
+  return m;
+}
+
+/// Stores the running minima of the block at point t.
+template <bool Level>
+DPEMS_AVX2_TARGET inline void avx2_store_block(const SimdMinima& mins, std::size_t t,
+                                               const Avx2Block& m) noexcept {
+  _mm256_store_pd(mins.bJ + t, m.bJ);
+  _mm256_store_pd(mins.aJ + t, m.aJ);
+  if constexpr (Level) {
+    _mm256_store_pd(mins.bJt + t, m.bJt);
+    _mm256_store_pd(mins.aJt + t, m.aJt);
+    _mm256_store_pd(mins.bL + t, m.bL);
+    _mm256_store_pd(mins.aL + t, m.aL);
+    _mm256_store_pd(mins.jL + t, m.jL);
+  }
+}
+
+/// The lanes of the block at point t of a segment of `len` points (all bits set: live).
+DPEMS_AVX2_TARGET inline __m256d avx2_live(std::size_t len, std::size_t t) noexcept {
+  const double rem = static_cast<double>(len - t);
+  return _mm256_cmp_pd(_mm256_set_pd(3, 2, 1, 0), _mm256_set1_pd(rem), _CMP_LT_OQ);
+}
+
+/// The lanes where x is not finite (NaN or +-inf): there, and only there, x - x is NaN.
+DPEMS_AVX2_TARGET inline __m256d avx2_nonfinite(__m256d x) noexcept {
+  const __m256d d = _mm256_sub_pd(x, x);
+  return _mm256_cmp_pd(d, d, _CMP_UNORD_Q);
+}
+
+/// Takes `val` (and control `cv` as argmin) where it is strictly below `best` in the lanes of
+/// `take`; returns those lanes.
+DPEMS_AVX2_TARGET inline __m256d avx2_update(__m256d& best, __m256d& arg, __m256d take, __m256d val,
+                                             __m256d cv) noexcept {
+  const __m256d better = _mm256_and_pd(take, _mm256_cmp_pd(val, best, _CMP_LT_OQ));
+  best = _mm256_blendv_pd(best, val, better);
+  arg = _mm256_blendv_pd(arg, cv, better);
+  return better;
+}
+
+/// How a block reads its corners: plain loads (lane i's cell at `start + i`), a window (every
+/// lane's cell within 6 entries above `start`: two loads per table row and permutes), or
+/// gathers.
+enum class Avx2Path { consecutive, window, gather };
+
+/// Permutes of the window path: for each lane, the 32-bit element pair of its corner and the
+/// next one within the two loaded registers, and whether it lies in the upper one.
+struct Avx2Window {
+  __m256i i0, i1;
+  __m256d up0, up1;
+};
+
+/// The element pairs (2 (r mod 4), 2 (r mod 4) + 1) of 64-bit lanes r, for vpermd.
+DPEMS_AVX2_TARGET inline __m256i avx2_pair(__m256i r) noexcept {
+  const __m256i t = _mm256_slli_epi64(_mm256_and_si256(r, _mm256_set1_epi64x(3)), 1);
+  return _mm256_or_si256(_mm256_or_si256(t, _mm256_slli_epi64(t, 32)),
+                         _mm256_set1_epi64x(std::int64_t{1} << 32));
+}
+
+/// The window permutes for offsets `rel` (0..6 in the lanes that count) from the window start.
+DPEMS_AVX2_TARGET inline Avx2Window avx2_window(__m128i rel) noexcept {
+  const __m256i r0 = _mm256_cvtepi32_epi64(rel);
+  const __m256i r1 = _mm256_add_epi64(r0, _mm256_set1_epi64x(1));
+  const __m256i three = _mm256_set1_epi64x(3);
+  return {avx2_pair(r0), avx2_pair(r1), _mm256_castsi256_pd(_mm256_cmpgt_epi64(r0, three)),
+          _mm256_castsi256_pd(_mm256_cmpgt_epi64(r1, three))};
+}
+
+/// Lane `first` of x in every lane.
+DPEMS_AVX2_TARGET inline __m128i avx2_broadcast_lane(__m128i x, __m128i first) noexcept {
+  return _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(x), first));
+}
+
+/// Lane i of the eight doubles (lo, hi) at the element pair `idx` picks (upper register in `up`).
+DPEMS_AVX2_TARGET inline __m256d avx2_pick(__m256d lo, __m256d hi, __m256i idx,
+                                           __m256d up) noexcept {
+  const __m256d a = _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(lo), idx));
+  const __m256d b = _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(hi), idx));
+  return _mm256_blendv_pd(a, b, up);
+}
+
+/// Multilinear interpolation of table `tb` at four points: their base offsets `base`, weights
+/// `w`, the lanes `ok`, read along `path` from `start` (see Avx2Path).
+template <std::size_t N>
+DPEMS_AVX2_TARGET inline __m256d avx2_interp(const double* __restrict tb, Avx2Path path,
+                                             std::int64_t start, const Avx2Window& win,
+                                             __m128i base, __m256d ok, const Avx2Consts<N>& kc,
+                                             const __m256d* w) noexcept {
+  constexpr std::size_t R = avx2_rows<N>;
+  const __m256d zero = _mm256_setzero_pd();
+  const __m128i one = _mm_set1_epi32(1);
+  __m256d c[R];
+  for (std::size_t r = 0; r < R; ++r) {
+    __m256d a0, a1;
+    const double* p = tb + start + kc.row_start[r];
+    if (path == Avx2Path::consecutive) {
+      a0 = _mm256_loadu_pd(p);
+      a1 = _mm256_loadu_pd(p + 1);
+    } else if (path == Avx2Path::window) {
+      const __m256d lo = _mm256_loadu_pd(p), hi = _mm256_loadu_pd(p + 4);
+      a0 = avx2_pick(lo, hi, win.i0, win.up0);
+      a1 = avx2_pick(lo, hi, win.i1, win.up1);
+    } else {
+      const __m128i i = _mm_add_epi32(base, kc.row_offset[r]);
+      a0 = _mm256_mask_i32gather_pd(zero, tb, i, ok, 8);
+      a1 = _mm256_mask_i32gather_pd(zero, tb, _mm_add_epi32(i, one), ok, 8);
+    }
+    c[r] = _mm256_fmadd_pd(w[0], _mm256_sub_pd(a1, a0), a0);
+  }
+  // then axis by axis: rows that differ in bit d-1 of their index differ in the cell of axis d
+  for (std::size_t d = 1; d < N; ++d) {
+    const std::size_t h = std::size_t{1} << (d - 1);
+    for (std::size_t r = 0; r < R; r += 2 * h)
+      c[r] = _mm256_fmadd_pd(w[d], _mm256_sub_pd(c[r + h], c[r]), c[r]);
+  }
+  return c[0];
+}
+
+/// One control for one block of 4 points (lanes `live`): reachability, cells, corners, blend,
+/// and the update of the running minima `m`, as `avx512_block` does for 8 points.
+template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
+DPEMS_AVX2_TARGET inline void avx2_block(const SimdAxes<N>& ax, const Avx2Consts<N>& kc,
+                                         const double* __restrict slot, std::size_t t, __m256d live,
+                                         const double* __restrict jn, const double* __restrict ln,
+                                         __m256d tol, __m256d cv, Avx2Block& m, __m256i& reach,
+                                         double* __restrict okv, double* __restrict nfv,
+                                         SimdPathCounts& paths) noexcept {
+  const __m256d zero = _mm256_setzero_pd();
+  const double* cost = slot + N * L;
+  const double* feas = slot + (N + 1) * L;
+  const __m256d f =
+      _mm256_and_pd(live, _mm256_cmp_pd(_mm256_loadu_pd(feas + t), zero, _CMP_NEQ_OQ));
+  const __m256d ct = _mm256_loadu_pd(cost + t);
+  __m256d v[N];
+  __m256d sum = ct;
+  for (std::size_t d = 0; d < N; ++d) {
+    v[d] = _mm256_loadu_pd(slot + d * L + t);
+    sum = _mm256_add_pd(sum, v[d]);
+  }
+  // one test of the sum in the common case, the exact one per result only when it fails
+  __m256d nf = _mm256_and_pd(f, avx2_nonfinite(sum));
+  if (_mm256_movemask_pd(nf) != 0) [[unlikely]] {
+    nf = avx2_nonfinite(ct);
+    for (std::size_t d = 0; d < N; ++d) nf = _mm256_or_pd(nf, avx2_nonfinite(v[d]));
+    nf = _mm256_and_pd(nf, f);
+    paths.nonfinite +=
+        static_cast<std::size_t>(__builtin_popcount(static_cast<unsigned>(_mm256_movemask_pd(nf))));
+  }
+  __m256d ok = _mm256_andnot_pd(nf, f);
+  for (std::size_t d = 0; d < N; ++d) {
+    // as std::min(std::max(v, lo), hi): NaN stays NaN and fails both bounds
+    if constexpr ((Clamp & clamp_grid) != 0)
+      v[d] = _mm256_min_pd(kc.clamp_hi[d], _mm256_max_pd(kc.clamp_lo[d], v[d]));
+    ok = _mm256_and_pd(ok, _mm256_cmp_pd(v[d], kc.next_lo[d], _CMP_GE_OQ));
+    ok = _mm256_and_pd(ok, _mm256_cmp_pd(v[d], kc.next_hi[d], _CMP_LE_OQ));
+    // the boundary-line method: between the lines with slack, then onto them
+    if constexpr ((Clamp & clamp_lines) != 0)
+      v[d] = _mm256_min_pd(kc.line_hi[d], _mm256_max_pd(kc.line_lo[d], v[d]));
+  }
+  if (okv) {
+    const __m256d one = _mm256_set1_pd(1.0);
+    const __m256i lanes = _mm256_castpd_si256(live);
+    _mm256_maskstore_pd(okv + t, lanes, _mm256_and_pd(ok, one));
+    _mm256_maskstore_pd(nfv + t, lanes, _mm256_and_pd(nf, one));
+  }
+  reach = _mm256_sub_epi64(reach, _mm256_castpd_si256(ok));  // ok lanes are -1
+  const int okbits = _mm256_movemask_pd(ok);
+  if (okbits == 0) return;  // no point of the block reaches the next grid: nothing changes
+
+  // cells and weights, as in the AVX-512 kernel (those of masked lanes are never used)
+  __m128i cell[N];
+  __m256d w[N];
+  for (std::size_t d = 0; d < N; ++d) {
+    const __m256d tt = _mm256_min_pd(
+        kc.cell_hi[d],
+        _mm256_max_pd(zero, _mm256_mul_pd(_mm256_sub_pd(v[d], kc.lo[d]), kc.inv_step[d])));
+    cell[d] = _mm256_cvttpd_epi32(_mm256_min_pd(kc.max_cell[d], tt));
+    w[d] = _mm256_sub_pd(tt, _mm256_cvtepi32_pd(cell[d]));
+  }
+  __m128i base = cell[0];
+  for (std::size_t d = 1; d < N; ++d)
+    base = _mm_add_epi32(base, _mm_mullo_epi32(cell[d], kc.stride[d]));
+  // consecutive: every reachable lane i has its base at start + i; window: within 6 entries
+  // above the first reachable lane's; both only where the loads stay inside the table
+  const __m128i first = _mm_set1_epi32(__builtin_ctz(static_cast<unsigned>(okbits)));
+  const __m128i rel = _mm_sub_epi32(base, _mm_set_epi32(3, 2, 1, 0));
+  const __m128i f0 = avx2_broadcast_lane(rel, first);
+  const int same = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(rel, f0)));
+  std::int64_t start = _mm_cvtsi128_si32(f0);
+  Avx2Path path = Avx2Path::gather;
+  Avx2Window win{};
+  if ((same & okbits) == okbits && start >= 0 && start + kc.span + 5 <= ax.table_size) {
+    path = Avx2Path::consecutive;
+    ++paths.window;
+    ++paths.consecutive;
+  } else {
+    const __m128i b0 = avx2_broadcast_lane(base, first);
+    const __m128i off = _mm_sub_epi32(base, b0);  // below the first: huge as unsigned
+    const __m128i six = _mm_set1_epi32(6);
+    const int near =
+        _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(_mm_max_epu32(off, six), six)));
+    start = _mm_cvtsi128_si32(b0);
+    if ((near & okbits) == okbits && start + kc.span + 8 <= ax.table_size) {
+      path = Avx2Path::window;
+      win = avx2_window(off);
+      ++paths.window;
+    } else {
+      ++paths.gather;
+    }
+  }
+  const __m256d j = _mm256_add_pd(ct, avx2_interp<N>(jn, path, start, win, base, ok, kc, w));
+  // updates where a control is strictly better (the first minimum wins, as in the portable
+  // pass); only reachable points (ok) take part
+  if constexpr (Level) {
+    const __m256d l = avx2_interp<N>(ln, path, start, win, base, ok, kc, w);
+    avx2_update(m.bJ, m.aJ, _mm256_and_pd(ok, _mm256_cmp_pd(l, zero, _CMP_LE_OQ)), j, cv);
+    avx2_update(m.bJt, m.aJt, _mm256_and_pd(ok, _mm256_cmp_pd(l, tol, _CMP_LE_OQ)), j, cv);
+    m.jL = _mm256_blendv_pd(m.jL, j, avx2_update(m.bL, m.aL, ok, l, cv));
+  } else {
+    (void)ln;
+    (void)tol;
+    avx2_update(m.bJ, m.aJ, ok, j, cv);
+  }
+}
+
+/// Adds the counts of one call and the reachable points counted in the lanes of `reach`.
+DPEMS_AVX2_TARGET inline void avx2_add_counts(SimdPathCounts& paths, const SimdPathCounts& c,
+                                              __m256i reach) noexcept {
+  alignas(32) std::int64_t r[4];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(r), reach);
+  paths.window += c.window;
+  paths.gather += c.gather;
+  paths.consecutive += c.consecutive;
+  paths.reachable += static_cast<std::size_t>(r[0] + r[1] + r[2] + r[3]);
+  paths.nonfinite += c.nonfinite;
+}
+
+/// Pass 2 over one segment of `len` points for a batch of `nb` controls, with the layout and
+/// meaning of `pass2_avx512` (one to four states).
+template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
+[[gnu::noinline]] DPEMS_AVX2_TARGET void pass2_avx2(
+    const SimdAxes<N>& ax, const double* __restrict batch, const double* __restrict controls,
+    std::size_t nb, std::size_t len, const double* __restrict jn, const double* __restrict ln,
+    double ltol, const SimdMinima& mins, double* __restrict okv, double* __restrict nfv,
+    SimdPathCounts& paths) noexcept {
+  static_assert(N >= 1 && N <= 4, "pass2_avx2: one to four states");
+  static_assert(L % 4 == 0, "pass2_avx2: segments are whole vectors");
+  const __m256d tol = _mm256_set1_pd(ltol);
+  SimdPathCounts counts;  // a local: stores through `paths` would alias the tables for GCC
+  const Avx2Consts<N> kc(ax);
+  __m256i reach = _mm256_setzero_si256();
+  for (std::size_t t = 0; t < len; t += 4) {
+    const __m256d live = avx2_live(len, t);
+    Avx2Block m = avx2_load_block<Level>(mins, t);
+    for (std::size_t b = 0; b < nb; ++b)
+      avx2_block<N, Level, Clamp, L>(ax, kc, batch + b * (N + 2) * L, t, live, jn, ln, tol,
+                                     _mm256_set1_pd(controls[b]), m, reach, okv, nfv, counts);
+    avx2_store_block<Level>(mins, t, m);
+  }
+  avx2_add_counts(paths, counts, reach);
+}
+
+/// Passes 1 and 2 fused per block of 4 points for point-split models, as `fused_avx512`: the
+/// model's `step_point` is inlined here and so compiled for AVX2 in any build.
+template <std::size_t N, bool Level, unsigned Clamp, class M, class D, class P>
+[[gnu::noinline]] DPEMS_AVX2_TARGET void fused_avx2(
+    const SimdAxes<N>& ax, const M& m, const double* __restrict x0, const State<N> x,
+    const PointStore<D, segment_length>& store, const P* const* __restrict preps,
+    const double* __restrict controls, std::size_t nb, const Stage st, std::size_t len,
+    const double* __restrict inb, const double* __restrict jn, const double* __restrict ln,
+    double ltol, const SimdMinima& mins, SimdPathCounts& paths) {
+  static_assert(N >= 1 && N <= 4, "fused_avx2: one to four states");
+  constexpr std::size_t B = 4;
+  const __m256d tol = _mm256_set1_pd(ltol);
+  const Avx2Consts<N> kc(ax);
+  __m256i reach = _mm256_setzero_si256();
+  SimdPathCounts counts;
+  for (std::size_t t = 0; t < len; t += B) {
+    const __m256d live = avx2_live(len, t);
+    Avx2Block blk = avx2_load_block<Level>(mins, t);
+    alignas(32) double out[control_batch][(N + 2) * B];
+    for (std::size_t b = 0; b < nb; ++b) {
+      const P& prep = *preps[b];
+      for (std::size_t i = 0; i < B; ++i) {
+        State<N> xt = x;
+        xt[0] = x0[t + i];
+        const StepResult<N> res = step_at(m, xt, store, t + i, prep, st);
+        for (std::size_t d = 0; d < N; ++d) out[b][d * B + i] = res.next[d];
+        out[b][N * B + i] = res.cost;
+        out[b][(N + 1) * B + i] = (res.feasible & (inb[t + i] != 0.0)) ? 1.0 : 0.0;
+      }
+    }
+    for (std::size_t b = 0; b < nb; ++b)
+      avx2_block<N, Level, Clamp, B>(ax, kc, out[b], 0, live, jn, ln, tol,
+                                     _mm256_set1_pd(controls[b]), blk, reach, nullptr, nullptr,
+                                     counts);
+    avx2_store_block<Level>(mins, t, blk);
+  }
+  avx2_add_counts(paths, counts, reach);
+}
+
+}  // namespace dpems::detail
+
+#endif
