@@ -38,57 +38,19 @@
 
 #include "args.hpp"
 #include "output.hpp"
+#include "pipeline.hpp"
+#include "runtime.hpp"
 #include "studies.hpp"
-
-extern char** environ;
 
 namespace {
 
 using phev::Args;
-
-// ---- signals -----------------------------------------------------------------------------------
-std::atomic<bool> g_cancel{false};        // Options::cancel of the backward passes
-volatile std::sig_atomic_t g_signal = 0;  // the first signal received
-extern "C" void on_signal(int sig) {
-  if (g_signal == 0) g_signal = sig;
-  g_cancel.store(true);
-}
-void install_signal_handlers() {
-  struct sigaction sa {};
-  sa.sa_handler = on_signal;
-  sigemptyset(&sa.sa_mask);
-  sa.sa_flags = 0;  // no SA_RESTART: a wait for gnuplot wakes up
-  for (int s : {SIGINT, SIGTERM, SIGHUP}) sigaction(s, &sa, nullptr);
-}
-const char* signal_name(int s) {
-  return s == SIGINT ? "SIGINT" : s == SIGTERM ? "SIGTERM" : s == SIGHUP ? "SIGHUP" : "a signal";
-}
-
-/// Thrown when a signal arrived; main() exits with 128 + the signal.
-struct Interrupted {
-  std::string phase;
-};
-std::string g_phase = "setup";
-void phase(const std::string& name);
-void check_signal() {
-  if (g_signal) throw Interrupted{g_phase};
-}
-
-/// Test hook of the fault-injection suite (tests/phev_study_faults.sh):
-/// PHEV_STUDY_TEST_SIGNAL=<phase>:<INT|TERM|HUP> makes the program send itself that signal when
-/// the phase begins, so that a signal in a phase of a few milliseconds is tested
-/// deterministically. Phases: backward, forward, writing, plotting, commit (before the swap),
-/// swap (during it, signals blocked).
-void phase(const std::string& name) {
-  g_phase = name;
-  const char* hook = std::getenv("PHEV_STUDY_TEST_SIGNAL");
-  if (!hook) return;
-  const std::string h = hook;
-  const auto colon = h.find(':');
-  if (h.substr(0, colon) != name) return;
-  const std::string sig = colon == std::string::npos ? "INT" : h.substr(colon + 1);
-  ::kill(::getpid(), sig == "TERM" ? SIGTERM : sig == "HUP" ? SIGHUP : SIGINT);
-}
+using phev::check_signal;
+using phev::g_signal;
+using phev::Interrupted;
+using phev::phase;
+using phev::PlotOutcome;
+using phev::signal_name;
 
 // ---- results as text ---------------------------------------------------------------------------
 std::string csv_of(const dpems::hev::StudyResult& r) {
@@ -295,89 +257,21 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
 
 // ---- plots -------------------------------------------------------------------------------------
 
-/// Outcome of drawing the plots.
-enum class PlotOutcome { drawn, no_gnuplot, failed };
-
-/// Runs gnuplot on plots.gp in the staging folder: posix_spawnp with an argument vector (no
-/// shell, so no path can inject a command), stdin /dev/null, output to plots.log. Waits for it
-/// while watching for signals (a signal stops gnuplot and ends the run).
+/// The paper's figures with gnuplot (run_gnuplot: a child process, no shell).
 PlotOutcome make_plots(phev::OutputDir& out, const std::vector<dpems::hev::StudyResult>& rs,
                        const dpems::hev::StudySettings& st, bool quiet, bool series,
                        std::string& problem) {
   const std::string script =
       plot_script(rs, st, "pngcairo size 1000,600 font ',10'", "png", series) +
       plot_script(rs, st, "svg size 1000,600 dynamic font ',10'", "svg", series);
-  out.write("plots.gp", script);
-  const std::string stage = out.staging().string();
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addchdir_np(&fa, stage.c_str());
-  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&fa, 1, "plots.log", O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  posix_spawnattr_t attr;
-  posix_spawnattr_init(&attr);
-  sigset_t none, deflt;
-  sigemptyset(&none);
-  sigemptyset(&deflt);
-  for (int s : {SIGINT, SIGTERM, SIGHUP, SIGPIPE}) sigaddset(&deflt, s);
-  posix_spawnattr_setsigmask(&attr, &none);
-  posix_spawnattr_setsigdefault(&attr, &deflt);
-  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
-  char arg0[] = "gnuplot", arg1[] = "plots.gp";
-  char* argv[] = {arg0, arg1, nullptr};
-  pid_t pid = -1;
-  const int rc = posix_spawnp(&pid, "gnuplot", &fa, &attr, argv, environ);
-  posix_spawn_file_actions_destroy(&fa);
-  posix_spawnattr_destroy(&attr);
-  if (rc == ENOENT) {
-    out.unstage("plots.log");
-    std::fprintf(stderr,
-                 "phev_study: warning: gnuplot not found; no plots (the CSV and JSON results are "
-                 "complete). Install it with: apt-get install gnuplot-nox\n");
-    return PlotOutcome::no_gnuplot;
-  }
-  if (rc != 0) {
-    out.unstage("plots.log");
-    problem = std::string("cannot start gnuplot: ") + std::strerror(rc) +
-              (rc == EAGAIN ? " (the process limit, ulimit -u, is reached)" : "");
-    return PlotOutcome::failed;
-  }
-  phase("plotting");
-  int status = 0;
-  for (;;) {
-    const pid_t w = ::waitpid(pid, &status, WNOHANG);
-    if (w == pid) break;
-    if (w < 0 && errno != EINTR) {
-      problem = std::string("cannot wait for gnuplot: ") + std::strerror(errno);
-      return PlotOutcome::failed;
-    }
-    if (g_signal) {
-      ::kill(pid, SIGTERM);
-      while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-      }
-      check_signal();
-    }
-    const timespec ts{0, 10'000'000};
-    ::nanosleep(&ts, nullptr);
-  }
-  check_signal();
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    problem = WIFEXITED(status)
-                  ? "gnuplot failed with exit status " + std::to_string(WEXITSTATUS(status))
-                  : "gnuplot was killed by signal " + std::to_string(WTERMSIG(status));
-    return PlotOutcome::failed;
-  }
+  std::vector<std::string> outputs;
   for (const char* name : {"cycle", "soc", "split", "temperature"})
-    for (const char* ext : {"png", "svg"}) {
-      const std::string f = std::string(name) + "." + ext;
-      if (out.staged(f + ".part")) out.adopt_staged(f + ".part", f);
-    }
-  out.unstage("plots.log");
-  if (!quiet)
+    for (const char* ext : {"png", "svg"}) outputs.push_back(std::string(name) + "." + ext);
+  const PlotOutcome r = phev::run_gnuplot(out, script, outputs, problem);
+  if (r == PlotOutcome::drawn && !quiet)
     std::fprintf(stderr, "plots: cycle, soc, split, temperature (.png, .svg) in %s\n",
                  out.path().string().c_str());
-  return PlotOutcome::drawn;
+  return r;
 }
 
 std::vector<std::string> planned_files(const Args& a) {
@@ -392,33 +286,6 @@ std::vector<std::string> planned_files(const Args& a) {
       for (const char* e : {".png", ".svg"}) planned.push_back(std::string(n) + e);
   }
   return planned;
-}
-
-/// The --vehicle file's settings replace the built-in ones; its architecture decides which
-/// studies exist (a series hybrid and a parallel file without a temperature-dependent pack have
-/// no study C-coupled).
-void apply_vehicle(Args& a, const dpems::hev::VehicleFile& vf) {
-  const bool coupled = !vf.is_series() && vf.temperature_dependent_pack.has_value();
-  if (!coupled) {
-    if (a.battery_given && a.battery != "reference")
-      throw dpems::InvalidInput(
-          "phev_study: --battery: expected reference for " + vf.path + ", got '" + a.battery +
-          "'. Hint: the vehicle file has no battery_temperature_dependent pack" +
-          (vf.is_series() ? " (series hybrids have none)" : "") + "; see docs/vehicle-files.md");
-    a.battery = "reference";
-  } else {
-    a.st.coupled_pack =
-        std::make_shared<const dpems::hev::BatteryElectricByTemp>(*vf.temperature_dependent_pack);
-  }
-  if (vf.is_series() && a.st.gear_control)
-    throw dpems::InvalidInput(
-        "phev_study: --gear-control: expected a vehicle with gears, got the "
-        "series hybrid " +
-        vf.path + ". Hint: a series hybrid has a single final-drive ratio");
-}
-
-bool ends_with(const std::string& s, const std::string& e) {
-  return s.size() >= e.size() && s.compare(s.size() - e.size(), e.size(), e) == 0;
 }
 
 int run(int argc, char** argv) {
@@ -444,42 +311,8 @@ int run(int argc, char** argv) {
   // Inputs and every study's settings, before the first solve.
   phase("checking inputs");
   const auto hev = vf ? vf->parallel : dpems::hev::ParallelHev::load(a.data_dir);
-  dpems::hev::DriveCycle cyc;
-  if (ends_with(a.cycle, ".mat") || ends_with(a.cycle, ".MAT")) {
-    dpems::hev::MatCycleNames names{a.mat_time, a.mat_speed, a.mat_accel, a.mat_gear, a.mat_dt_s};
-    cyc = dpems::hev::load_mat_cycle(a.cycle, names);
-  } else {
-    if (!a.mat_time.empty() || !a.mat_speed.empty() || !a.mat_accel.empty() ||
-        !a.mat_gear.empty() || a.mat_dt_s > 0)
-      throw dpems::InvalidInput("phev_study: --mat-*: expected a .mat --cycle, got '" + a.cycle +
-                                "'. Hint: the --mat-* options name variables of MATLAB files");
-    cyc = dpems::hev::load_cycle(a.cycle);
-  }
-  if (series) {
-    // the series hybrid has no gearbox: the cycle's gears are not used
-    if (a.want_a()) dpems::hev::check_series_a(vf->series, cyc, a.st);
-    if (a.want_c()) dpems::hev::check_series_c(vf->series, cyc, a.st);
-  }
-  if (!series && !cyc.has_gears && !a.st.gear_control) dpems::hev::ShiftRule{}.apply(cyc);
-  auto settings_c = [&](bool coupled) {
-    auto st = a.st;
-    st.coupled_battery = coupled;
-    return st;
-  };
-  if (!series && a.want_a()) dpems::hev::check_study_a(hev, cyc, a.st);
-  if (!series && a.want_c_reference()) dpems::hev::check_study_c(hev, cyc, settings_c(false));
-  if (!series && a.want_c_coupled()) dpems::hev::check_study_c(hev, cyc, settings_c(true));
-  const double bound =
-      series ? vf->series.genset.fuel_kg_s(vf->series.genset.max_power_W()) * cyc.duration_s()
-             : dpems::hev::fuel_cost_bound_kg(hev, cyc);
-  if (a.st.options.infeasible_cost > 0 && a.st.options.infeasible_cost < bound)
-    std::fprintf(stderr,
-                 "phev_study: warning: --infeasible-cost %s is below the cycle's plausible fuel "
-                 "cost (up to %s kg: the engine's full-load fuel rate over %s s); infeasible arcs "
-                 "can then look cheaper than feasible ones and the targets unreachable. Hint: use "
-                 "a value far above it, or leave it automatic (0, the default)\n",
-                 dpems::detail::num(a.st.options.infeasible_cost).c_str(),
-                 dpems::detail::num(bound).c_str(), dpems::detail::num(cyc.duration_s()).c_str());
+  dpems::hev::DriveCycle cyc = phev::load_study_cycle(a);
+  phev::prepare_studies(a, vf ? &*vf : nullptr, hev, cyc, true);
   check_signal();
 
   std::string current;
@@ -490,7 +323,7 @@ int run(int argc, char** argv) {
   const bool tty = ::isatty(2) != 0;
   double last_shown = 0.0;
   auto st = a.st;
-  st.options.cancel = &g_cancel;
+  st.options.cancel = &phev::g_cancel;
   st.options.progress = [&](std::size_t done, std::size_t total) {
     if (done == 1) phase("backward");
     if (done == total) phase("forward");
@@ -510,45 +343,11 @@ int run(int argc, char** argv) {
     current = s;
     t_solve = std::chrono::steady_clock::now();
     last_shown = 0.0;
-    g_phase = "study " + s;
+    phev::g_phase = "study " + s;
   };
 
-  std::vector<dpems::hev::StudyResult> rs;
-  if (series) {
-    const dpems::hev::SeriesHev& sh = vf->series;
-    if (a.want_a()) {
-      begin("A");
-      rs.push_back(dpems::hev::run_series_a(sh, cyc, st));
-      check_signal();
-    }
-    if (a.want_b()) {
-      rs.push_back(dpems::hev::run_series_b(sh, cyc, st, rs[0]));
-      check_signal();
-    }
-    if (a.want_c()) {
-      begin("C");
-      rs.push_back(dpems::hev::run_series_c(sh, cyc, st));
-      check_signal();
-    }
-  }
-  if (!series && a.want_a()) {
-    begin("A");
-    rs.push_back(dpems::hev::run_study_a(hev, cyc, st));
-    check_signal();
-  }
-  if (!series && a.want_b()) {
-    rs.push_back(dpems::hev::run_study_b(hev, cyc, st, rs[0]));
-    check_signal();
-  }
-  for (const bool coupled : {false, true}) {
-    if (series) break;
-    if (!(coupled ? a.want_c_coupled() : a.want_c_reference())) continue;
-    begin(coupled ? "C-coupled" : "C");
-    auto sc = st;
-    sc.coupled_battery = coupled;
-    rs.push_back(dpems::hev::run_study_c(hev, cyc, sc));
-    check_signal();
-  }
+  const std::vector<dpems::hev::StudyResult> rs =
+      phev::run_studies(a, vf ? &*vf : nullptr, hev, cyc, st, begin, phev::check_signal);
 
   for (const auto& r : rs)
     if (r.diagnostics.threads < r.diagnostics.threads_requested)
@@ -569,15 +368,7 @@ int run(int argc, char** argv) {
   std::string plot_problem;
   if (a.plots) {
     plots = make_plots(out, rs, a.st, a.quiet, series, plot_problem);
-    if (plots == PlotOutcome::failed && out.staged("plots.log")) {
-      if (out.can_replace("plots.log")) {
-        out.adopt_staged("plots.log", "plots.log");
-        plot_problem += "; see " + (out.path() / "plots.log").string();
-      } else {
-        plot_problem += " (its messages are not kept: " + (out.path() / "plots.log").string() +
-                        " is a file phev_study did not create)";
-      }
-    }
+    if (plots == PlotOutcome::failed) phev::keep_plot_log(out, plot_problem);
     check_signal();
   }
   phase("commit");
@@ -618,7 +409,7 @@ int run(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  install_signal_handlers();
+  phev::install_signal_handlers();
   try {
     return run(argc, argv);
   } catch (const Interrupted& i) {

@@ -1,0 +1,144 @@
+#pragma once
+// The study pipeline of phev_study for one vehicle and one cycle, shared by a study run
+// (main.cpp) and each case of a sweep (sweep.hpp): the vehicle file's settings applied, the
+// cycle loaded, every study's settings checked before the first solve, the studies solved.
+
+#include <cstdio>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <dpems/dpems.hpp>
+#include <dpems/hev/mat.hpp>
+#include <dpems/hev/series_hev.hpp>
+#include <dpems/hev/vehicle_file.hpp>
+
+#include "args.hpp"
+#include "studies.hpp"
+
+namespace phev {
+
+/// The --vehicle file's settings replace the built-in ones; its architecture decides which
+/// studies exist (a series hybrid and a parallel file without a temperature-dependent pack have
+/// no study C-coupled).
+inline void apply_vehicle(Args& a, const dpems::hev::VehicleFile& vf) {
+  const bool coupled = !vf.is_series() && vf.temperature_dependent_pack.has_value();
+  if (!coupled) {
+    if (a.battery_given && a.battery != "reference")
+      throw dpems::InvalidInput(
+          "phev_study: --battery: expected reference for " + vf.path + ", got '" + a.battery +
+          "'. Hint: the vehicle file has no battery_temperature_dependent pack" +
+          (vf.is_series() ? " (series hybrids have none)" : "") + "; see docs/vehicle-files.md");
+    a.battery = "reference";
+  } else {
+    a.st.coupled_pack =
+        std::make_shared<const dpems::hev::BatteryElectricByTemp>(*vf.temperature_dependent_pack);
+  }
+  if (vf.is_series() && a.st.gear_control)
+    throw dpems::InvalidInput(
+        "phev_study: --gear-control: expected a vehicle with gears, got the "
+        "series hybrid " +
+        vf.path + ". Hint: a series hybrid has a single final-drive ratio");
+}
+
+inline bool ends_with(const std::string& s, const std::string& e) {
+  return s.size() >= e.size() && s.compare(s.size() - e.size(), e.size(), e) == 0;
+}
+
+/// The --cycle file: a .mat file with the --mat-* names, or a CSV table.
+inline dpems::hev::DriveCycle load_study_cycle(const Args& a) {
+  if (ends_with(a.cycle, ".mat") || ends_with(a.cycle, ".MAT")) {
+    dpems::hev::MatCycleNames names{a.mat_time, a.mat_speed, a.mat_accel, a.mat_gear, a.mat_dt_s};
+    return dpems::hev::load_mat_cycle(a.cycle, names);
+  }
+  if (!a.mat_time.empty() || !a.mat_speed.empty() || !a.mat_accel.empty() || !a.mat_gear.empty() ||
+      a.mat_dt_s > 0)
+    throw dpems::InvalidInput("phev_study: --mat-*: expected a .mat --cycle, got '" + a.cycle +
+                              "'. Hint: the --mat-* options name variables of MATLAB files");
+  return dpems::hev::load_cycle(a.cycle);
+}
+
+/// Gears of the cycle (the shift rule when it has none and the DP does not pick them) and every
+/// requested study checked without solving; throws InvalidInput. `warn`: print the warning of
+/// an infeasible cost below the cycle's plausible fuel cost.
+inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
+                            const dpems::hev::ParallelHev& hev, dpems::hev::DriveCycle& cyc,
+                            bool warn) {
+  const bool series = vf && vf->is_series();
+  if (series) {
+    // the series hybrid has no gearbox: the cycle's gears are not used
+    if (a.want_a()) dpems::hev::check_series_a(vf->series, cyc, a.st);
+    if (a.want_c()) dpems::hev::check_series_c(vf->series, cyc, a.st);
+  }
+  if (!series && !cyc.has_gears && !a.st.gear_control) dpems::hev::ShiftRule{}.apply(cyc);
+  auto settings_c = [&](bool coupled) {
+    auto st = a.st;
+    st.coupled_battery = coupled;
+    return st;
+  };
+  if (!series && a.want_a()) dpems::hev::check_study_a(hev, cyc, a.st);
+  if (!series && a.want_c_reference()) dpems::hev::check_study_c(hev, cyc, settings_c(false));
+  if (!series && a.want_c_coupled()) dpems::hev::check_study_c(hev, cyc, settings_c(true));
+  if (!warn) return;
+  const double bound =
+      series ? vf->series.genset.fuel_kg_s(vf->series.genset.max_power_W()) * cyc.duration_s()
+             : dpems::hev::fuel_cost_bound_kg(hev, cyc);
+  if (a.st.options.infeasible_cost > 0 && a.st.options.infeasible_cost < bound)
+    std::fprintf(stderr,
+                 "phev_study: warning: --infeasible-cost %s is below the cycle's plausible fuel "
+                 "cost (up to %s kg: the engine's full-load fuel rate over %s s); infeasible arcs "
+                 "can then look cheaper than feasible ones and the targets unreachable. Hint: use "
+                 "a value far above it, or leave it automatic (0, the default)\n",
+                 dpems::detail::num(a.st.options.infeasible_cost).c_str(),
+                 dpems::detail::num(bound).c_str(), dpems::detail::num(cyc.duration_s()).c_str());
+}
+
+/// Solves the requested studies with settings `st` (a.st with cancel/progress/threads of the
+/// caller). `begin(study)` is called before each DP solve, `after()` after each study (e.g. to
+/// stop on a signal).
+inline std::vector<dpems::hev::StudyResult> run_studies(
+    const Args& a, const dpems::hev::VehicleFile* vf, const dpems::hev::ParallelHev& hev,
+    const dpems::hev::DriveCycle& cyc, const dpems::hev::StudySettings& st,
+    const std::function<void(const std::string&)>& begin, const std::function<void()>& after) {
+  std::vector<dpems::hev::StudyResult> rs;
+  if (vf && vf->is_series()) {
+    const dpems::hev::SeriesHev& sh = vf->series;
+    if (a.want_a()) {
+      begin("A");
+      rs.push_back(dpems::hev::run_series_a(sh, cyc, st));
+      after();
+    }
+    if (a.want_b()) {
+      rs.push_back(dpems::hev::run_series_b(sh, cyc, st, rs[0]));
+      after();
+    }
+    if (a.want_c()) {
+      begin("C");
+      rs.push_back(dpems::hev::run_series_c(sh, cyc, st));
+      after();
+    }
+    return rs;
+  }
+  if (a.want_a()) {
+    begin("A");
+    rs.push_back(dpems::hev::run_study_a(hev, cyc, st));
+    after();
+  }
+  if (a.want_b()) {
+    rs.push_back(dpems::hev::run_study_b(hev, cyc, st, rs[0]));
+    after();
+  }
+  for (const bool coupled : {false, true}) {
+    if (!(coupled ? a.want_c_coupled() : a.want_c_reference())) continue;
+    begin(coupled ? "C-coupled" : "C");
+    auto sc = st;
+    sc.coupled_battery = coupled;
+    rs.push_back(dpems::hev::run_study_c(hev, cyc, sc));
+    after();
+  }
+  return rs;
+}
+
+}  // namespace phev

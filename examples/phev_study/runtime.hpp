@@ -1,0 +1,164 @@
+#pragma once
+// Process-level machinery of phev_study shared by a study run and a sweep (docs/errors.md):
+// SIGINT/SIGTERM/SIGHUP handling (a flag the solves poll through Options::cancel, the first
+// signal kept for the exit status 128 + signal), the phase names of the test hook
+// PHEV_STUDY_TEST_SIGNAL, and gnuplot as a child process with an argument vector (never a
+// shell) that writes into the staging folder of an OutputDir.
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "output.hpp"
+
+extern char** environ;
+
+namespace phev {
+
+// ---- signals -----------------------------------------------------------------------------------
+inline std::atomic<bool> g_cancel{false};        // Options::cancel of the backward passes
+inline volatile std::sig_atomic_t g_signal = 0;  // the first signal received
+extern "C" inline void phev_on_signal(int sig) {
+  if (g_signal == 0) g_signal = sig;
+  g_cancel.store(true);
+}
+inline void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = phev_on_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;  // no SA_RESTART: a wait for gnuplot wakes up
+  for (int s : {SIGINT, SIGTERM, SIGHUP}) sigaction(s, &sa, nullptr);
+}
+inline const char* signal_name(int s) {
+  return s == SIGINT ? "SIGINT" : s == SIGTERM ? "SIGTERM" : s == SIGHUP ? "SIGHUP" : "a signal";
+}
+
+/// Thrown when a signal arrived; main() exits with 128 + the signal.
+struct Interrupted {
+  std::string phase;
+};
+inline std::string g_phase = "setup";
+
+/// Test hook of the fault-injection suite (tests/phev_study_faults.sh):
+/// PHEV_STUDY_TEST_SIGNAL=<phase>:<INT|TERM|HUP> makes the program send itself that signal when
+/// the phase begins, so that a signal in a phase of a few milliseconds is tested
+/// deterministically. Phases: backward, forward, writing, plotting, commit (before the swap),
+/// swap (during it, signals blocked); a sweep also has "case" (a case begins).
+inline void phase(const std::string& name) {
+  g_phase = name;
+  const char* hook = std::getenv("PHEV_STUDY_TEST_SIGNAL");
+  if (!hook) return;
+  const std::string h = hook;
+  const auto colon = h.find(':');
+  if (h.substr(0, colon) != name) return;
+  const std::string sig = colon == std::string::npos ? "INT" : h.substr(colon + 1);
+  ::kill(::getpid(), sig == "TERM" ? SIGTERM : sig == "HUP" ? SIGHUP : SIGINT);
+}
+inline void check_signal() {
+  if (g_signal) throw Interrupted{g_phase};
+}
+
+// ---- plots -------------------------------------------------------------------------------------
+
+/// Outcome of drawing the plots.
+enum class PlotOutcome { drawn, no_gnuplot, failed };
+
+/// Runs gnuplot on `script` (written as plots.gp into the staging folder): posix_spawnp with an
+/// argument vector (no shell, so no path can inject a command), stdin /dev/null, output to
+/// plots.log. Waits for it while watching for signals (a signal stops gnuplot and ends the run
+/// with Interrupted). The script writes `<name>.part` files; each of `outputs` it wrote is
+/// adopted into the result set under its name.
+inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
+                               const std::vector<std::string>& outputs, std::string& problem) {
+  out.write("plots.gp", script);
+  const std::string stage = out.staging().string();
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addchdir_np(&fa, stage.c_str());
+  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 1, "plots.log", O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  sigset_t none, deflt;
+  sigemptyset(&none);
+  sigemptyset(&deflt);
+  for (int s : {SIGINT, SIGTERM, SIGHUP, SIGPIPE}) sigaddset(&deflt, s);
+  posix_spawnattr_setsigmask(&attr, &none);
+  posix_spawnattr_setsigdefault(&attr, &deflt);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
+  char arg0[] = "gnuplot", arg1[] = "plots.gp";
+  char* argv[] = {arg0, arg1, nullptr};
+  pid_t pid = -1;
+  const int rc = posix_spawnp(&pid, "gnuplot", &fa, &attr, argv, environ);
+  posix_spawn_file_actions_destroy(&fa);
+  posix_spawnattr_destroy(&attr);
+  if (rc == ENOENT) {
+    out.unstage("plots.log");
+    std::fprintf(stderr,
+                 "phev_study: warning: gnuplot not found; no plots (the CSV and JSON results are "
+                 "complete). Install it with: apt-get install gnuplot-nox\n");
+    return PlotOutcome::no_gnuplot;
+  }
+  if (rc != 0) {
+    out.unstage("plots.log");
+    problem = std::string("cannot start gnuplot: ") + std::strerror(rc) +
+              (rc == EAGAIN ? " (the process limit, ulimit -u, is reached)" : "");
+    return PlotOutcome::failed;
+  }
+  phase("plotting");
+  int status = 0;
+  for (;;) {
+    const pid_t w = ::waitpid(pid, &status, WNOHANG);
+    if (w == pid) break;
+    if (w < 0 && errno != EINTR) {
+      problem = std::string("cannot wait for gnuplot: ") + std::strerror(errno);
+      return PlotOutcome::failed;
+    }
+    if (g_signal) {
+      ::kill(pid, SIGTERM);
+      while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+      }
+      check_signal();
+    }
+    const timespec ts{0, 10'000'000};
+    ::nanosleep(&ts, nullptr);
+  }
+  check_signal();
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    problem = WIFEXITED(status)
+                  ? "gnuplot failed with exit status " + std::to_string(WEXITSTATUS(status))
+                  : "gnuplot was killed by signal " + std::to_string(WTERMSIG(status));
+    return PlotOutcome::failed;
+  }
+  for (const auto& f : outputs)
+    if (out.staged(f + ".part")) out.adopt_staged(f + ".part", f);
+  out.unstage("plots.log");
+  return PlotOutcome::drawn;
+}
+
+/// After a failed gnuplot run: keeps plots.log in the result set when it may, and says where it
+/// is (or why it is not kept) in `problem`.
+inline void keep_plot_log(OutputDir& out, std::string& problem) {
+  if (!out.staged("plots.log")) return;
+  if (out.can_replace("plots.log")) {
+    out.adopt_staged("plots.log", "plots.log");
+    problem += "; see " + (out.path() / "plots.log").string();
+  } else {
+    problem += " (its messages are not kept: " + (out.path() / "plots.log").string() +
+               " is a file phev_study did not create)";
+  }
+}
+
+}  // namespace phev
