@@ -12,6 +12,7 @@ packages=(
   doxygen                               # the reference manual (target dpems_docs)
   libbenchmark-dev                      # Google Benchmark (benchmarks)
   gnuplot-nox                           # plots of the study program (optional at run time)
+  parallel                              # GNU parallel: the sharded-sweep test (docs/sweeps.md)
   clang-tidy valgrind libclang-rt-14-dev # the test suite's analysers and libFuzzer runtime
 )
 

@@ -10,6 +10,7 @@
 #   4. g++ with ThreadSanitizer: the multi-threaded tests;
 #   5. valgrind memcheck on two examples, clang-tidy on the headers, and libFuzzer on every file
 #      parser and on phev_study's argument parser for FUZZ_SECONDS (default 20) seconds each.
+# The gcc stage alone runs the sweep tests (ctest label "sweep", GNU parallel; issue 15).
 # The gcc stage runs the fault-injection suite of phev_study (ctest "phev_study faults: *"); its
 # disk-full case mounts a tmpfs and needs root (it is skipped with a message otherwise).
 # Exits non-zero on the first failure.
@@ -26,7 +27,8 @@ configure_build_test() {
   echo "=== $name: build"
   cmake --build "$dir" -j "$jobs"
   echo "=== $name: test"
-  ctest --test-dir "$dir" --output-on-failure -j "$jobs"
+  # CTEST_EXCLUDE_LABEL: a ctest label this stage does not run (the sweep tests run in gcc only)
+  ctest --test-dir "$dir" --output-on-failure -j "$jobs" ${CTEST_EXCLUDE_LABEL:+-LE "$CTEST_EXCLUDE_LABEL"}
 }
 
 native=OFF
@@ -40,7 +42,7 @@ configure_build_test gcc -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=g++ \
   -DDPEMS_BUILD_BENCHMARKS=ON -DDPEMS_BENCHMARK_SMOKE_TEST=ON -DDPEMS_NATIVE=$native
 echo "=== gcc: reference manual (Doxygen, warnings are errors)"
 cmake --build "$root/build/ci-gcc" --target dpems_docs
-configure_build_test clang -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
+CTEST_EXCLUDE_LABEL=sweep configure_build_test clang -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
   -DDPEMS_PACKAGE_TESTS=OFF
 configure_build_test asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
   -DDPEMS_SANITIZE=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF

@@ -169,3 +169,17 @@ if(TARGET phev_study)
                    -DOUT=${CMAKE_CURRENT_BINARY_DIR}/phev_study_interrupt
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/phev_study_interrupt.cmake)
 endif()
+
+# Sizing sweeps (issue 15): `phev_study sweep` on data/sweeps/capacity-x-final-drive.json, whole
+# and as 3 shards under GNU parallel, rerun, resume after SIGINT/SIGTERM/SIGKILL, bad input,
+# users' files. Label "sweep": scripts/run-tests.sh runs them in the gcc stage only.
+if(TARGET phev_study)
+  foreach(case shards rerun resume bad-input user-files)
+    add_test(NAME "phev_study sweep: ${case}"
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/phev_study_sweep.sh ${case}
+                     $<TARGET_FILE:phev_study> ${PROJECT_SOURCE_DIR}
+                     ${CMAKE_CURRENT_BINARY_DIR}/phev_study_sweep)
+    set_tests_properties("phev_study sweep: ${case}" PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300
+                         LABELS sweep)
+  endforeach()
+endif()

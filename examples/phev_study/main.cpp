@@ -41,6 +41,7 @@
 #include "pipeline.hpp"
 #include "runtime.hpp"
 #include "studies.hpp"
+#include "sweep.hpp"
 
 namespace {
 
@@ -411,6 +412,7 @@ int run(int argc, char** argv) {
 int main(int argc, char** argv) {
   phev::install_signal_handlers();
   try {
+    if (argc >= 2 && std::string(argv[1]) == "sweep") return phev::sweep_main(argc - 2, argv + 2);
     return run(argc, argv);
   } catch (const Interrupted& i) {
     std::fprintf(stderr,

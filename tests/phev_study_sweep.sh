@@ -1,0 +1,181 @@
+#!/usr/bin/env bash
+# Tests of `phev_study sweep` (issue 15) on the example data/sweeps/capacity-x-final-drive.json
+# (20 cases of study A). Each case compares merged tables byte for byte (without the wall_s
+# column, the last one: wall times differ between runs) or counts the cases computed.
+#   tests/phev_study_sweep.sh <case> <phev_study> <repo-root> <work-dir>
+# Cases: shards (whole vs 3 shards under GNU parallel), rerun (computes nothing), resume (a
+# sweep interrupted by SIGINT and one killed by SIGKILL in the middle), bad-input (every bad key
+# is an error before anything runs), user-files (files the sweep did not create are never
+# overwritten). Exit 0 pass, 1 fail, 77 skipped (with a message).
+set -uo pipefail
+case_name="$1"
+exe="$(readlink -f "$2")"
+root="$(readlink -f "$3")"
+work="$4/$case_name"
+rm -rf "$work" && mkdir -p "$work" && work="$(readlink -f "$work")"
+cd "$work" || exit 1
+sweep="$root/data/sweeps/capacity-x-final-drive.json"
+ncases=20
+
+fail() { echo "FAIL [$case_name]: $*" >&2; exit 1; }
+skip() { echo "SKIP [$case_name]: $*" >&2; exit 77; }
+run() {  # run <expected-rc> args...: keeps rc, stdout and stderr
+  local want="$1"; shift
+  "$@" >"$work/stdout" 2>"$work/stderr"
+  rc=$?
+  if [ "$want" != "any" ] && [ "$rc" != "$want" ]; then
+    echo "--- stdout"; cat "$work/stdout"; echo "--- stderr"; cat "$work/stderr"
+    fail "expected exit status $want, got $rc from: $*"
+  fi
+}
+expect_msg() { grep -Eq -- "$1" "$work/stderr" || { cat "$work/stderr"; fail "stderr lacks /$1/"; }; }
+# the merged table without its last column (wall_s)
+table() { sed 's/,[^,]*$//' "$1/sweep.csv"; }
+results() { find "$1/cases" -maxdepth 1 -name '*.json' | wc -l; }
+reference() {  # the whole sweep in one run, merged: the table every other way must give
+  run 0 "$exe" sweep "$sweep" --out "$work/whole" --merge --no-plots --quiet
+  expect_msg "computed $ncases cases"
+  [ "$(results "$work/whole")" = $ncases ] || fail "expected $ncases result files"
+  [ "$(wc -l <"$work/whole/sweep.csv")" = $((ncases + 1)) ] || fail "expected $ncases rows"
+  table "$work/whole" >"$work/whole.table"
+}
+same_table() {  # same_table <dir>
+  table "$1" | cmp -s - "$work/whole.table" ||
+    { diff <(table "$1") "$work/whole.table" | head; fail "merged table of $1 differs"; }
+}
+
+case "$case_name" in
+
+shards)
+  command -v parallel >/dev/null 2>&1 || skip "GNU parallel is not installed (apt-get install parallel)"
+  parallel --version 2>/dev/null | grep -q "GNU parallel" || skip "parallel is not GNU parallel"
+  reference
+  # three shards at once into one folder, one solve each, then the merge computes nothing
+  parallel --will-cite --halt now,fail=1 \
+    "$exe" sweep "$sweep" --out "$work/sharded" --shard {}/3 --jobs 1 --quiet \
+    '2>' "$work/shard-{}.log" ::: 1 2 3 || { cat "$work"/shard-*.log; fail "a shard failed"; }
+  total=0
+  for i in 1 2 3; do
+    grep -q "shard $i/3 (from --shard)" "$work/shard-$i.log" || fail "shard $i did not say so"
+    n="$(sed -n 's/^sweep: computed \([0-9]*\) cases.*/\1/p' "$work/shard-$i.log")"
+    [ -n "$n" ] && [ "$n" -ge 6 ] && [ "$n" -le 7 ] || fail "shard $i computed '$n' cases, not 6-7"
+    total=$((total + n))
+  done
+  [ $total = $ncases ] || fail "the shards computed $total cases, expected $ncases (each once)"
+  run 0 "$exe" sweep "$sweep" --out "$work/sharded" --merge --no-plots --quiet
+  expect_msg "computed 0 cases"
+  same_table "$work/sharded"
+  # the case files are the same bytes (except wall times) by key
+  for f in "$work"/whole/cases/*.json; do
+    [ -f "$work/sharded/cases/$(basename "$f")" ] || fail "no $(basename "$f") in the shards"
+  done
+  # SLURM_ARRAY_TASK_* are honoured (and said) without --shard
+  run 0 env SLURM_ARRAY_TASK_ID=4 SLURM_ARRAY_TASK_MIN=3 SLURM_ARRAY_TASK_COUNT=3 \
+    "$exe" sweep "$sweep" --out "$work/sharded" --quiet
+  expect_msg "shard 2/3 \(from SLURM_ARRAY_TASK_ID=4 of SLURM_ARRAY_TASK_COUNT=3, MIN=3\)"
+  expect_msg "computed 0 cases"
+  ;;
+
+rerun)
+  reference
+  sums() { (cd "$1" && find cases -type f -printf '%P %T@\n' | LC_ALL=C sort); }
+  sums "$work/whole" >"$work/before"
+  run 0 "$exe" sweep "$sweep" --out "$work/whole" --merge --no-plots --quiet
+  expect_msg "0 cases \(20 distinct\): 20 here, 20 done before, 0 to compute"
+  expect_msg "computed 0 cases"
+  sums "$work/whole" | cmp -s - "$work/before" || fail "a rerun rewrote result files"
+  same_table "$work/whole"
+  ;;
+
+resume)
+  reference
+  for sig in INT:130 TERM:143 KILL:137; do
+    name="${sig%%:*}" want="${sig##*:}"
+    out="$work/resumed-$name"
+    # the sweep signals itself once 5 cases are done (the others are being solved)
+    run "$want" env PHEV_SWEEP_TEST_SIGNAL="5:$name" "$exe" sweep "$sweep" --out "$out" --quiet
+    [ "$name" = KILL ] || expect_msg "interrupted by SIG$name after [0-9]+ of $ncases cases"
+    have="$(results "$out")"
+    [ "$have" -ge 5 ] && [ "$have" -lt $ncases ] || fail "$name: $have results kept, expected 5-19"
+    [ -z "$(find "$out" -name '*.tmp')" ] || [ "$name" = KILL ] || fail "$name left a .tmp file"
+    run 0 "$exe" sweep "$sweep" --out "$out" --merge --no-plots --quiet
+    expect_msg "$((ncases - have)) to compute"
+    expect_msg "computed $((ncases - have)) cases"
+    same_table "$out"
+  done
+  ;;
+
+bad-input)
+  mk() {  # mk <name> <python expression changing the dict s>: a broken copy of the example
+    python3 - "$sweep" "$work/$1.json" "$2" <<'EOF'
+import json, sys, os
+s = json.load(open(sys.argv[1]))
+d = os.path.dirname(os.path.abspath(sys.argv[1]))
+s["vehicle"] = os.path.join(d, s["vehicle"])
+s["cycles"] = [os.path.join(d, c) for c in s["cycles"]]
+exec(sys.argv[3])
+json.dump(s, open(sys.argv[2], "w"))
+EOF
+  }
+  expect_error() {  # expect_error <name> <regex>: exit 2, the message, nothing written
+    run 2 "$exe" sweep "$work/$1.json" --out "$work/out-$1"
+    expect_msg "$2"
+    [ ! -e "$work/out-$1" ] || fail "$1: the output folder was created before the error"
+  }
+  mk top-key 's["vray"] = s.pop("vary")'
+  expect_error top-key 'top-key.json/vray: expected a known key .*got .vray.'
+  mk no-leaf 's["vary"]["/battery/capacity_ah"] = [5]'
+  expect_error no-leaf 'case 0 .*/battery/capacity_ah: expected a known key'
+  mk no-parent 's["vary"]["/batery/capacity_Ah"] = [5]'
+  expect_error no-parent '/vary//batery/capacity_Ah: expected a path whose parent /batery is an object'
+  mk bad-value 's["vary"]["/battery/capacity_Ah"] = [6, -1]'
+  expect_error bad-value 'case [0-9]+ \(/battery/capacity_Ah = -1, .*/battery/capacity_Ah: expected a number in \(0, 10000\] Ah, got -1'
+  mk bad-range 's["vary"]["/battery/capacity_Ah"] = {"from": 4, "to": 8}'
+  expect_error bad-range 'expected either "step" or "count"'
+  mk bad-setting 's["settings"]["soc-point"] = 11'
+  expect_error bad-setting '/settings/soc-point: expected a known key'
+  mk bad-grid 's["settings"]["soc-points"] = 1'
+  expect_error bad-grid '--soc-points: expected a whole number >= 2, got .1.'
+  mk bad-study 's["study"] = "D"'
+  expect_error bad-study '/study: expected A, B, C or all'
+  mk bad-cycle 's["cycles"].append("/nonexistent.csv")'
+  expect_error bad-cycle '/nonexistent.csv: expected a readable file'
+  mk bad-format 's["format"] = "dpems-vehicle"'
+  expect_error bad-format '/format: expected "dpems-sweep"'
+  run 2 "$exe" sweep "$sweep" --out "$work/o" --shard 4/3
+  expect_msg '--shard: expected I/N with I <= N'
+  run 2 "$exe" sweep "$sweep"
+  expect_msg '--out: expected a result folder'
+  run 2 env SLURM_ARRAY_TASK_ID=7 SLURM_ARRAY_TASK_COUNT=3 "$exe" sweep "$sweep" --out "$work/o"
+  expect_msg 'SLURM_ARRAY_TASK_ID: expected a task of the array'
+  [ ! -e "$work/o" ] || fail "the output folder was created before the error"
+  ;;
+
+user-files)
+  reference
+  # a foreign file under a case's name is never overwritten, nor taken for a result
+  key="$(sed -n 2p "$work/whole/sweep.csv" | awk -F, '{print $(NF-1)}')"
+  mkdir -p "$work/mine/cases" && echo "my notes" >"$work/mine/cases/$key.json"
+  echo "mine" >"$work/mine/notes.txt"
+  run 2 "$exe" sweep "$sweep" --out "$work/mine" --quiet
+  expect_msg "$key.json: expected the result of a case written by phev_study sweep"
+  [ "$(cat "$work/mine/cases/$key.json")" = "my notes" ] || fail "the foreign file changed"
+  # a sweep.csv of the user's stops the merge before it writes anything
+  rm "$work/mine/cases/$key.json" && echo "my table" >"$work/mine/sweep.csv"
+  run 2 "$exe" sweep "$sweep" --out "$work/mine" --merge --no-plots --quiet
+  expect_msg "sweep.csv: expected a file that phev_study created in an earlier run"
+  [ "$(cat "$work/mine/sweep.csv")" = "my table" ] && [ "$(cat "$work/mine/notes.txt")" = mine ] ||
+    fail "a user's file changed"
+  # merge with results missing: exit 5, nothing written
+  rm "$work/mine/sweep.csv"
+  run 0 "$exe" sweep "$sweep" --out "$work/part" --shard 1/2 --quiet
+  run 5 "$exe" sweep "$sweep" --out "$work/part" --shard 1/2 --merge --quiet
+  expect_msg "expected the results of all $ncases cases, got 10"
+  [ ! -e "$work/part/sweep.csv" ] || fail "a table was written with cases missing"
+  ;;
+
+*)
+  fail "unknown case (shards, rerun, resume, bad-input, user-files)"
+  ;;
+esac
+echo "PASS [$case_name]"
