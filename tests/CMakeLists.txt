@@ -183,3 +183,13 @@ if(TARGET phev_study)
                          LABELS sweep)
   endforeach()
 endif()
+# A single-node Slurm cluster (started by the script as root; it installs slurm-wlm and munge
+# when missing) runs the example as a job array of 3 tasks and a merge job. Skipped (77) when
+# not root or when the daemons do not come up.
+if(TARGET phev_study)
+  add_test(NAME "phev_study sweep: slurm job array"
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_slurm.sh $<TARGET_FILE:phev_study>
+                   ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/phev_study_sweep)
+  set_tests_properties("phev_study sweep: slurm job array" PROPERTIES SKIP_RETURN_CODE 77
+                       TIMEOUT 600 LABELS sweep RUN_SERIAL TRUE)
+endif()
