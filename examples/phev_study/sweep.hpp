@@ -953,8 +953,11 @@ inline int sweep_main(int argc, char** argv) {
   // solves sharing threads); the cores of a sweep with fewer cases than cores go to the stage
   // passes of the two-state studies, which gain from them
   const bool one_state = sw.study == "A" || sw.study == "B";
-  const unsigned stage_threads =
+  unsigned stage_threads =
       one_state ? 1u : static_cast<unsigned>(std::max<std::size_t>(1, cores / workers));
+  // measurement knob (docs/sweeps.md, "throughput"): the stage threads of every solve
+  if (const char* t = std::getenv("PHEV_SWEEP_STAGE_THREADS"))
+    stage_threads = static_cast<unsigned>(detail::to_count("PHEV_SWEEP_STAGE_THREADS", t, 1, 1024));
   std::size_t distinct = 0;
   {
     std::set<std::string> k;
