@@ -54,7 +54,7 @@ inline std::string g_phase = "setup";
 /// PHEV_STUDY_TEST_SIGNAL=<phase>:<INT|TERM|HUP> makes the program send itself that signal when
 /// the phase begins, so that a signal in a phase of a few milliseconds is tested
 /// deterministically. Phases: backward, forward, writing, plotting, commit (before the swap),
-/// swap (during it, signals blocked); a sweep also has "case" (a case begins).
+/// swap (during it, signals blocked). A sweep has its own hook (PHEV_SWEEP_TEST_SIGNAL, sweep.hpp).
 inline void phase(const std::string& name) {
   g_phase = name;
   const char* hook = std::getenv("PHEV_STUDY_TEST_SIGNAL");
