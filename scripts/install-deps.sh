@@ -13,6 +13,7 @@ packages=(
   libbenchmark-dev                      # Google Benchmark (benchmarks)
   gnuplot-nox                           # plots of the study program (optional at run time)
   parallel                              # GNU parallel: the sharded-sweep test (docs/sweeps.md)
+  slurm-wlm munge                       # a one-node Slurm cluster: the job-array sweep test
   clang-tidy valgrind libclang-rt-14-dev # the test suite's analysers and libFuzzer runtime
 )
 

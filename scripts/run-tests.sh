@@ -10,7 +10,8 @@
 #   4. g++ with ThreadSanitizer: the multi-threaded tests;
 #   5. valgrind memcheck on two examples, clang-tidy on the headers, and libFuzzer on every file
 #      parser and on phev_study's argument parser for FUZZ_SECONDS (default 20) seconds each.
-# The gcc stage alone runs the sweep tests (ctest label "sweep", GNU parallel; issue 15).
+# The gcc stage alone runs the sweep tests (ctest label "sweep", GNU parallel, and as root a
+# one-node Slurm cluster; issue 15).
 # The gcc stage runs the fault-injection suite of phev_study (ctest "phev_study faults: *"); its
 # disk-full case mounts a tmpfs and needs root (it is skipped with a message otherwise).
 # Exits non-zero on the first failure.
@@ -38,6 +39,8 @@ if grep -qw avx512f /proc/cpuinfo && grep -qw avx512dq /proc/cpuinfo; then
   # portable builds dispatch to it at run time on this CPU)
   export DPEMS_EXPECT_AVX512=1
 fi
+# as root the Slurm job-array test must run (a missing Slurm fails it instead of skipping it)
+if [ "$(id -u)" -eq 0 ]; then export DPEMS_EXPECT_SLURM=1; fi
 configure_build_test gcc -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=g++ \
   -DDPEMS_BUILD_BENCHMARKS=ON -DDPEMS_BENCHMARK_SMOKE_TEST=ON -DDPEMS_NATIVE=$native
 echo "=== gcc: reference manual (Doxygen, warnings are errors)"

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # A single-node Slurm cluster (Debian slurm-wlm and munge) runs the example sweep as a job array
 # of 3 tasks and a merge job; the merged table must equal the one of the whole sweep in one run
-# (byte for byte without the wall_s column). Needs root: it installs the packages when missing,
-# starts munged, slurmctld and slurmd with a private configuration (ports, state and spool
+# (byte for byte without the wall_s column). Needs root and the packages (scripts/install-deps.sh):
+# it starts munged, slurmctld and slurmd with a private configuration (ports, state and spool
 # folders under the work folder) and stops exactly those daemons at the end.
 #   tests/sweep_slurm.sh <phev_study> <repo-root> <work-dir>
 # Exit 0 pass, 1 fail, 77 skipped (with the reason).
@@ -17,10 +17,9 @@ skip() { echo "SKIP [slurm]: $*" >&2; exit 77; }
 
 [ "$(id -u)" = 0 ] || skip "needs root to start munged, slurmctld and slurmd"
 if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
-  echo "sweep_slurm: installing slurm-wlm and munge (Debian packages)"
-  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-    --no-install-recommends slurm-wlm munge) >"$work/apt.log" 2>&1 ||
-    { tail -5 "$work/apt.log"; skip "cannot install slurm-wlm and munge"; }
+  # CI (DPEMS_EXPECT_SLURM=1, set by scripts/run-tests.sh as root) must run this test
+  [ "${DPEMS_EXPECT_SLURM:-0}" = 1 ] && fail "slurm-wlm and munge are not installed (scripts/install-deps.sh installs them)"
+  skip "slurm-wlm and munge are not installed: run scripts/install-deps.sh as root"
 fi
 
 pids=()
