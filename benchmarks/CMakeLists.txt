@@ -1,7 +1,8 @@
 find_package(benchmark REQUIRED)
 option(DPEMS_BENCHMARK_SMOKE_TEST "Run every benchmark once, briefly, from ctest" OFF)
 
-add_executable(bench_dpems bench_interpolation.cpp bench_backward.cpp baseline.cpp)
+add_executable(bench_dpems bench_interpolation.cpp bench_backward.cpp baseline.cpp
+                           bench_models.cpp)
 target_link_libraries(bench_dpems PRIVATE dpems_dev benchmark::benchmark benchmark::benchmark_main)
 target_compile_definitions(bench_dpems PRIVATE DPEMS_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 target_include_directories(bench_dpems PRIVATE ${PROJECT_SOURCE_DIR}/examples)  # phev_study/studies.hpp
