@@ -191,6 +191,8 @@ struct SeriesSoc {
   GenSet gen;
   Battery bat;
   double aux_W = 600;
+  // 1 / capacity, 1 / heat capacity: no division left per arc (docs/tutorial-own-model.md)
+  double soc_per_As = 1 / bat.capacity_As, temp_per_J = 1 / bat.heat_capacity_J_K;
 
   Prepared prepare(const dpems::Control<1>& u, const Drive& w, const dpems::Stage& s) const {
     const MotorDemand m = drive.motor(w);
@@ -204,7 +206,7 @@ struct SeriesSoc {
                                   const dpems::Stage& s) const {
     const Arc a = battery_arc({d.voc, d.voc2, d.four_r, d.inv_2r, 0, 0}, p.pb_W, bat);
     dpems::StepResult<1> r;
-    r.next[0] = x[0] - a.is * (s.dt_s / bat.capacity_As);
+    r.next[0] = x[0] - a.is * (s.dt_s * soc_per_As);
     r.cost = p.fuel_kg;
     r.feasible = a.ok;
     return r;
@@ -230,6 +232,8 @@ struct SeriesSocTemp {
   GenSet gen;
   Battery bat;
   double aux_W = 600;
+  // 1 / capacity, 1 / heat capacity: no division left per arc (docs/tutorial-own-model.md)
+  double soc_per_As = 1 / bat.capacity_As, temp_per_J = 1 / bat.heat_capacity_J_K;
 
   Prepared prepare(const dpems::Control<1>& u, const Drive& w, const dpems::Stage& s) const {
     const MotorDemand m = drive.motor(w);
@@ -240,8 +244,8 @@ struct SeriesSocTemp {
                                   const dpems::Stage& s) const {
     const Arc a = battery_arc(d, p.pb_W, bat);
     dpems::StepResult<2> r;
-    r.next[0] = x[0] - a.is * (s.dt_s / bat.capacity_As);
-    r.next[1] = x[1] + (s.dt_s / bat.heat_capacity_J_K) * (d.r * a.i * a.i - d.cool_W);
+    r.next[0] = x[0] - a.is * (s.dt_s * soc_per_As);
+    r.next[1] = x[1] + (s.dt_s * temp_per_J) * (d.r * a.i * a.i - d.cool_W);
     r.cost = p.fuel_kg;
     r.feasible = a.ok;
     return r;
@@ -276,6 +280,8 @@ struct RangeExtender {
               .i_max = 400,
               .i_min = -250};
   double aux_off_W = 2500, aux_on_W = 600;
+  // 1 / capacity, 1 / heat capacity: no division left per arc (docs/tutorial-own-model.md)
+  double soc_per_As = 1 / bat.capacity_As, temp_per_J = 1 / bat.heat_capacity_J_K;
 
   Prepared prepare(const dpems::Control<2>& u, const Drive& w, const dpems::Stage& s) const {
     const MotorDemand m = drive.motor(w);
@@ -292,7 +298,7 @@ struct RangeExtender {
                                   const dpems::Stage& s) const {
     const Arc a = battery_arc({d.voc, d.voc2, d.four_r, d.inv_2r, 0, 0}, p.pb_W, bat);
     dpems::StepResult<1> r;
-    r.next[0] = x[0] - a.is * (s.dt_s / bat.capacity_As);
+    r.next[0] = x[0] - a.is * (s.dt_s * soc_per_As);
     r.cost = p.fuel_kg;
     r.feasible = a.ok;
     return r;
@@ -324,6 +330,9 @@ struct SeriesThreeState {
   Battery bat;
   Coolant coolant;
   double aux_W = 600;
+  // 1 / capacity, 1 / heat capacity: no division left per arc (docs/tutorial-own-model.md)
+  double soc_per_As = 1 / bat.capacity_As, temp_per_J = 1 / bat.heat_capacity_J_K;
+  double coolant_per_J = 1 / coolant.heat_capacity_J_K;
 
   Prepared prepare(const dpems::Control<1>& u, const Drive& w, const dpems::Stage& s) const {
     const MotorDemand m = drive.motor(w);
@@ -346,9 +355,9 @@ struct SeriesThreeState {
                                   const dpems::Stage& s) const {
     const Arc a = battery_arc({d.voc, d.voc2, d.four_r, d.inv_2r, d.r, d.cool_W}, p.pb_W, bat);
     dpems::StepResult<3> r;
-    r.next[0] = x[0] - a.is * (s.dt_s / bat.capacity_As);
-    r.next[1] = x[1] + (s.dt_s / bat.heat_capacity_J_K) * (d.r * a.i * a.i - d.cool_W);
-    r.next[2] = x[2] + (s.dt_s / coolant.heat_capacity_J_K) *
+    r.next[0] = x[0] - a.is * (s.dt_s * soc_per_As);
+    r.next[1] = x[1] + (s.dt_s * temp_per_J) * (d.r * a.i * a.i - d.cool_W);
+    r.next[2] = x[2] + (s.dt_s * coolant_per_J) *
                            (d.cold_factor * p.heat_fuel_W - p.heat_pg_W - d.coolant_loss_W);
     r.cost = p.fuel_warm_kg * d.cold_factor;
     r.feasible = a.ok;
