@@ -454,7 +454,9 @@ void BM_ThreeStateHand(benchmark::State& state) {
             [&] { return hand_three_state(p.model, p.exogenous); });
 }
 
-// form: 0 plain, 1 split, 2 point-split; portable: 1 = Options::kernel = portable.
+// form: 0 plain, 1 split, 2 point-split; portable: 1 = Options::kernel = portable. Real time for
+// the rates (as bench_backward.cpp); the CPU column is the process's (every thread), which on a
+// shared machine is the steadier figure of a one-thread run.
 void forms(benchmark::internal::Benchmark* b) {
   b->ArgNames({"form", "portable"})
       ->Args({0, 0})
@@ -462,6 +464,7 @@ void forms(benchmark::internal::Benchmark* b) {
       ->Args({2, 0})
       ->Args({2, 1})
       ->Unit(benchmark::kMillisecond)
+      ->MeasureProcessCPUTime()
       ->UseRealTime();
 }
 
@@ -469,13 +472,19 @@ void forms(benchmark::internal::Benchmark* b) {
 
 // 1. Series hybrid, SOC (801) x P_g (81).
 BENCHMARK(BM_SeriesSoc)->Apply(forms);
-BENCHMARK(BM_SeriesSocHand)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SeriesSocHand)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 // 2. Series hybrid, SOC x battery temperature (201 x 61) x P_g (81).
 BENCHMARK(BM_SeriesSocTemp)->Apply(forms);
-BENCHMARK(BM_SeriesSocTempHand)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SeriesSocTempHand)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime();
 // 3. Range extender, SOC (1001) x (on/off x P_g) (2 x 31).
 BENCHMARK(BM_RangeExtender)->Apply(forms);
-BENCHMARK(BM_RangeExtenderHand)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RangeExtenderHand)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime();
 // 4. Three states, SOC x battery temperature x coolant (61 x 21 x 11) x P_g (41).
 BENCHMARK(BM_ThreeState)->Apply(forms);
-BENCHMARK(BM_ThreeStateHand)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_ThreeStateHand)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
