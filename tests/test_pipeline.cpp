@@ -357,13 +357,26 @@ TEST_CASE("Diagnostics name the model form and the kernel; an impossible kernel 
   CHECK(a.diagnostics.model_form == dpems::ModelForm::point_split);
   const auto b = dpems::backward(p, {.use_split = false});
   CHECK(b.diagnostics.model_form == dpems::ModelForm::plain);
-  CHECK_THROWS_WITH(dpems::backward(p, {.final_state = FinalStateMethod::boundary_line,
-                                        .kernel = dpems::Kernel::avx512}),
-                    Catch::Contains("Options::kernel") && Catch::Contains("boundary-line method"));
-#if defined(DPEMS_HAVE_AVX512_PASS2)
+  // no vector kernel reads a non-uniform axis: asked for, each is refused with the reason
+  auto n = p;
+  n.states = dpems::Grid<1>(Axis::breakpoints({0, 0.1, 0.3, 0.6, 0.7, 1.0}));
+  for (const dpems::Kernel k : {dpems::Kernel::avx512, dpems::Kernel::avx2})
+    CHECK_THROWS_WITH(dpems::backward(n, {.kernel = k}),
+                      Catch::Contains("Options::kernel") && Catch::Contains("non-uniform"));
+  CHECK(dpems::backward(n, {}).diagnostics.kernel == dpems::KernelUsed::portable);
+#if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
   if (dpems::detail::avx512_available()) {
     const auto c = dpems::backward(p, {.kernel = dpems::Kernel::avx512});
     CHECK(c.diagnostics.kernel == dpems::KernelUsed::avx512_fused);
+    // the boundary line runs on the vector kernels too
+    const auto d = dpems::backward(p, {.final_state = FinalStateMethod::boundary_line});
+    CHECK(d.diagnostics.kernel == dpems::KernelUsed::avx512_fused);
+  }
+  if (dpems::detail::avx2_available()) {
+    const auto e = dpems::backward(p, {.kernel = dpems::Kernel::avx2});
+    CHECK(e.diagnostics.kernel == dpems::KernelUsed::avx2_fused);
+    const auto f = dpems::backward(p, {.use_split = false, .kernel = dpems::Kernel::avx2});
+    CHECK(f.diagnostics.kernel == dpems::KernelUsed::avx2);
   }
 #endif
 }

@@ -49,15 +49,16 @@ enum class ForwardMode {
 
 /// Which inner loop the backward pass runs (`Diagnostics::kernel` tells which ran).
 enum class Kernel {
-  /// The fastest the CPU, the grid and the final-state method allow: the AVX-512 kernel where
-  /// the CPU has AVX-512 F and DQ, the grid one or two uniform axes and the method is the level
-  /// set or the penalty (fused with the model pass for point-split models), the portable loops
-  /// otherwise. Default.
+  /// The fastest the CPU and the grid allow, for every final-state method: the AVX-512 kernel
+  /// where the CPU has AVX-512 F and DQ and the grid one or two uniform axes; else the AVX2
+  /// kernel where the CPU has AVX2 and FMA and the grid one to four uniform axes (both fused
+  /// with the model pass for point-split models); the portable loops otherwise (non-uniform
+  /// axes, five or more states, other CPUs). Default.
   automatic,
   /// The portable loops on every CPU: results that do not depend on the machine's vector
   /// instructions (the kernels agree to rounding: fused multiply-adds), e.g. for comparisons.
   portable,
-  /// The AVX-512 kernel, or an InvalidInput naming why it cannot run (CPU, grid or method).
+  /// The AVX-512 kernel, or an InvalidInput naming why it cannot run (CPU, build or grid).
   avx512,
   /// The AVX2 kernel (x86-64 CPUs with AVX2 and FMA: four points per vector), or an
   /// InvalidInput naming why it cannot run. On an AVX-512 machine it measures what CPUs

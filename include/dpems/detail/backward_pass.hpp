@@ -176,8 +176,17 @@ class BackwardPass {
           veto_[c] = vetoed(form_ != ModelForm::plain ? prepared_[c]
                                                       : p_.model.prepare(cvals_[c], *v.w, v.st));
     }
-    if constexpr (requires { m_.begin_stage(p_, form_, k, Jn_); })
-      m_.begin_stage(p_, form_, k, Jn_);
+    if constexpr (Method::id == FinalStateMethod::boundary_line) {
+      // the lines of stage k: one search per control, on the pool
+      const auto run = [&](std::size_t n, const auto& f) {
+        if (pool_)
+          pool_->run(n, [&](std::size_t c, unsigned) { f(c); });
+        else
+          for (std::size_t c = 0; c < n; ++c) f(c);
+      };
+      m_.begin_stage(p_, form_, k, Jn_, form_ != ModelForm::plain ? prepared_.data() : nullptr,
+                     run);
+    }
     if constexpr (Method::id == FinalStateMethod::boundary_line) {
       if (v.vector) {
         v.vector = fold_lines(g_.axis(0), r_.boundary[k + 1], Jn_, Jfold_);

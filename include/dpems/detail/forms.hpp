@@ -87,21 +87,34 @@ inline StepResult<M::state_dim> step_in_form(const M& m, const State<M::state_di
     return (void)prep, (void)pd, m.step(x, u, w, s);
 }
 
-/// The arc (x, u) at stage s in the form the engine runs: the veto of a split model's prepared
-/// part applies in every form (also with `use_split = false`).
+/// The arc (x, u) at stage s of a split model in the form the engine runs, with u's prepared
+/// part `prep` (already computed): vetoed, or the step in that form.
 template <class M>
-StepResult<M::state_dim> evaluate_arc(const M& m, ModelForm form, const State<M::state_dim>& x,
-                                      const Control<M::control_dim>& u,
-                                      const typename M::Exogenous& w, const Stage& s) {
+StepResult<M::state_dim> evaluate_prepared(const M& m, ModelForm form, const State<M::state_dim>& x,
+                                           const Control<M::control_dim>& u,
+                                           const typename M::Exogenous& w, const Stage& s,
+                                           const PreparedT<M>& prep) {
   if constexpr (form_of<M>() != ModelForm::plain) {
-    const PreparedT<M> prep = m.prepare(u, w, s);
     if (vetoed(prep)) return {.next = {}, .cost = 0.0, .feasible = false};
     if (form == ModelForm::point_split)
       return step_in_form<form_of<M>()>(m, x, u, w, s, prep, point_data_of(m, x, s));
     if (form == ModelForm::split)
       return step_in_form<ModelForm::split>(m, x, u, w, s, prep, PointDataT<M>{});
   }
+  (void)form, (void)prep;
   return m.step(x, u, w, s);
+}
+
+/// The arc (x, u) at stage s in the form the engine runs: the veto of a split model's prepared
+/// part applies in every form (also with `use_split = false`).
+template <class M>
+StepResult<M::state_dim> evaluate_arc(const M& m, ModelForm form, const State<M::state_dim>& x,
+                                      const Control<M::control_dim>& u,
+                                      const typename M::Exogenous& w, const Stage& s) {
+  if constexpr (form_of<M>() != ModelForm::plain)
+    return evaluate_prepared(m, form, x, u, w, s, m.prepare(u, w, s));
+  else
+    return (void)form, m.step(x, u, w, s);
 }
 
 /// Per-point data of a segment. Stored as structure of arrays (word f of point t at w[f][t])

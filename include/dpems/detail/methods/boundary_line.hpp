@@ -108,10 +108,13 @@ inline bool fold_lines(const Axis& ax, const BoundaryLine& bl, const std::vector
 }
 
 /// Lines of stage k from those of stage k+1 (`cost_next`: the stage-(k+1) cost-to-go table).
-template <class M>
+/// `prepared`: the controls' prepared parts of this stage (split forms), or nullptr. `run(n, f)`
+/// calls f(0) ... f(n-1), in any order and on any thread (the search per control is independent;
+/// the result does not depend on the order).
+template <class M, class Run>
 BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
                             const BoundaryLine& next, const std::vector<double>& cost_next,
-                            double slack) {
+                            double slack, const PreparedT<M>* prepared, Run&& run) {
   const Axis& ax = p.states.axis(0);
   const Box<1> box = p.bounds_at(k);
   const Stage st = p.stage(k);
@@ -119,14 +122,16 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
   BoundaryLine out;
   out.empty = true;
   if (next.empty) return out;
-  // where x goes with control u: feasible and finite (or not), and whether it lands between
+  // where x goes with control c: feasible and finite (or not), and whether it lands between
   // the next stage's lines
   struct Where {
     bool feasible, reaches;
     double next, cost;
   };
-  const auto go = [&](double x, const Control<M::control_dim>& u) {
-    const StepResult<1> r = evaluate_arc(p.model, form, {x}, u, w, st);
+  const auto go = [&](double x, std::size_t c) {
+    const auto u = p.controls.control(c);
+    const StepResult<1> r = prepared ? evaluate_prepared(p.model, form, {x}, u, w, st, prepared[c])
+                                     : evaluate_arc(p.model, form, {x}, u, w, st);
     const bool f = r.feasible && std::isfinite(r.cost) && std::isfinite(r.next[0]);
     return Where{r.feasible, f && between(next, r.next[0], slack), r.next[0], r.cost};
   };
@@ -134,15 +139,16 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
   // one: "too low" (infeasible or undershooting) is monotone in x.
   const double lo = box.lo[0], hi = box.hi[0];
   const double span = ax.hi() - ax.lo();
-  double best_lo = std::numeric_limits<double>::infinity(), best_hi = -best_lo;
-  for (std::size_t c = 0; c < p.controls.size(); ++c) {
-    const auto u = p.controls.control(c);
+  const double none = std::numeric_limits<double>::quiet_NaN();
+  const std::size_t C = p.controls.size();
+  std::vector<double> line_lo(C, none), line_hi(C, none);  // per control, NaN: none
+  run(C, [&](std::size_t c) {
     const auto too_low = [&](double x) {
-      const Where g = go(x, u);
+      const Where g = go(x, c);
       return !g.reaches && (!g.feasible || !(g.next > next.hi + slack));
     };
     const auto too_high = [&](double x) {
-      const Where g = go(x, u);
+      const Where g = go(x, c);
       return !g.reaches && (!g.feasible || !(g.next < next.lo - slack));
     };
     // lower line for this control: the smallest x that is not too low
@@ -150,28 +156,33 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
     if (!too_low(a)) {
       b = a;
     } else if (too_low(b)) {
-      continue;  // this control cannot reach from anywhere in the box
+      return;  // this control cannot reach from anywhere in the box
     } else {
       for (int it = 0; it < boundary_iterations && b - a > boundary_tolerance * span; ++it) {
         const double m = 0.5 * (a + b);
         (too_low(m) ? a : b) = m;
       }
     }
-    if (go(b, u).reaches && b < best_lo) best_lo = b;
+    if (go(b, c).reaches) line_lo[c] = b;
     // upper line: the largest x that is not too high
     a = lo;
     b = hi;
     if (!too_high(b)) {
       a = b;
     } else if (too_high(a)) {
-      continue;
+      return;
     } else {
       for (int it = 0; it < boundary_iterations && b - a > boundary_tolerance * span; ++it) {
         const double m = 0.5 * (a + b);
         (too_high(m) ? b : a) = m;
       }
     }
-    if (go(a, u).reaches && a > best_hi) best_hi = a;
+    if (go(a, c).reaches) line_hi[c] = a;
+  });
+  double best_lo = std::numeric_limits<double>::infinity(), best_hi = -best_lo;
+  for (std::size_t c = 0; c < C; ++c) {
+    if (line_lo[c] < best_lo) best_lo = line_lo[c];  // (NaN compares false)
+    if (line_hi[c] > best_hi) best_hi = line_hi[c];
   }
   if (!(best_lo <= best_hi)) return out;
   out.empty = false;
@@ -180,8 +191,8 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
   // the optimal cost-to-go and control at each line, over the controls that reach from it
   const auto best_at = [&](double x, double& J, std::uint32_t& arg) {
     J = std::numeric_limits<double>::infinity();
-    for (std::size_t c = 0; c < p.controls.size(); ++c) {
-      const Where g = go(x, p.controls.control(c));
+    for (std::size_t c = 0; c < C; ++c) {
+      const Where g = go(x, c);
       if (!g.reaches) continue;
       const double nx = std::min(std::max(g.next, next.lo), next.hi);
       const double v = g.cost + boundary_interp(ax, cost_next.data(), next, nx);
@@ -224,10 +235,10 @@ requires(N == 1) struct BoundaryLineMethod {
     L = 0.0;
   }
   /// Before stage k's pass: its lines, from those of k+1 and the stage-(k+1) table.
-  template <class M>
+  template <class M, class Run>
   void begin_stage(const Problem<M>& p, ModelForm form, std::size_t k,
-                   const std::vector<double>& cost_next) {
-    (*lines)[k] = boundary_stage(p, form, k, (*lines)[k + 1], cost_next, s.slack[0]);
+                   const std::vector<double>& cost_next, const PreparedT<M>* prepared, Run&& run) {
+    (*lines)[k] = boundary_stage(p, form, k, (*lines)[k + 1], cost_next, s.slack[0], prepared, run);
   }
   bool reached(double J, double) const noexcept { return J < s.inf_cost; }
   /// Outside the lines nothing reaches the target (the control index stays the best effort).
