@@ -224,6 +224,10 @@ BENCHMARK(BM_StudyC)
     ->ArgNames({"soc", "temp", "u", "threads"})
     ->Args({801, 301, 81, 1})
     ->Args({801, 301, 81, 2})
+    ->Args({61, 41, 21, 1})
+    ->Args({61, 41, 21, 2})
+    ->Args({201, 21, 21, 1})
+    ->Args({201, 21, 21, 2})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 // Abstraction cost: generic engine / hand-written loops (one thread, penalty method).
