@@ -19,6 +19,7 @@ set(DPEMS_TESTS
   test_resources
   test_vehicle_files
   test_hev_docs
+  test_simd
 )
 foreach(t IN LISTS DPEMS_TESTS)
   add_executable(${t} ${t}.cpp)
@@ -28,6 +29,9 @@ foreach(t IN LISTS DPEMS_TESTS)
   target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR}/examples)
   catch_discover_tests(${t} TEST_PREFIX "${t}: " PROPERTIES TIMEOUT 900)
 endforeach()
+# dpems::simd's batch equals the scalar code lane by lane exactly when neither is contracted into
+# fused multiply-adds (GCC contracts by default in GNU mode, inside AVX2/AVX-512 functions too)
+target_compile_options(test_simd PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
 # MATLAB files: only the tests that read or write them link libmatio
 target_link_libraries(test_vehicle_files PRIVATE dpems_matio)
 
