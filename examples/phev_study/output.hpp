@@ -59,6 +59,28 @@ inline int list(int dirfd, std::vector<std::string>& names) {
   return 0;
 }
 
+/// Writes all of `content` to the open file `fd`, fsyncs it (where the file system can) and
+/// closes it: 0, or the errno of the first failure (the file is closed either way).
+inline int write_synced_and_close(int fd, const std::string& content) {
+  std::size_t done = 0;
+  while (done < content.size()) {
+    const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int e = n < 0 ? errno : EIO;
+      ::close(fd);
+      return e;
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0 && errno != EINVAL && errno != EROFS) {
+    const int e = errno;
+    ::close(fd);
+    return e;
+  }
+  return ::close(fd) != 0 ? errno : 0;
+}
+
 /// renameat without replacing an existing target (renameat2 RENAME_NOREPLACE where the file
 /// system has it; otherwise a check, then renameat).
 inline int rename_noreplace(int from_dir, const std::string& from, int to_dir,
@@ -399,23 +421,7 @@ class OutputDir {
     const int fd = ::openat(stagefd_, name.c_str(),
                             O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC | O_NOFOLLOW, 0644);
     if (fd < 0) fail(errno);
-    std::size_t done = 0;
-    while (done < content.size()) {
-      const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
-      if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) {
-        const int e = n < 0 ? errno : EIO;
-        ::close(fd);
-        fail(e);
-      }
-      done += static_cast<std::size_t>(n);
-    }
-    if (::fsync(fd) != 0 && errno != EINVAL && errno != EROFS) {
-      const int e = errno;
-      ::close(fd);
-      fail(e);
-    }
-    if (::close(fd) != 0) fail(errno);
+    if (const int e = detail::write_synced_and_close(fd, content)) fail(e);
   }
 
   std::filesystem::path dir_;

@@ -561,23 +561,7 @@ inline bool write_atomically(int dirfd, const std::string& shown_dir, const std:
   const int fd =
       ::openat(dirfd, tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0644);
   if (fd < 0) fail_io(errno);
-  std::size_t done = 0;
-  while (done < content.size()) {
-    const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const int e = n < 0 ? errno : EIO;
-      ::close(fd);
-      fail_io(e);
-    }
-    done += static_cast<std::size_t>(n);
-  }
-  if (::fsync(fd) != 0 && errno != EINVAL && errno != EROFS) {
-    const int e = errno;
-    ::close(fd);
-    fail_io(e);
-  }
-  if (::close(fd) != 0) fail_io(errno);
+  if (const int e = detail::write_synced_and_close(fd, content)) fail_io(e);
   const int e = detail::rename_noreplace(dirfd, tmp, dirfd, name);
   if (e == EEXIST) {
     ::unlinkat(dirfd, tmp.c_str(), 0);

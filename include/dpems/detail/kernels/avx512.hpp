@@ -135,6 +135,13 @@ DPEMS_AVX512_TARGET inline __m512d avx512_blend(const Avx512Corners& k, __m512d 
   }
 }
 
+/// Leaves AVX-512 code for the caller's: `vzeroupper`, which GCC 12 does not emit at the end of
+/// `target("avx512f")` functions. Without it the x86-64 baseline (SSE) code that runs next —
+/// the model pass, the boundary-line search, the forward pass — ran with the upper halves
+/// of the vector registers dirty, and study A with the boundary line took 0.075 s against
+/// 0.040 s on the AVX2 kernel (whose functions GCC does end with it).
+DPEMS_AVX512_TARGET inline void avx512_leave() noexcept { _mm256_zeroupper(); }
+
 /// The sum of the eight lanes (a count of reachable points).
 DPEMS_AVX512_TARGET inline std::size_t avx512_lane_sum(__m512i v) noexcept {
   return static_cast<std::size_t>(_mm512_reduce_add_epi64(v));
@@ -371,6 +378,7 @@ template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
     avx512_store_block<Level>(mins, t, m);
   }
   avx512_add_counts(paths, counts, reach);
+  avx512_leave();
 }
 
 }  // namespace dpems::detail

@@ -41,17 +41,7 @@ template <std::size_t N, bool Level, unsigned Clamp, class M, class D, class P>
     // the model for the block and every control of the batch first, so that its chains
     // (the square root) do not hold up the table loads of pass 2
     alignas(64) double out[control_batch][(N + 2) * B];
-    for (std::size_t b = 0; b < nb; ++b) {
-      const P& prep = *preps[b];
-      for (std::size_t i = 0; i < B; ++i) {
-        State<N> xt = x;
-        xt[0] = x0[t + i];
-        const StepResult<N> res = step_at(m, xt, store, t + i, prep, st);
-        for (std::size_t d = 0; d < N; ++d) out[b][d * B + i] = res.next[d];
-        out[b][N * B + i] = res.cost;
-        out[b][(N + 1) * B + i] = (res.feasible & (inb[t + i] != 0.0)) ? 1.0 : 0.0;
-      }
-    }
+    model_block<N, B>(m, x0, x, store, preps, nb, st, t, inb, out);
     for (std::size_t b = 0; b < nb; ++b)
       avx512_block<N, Level, Clamp, B>(ax, kc, out[b], 0, live, jn, ln, tol,
                                        _mm512_set1_pd(controls[b]), blk, reach, nullptr, nullptr,
@@ -59,6 +49,7 @@ template <std::size_t N, bool Level, unsigned Clamp, class M, class D, class P>
     avx512_store_block<Level>(mins, t, blk);
   }
   avx512_add_counts(paths, counts, reach);
+  avx512_leave();
 }
 #endif
 

@@ -6,6 +6,9 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "dpems/concepts.hpp"
+#include "dpems/detail/forms.hpp"
+
 namespace dpems::detail {
 
 /// Controls per batch of the vector kernels (their running minima stay in registers over a
@@ -42,5 +45,30 @@ struct SimdPathCounts {
   std::size_t consecutive = 0;  ///< window blocks whose points lie in consecutive cells
   std::size_t reachable = 0, nonfinite = 0;
 };
+
+/// The first half of the fused kernels: a point-split model for the B points of a block (from
+/// t) and every control of a batch, into `out[b]` (N rows of next states, the stage costs and
+/// the feasibility flags, B apart). Always inlined into the kernel, whose target attribute then
+/// compiles the model for that instruction set.
+template <std::size_t N, std::size_t B, class M, class D, class P>
+[[gnu::always_inline]] inline void model_block(const M& m, const double* __restrict x0,
+                                               const State<N>& x,
+                                               const PointStore<D, segment_length>& store,
+                                               const P* const* __restrict preps, std::size_t nb,
+                                               const Stage& st, std::size_t t,
+                                               const double* __restrict inb,
+                                               double (*__restrict out)[(N + 2) * B]) {
+  for (std::size_t b = 0; b < nb; ++b) {
+    const P& prep = *preps[b];
+    for (std::size_t i = 0; i < B; ++i) {
+      State<N> xt = x;
+      xt[0] = x0[t + i];
+      const StepResult<N> res = step_at(m, xt, store, t + i, prep, st);
+      for (std::size_t d = 0; d < N; ++d) out[b][d * B + i] = res.next[d];
+      out[b][N * B + i] = res.cost;
+      out[b][(N + 1) * B + i] = (res.feasible & (inb[t + i] != 0.0)) ? 1.0 : 0.0;
+    }
+  }
+}
 
 }  // namespace dpems::detail
