@@ -62,9 +62,8 @@ void vector_pass2(bool clamp, const dpems::detail::SimdAxes<N>& ax, const double
   const dpems::detail::SimdMinima mins{m.bJ, m.aJ, m.bJt, m.aJt, m.bL, m.aL, m.jL};
   const auto run = [&]<bool Clamp>() {
     if constexpr (I == Isa::avx512) {
-      if constexpr (N <= 2)
-        dpems::detail::pass2_avx512<N, Level, Clamp, L>(ax, batch, controls, nb, len, jn, ln, 1e-3,
-                                                        mins, okv, nfv, counts);
+      dpems::detail::pass2_avx512<N, Level, Clamp, L>(ax, batch, controls, nb, len, jn, ln, 1e-3,
+                                                      mins, okv, nfv, counts);
     } else {
       dpems::detail::pass2_avx2<N, Level, Clamp, L>(ax, batch, controls, nb, len, jn, ln, 1e-3,
                                                     mins, okv, nfv, counts);
@@ -174,7 +173,7 @@ dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::
 #endif
 }  // namespace
 
-TEST_CASE("AVX-512 pass 2 equals the portable pass 2", "[kernel]") {
+TEST_CASE("AVX-512 pass 2 equals the portable pass 2, one to four states", "[kernel]") {
 #if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
   if (!dpems::detail::avx512_available()) {
     REQUIRE_FALSE(avx512_expected());  // CI's AVX-512 machines: the kernel must run
@@ -190,6 +189,10 @@ TEST_CASE("AVX-512 pass 2 equals the portable pass 2", "[kernel]") {
   };
   const dpems::Grid<1> g1(Axis::uniform(0.3, 0.8, 301));
   const dpems::Grid<2> g2(Axis::uniform(0.3, 0.8, 301), Axis::uniform(20, 60, 41));
+  const dpems::Grid<3> g3(Axis::uniform(0.3, 0.8, 101), Axis::uniform(20, 60, 11),
+                          Axis::uniform(-1, 1, 5));
+  const dpems::Grid<4> g4(Axis::uniform(0.3, 0.8, 61), Axis::uniform(20, 60, 7),
+                          Axis::uniform(-1, 1, 5), Axis::uniform(0, 2, 4));
   for (std::size_t len : {std::size_t{256}, std::size_t{61}, std::size_t{3}})
     for (double spread : {0.0, 0.5, 40.0})
       for (bool clamp : {false, true}) {
@@ -197,6 +200,10 @@ TEST_CASE("AVX-512 pass 2 equals the portable pass 2", "[kernel]") {
         add(compare<Isa::avx512, 1, true>(g1, clamp, len, spread, rng));
         add(compare<Isa::avx512, 2, false>(g2, clamp, len, spread, rng));
         add(compare<Isa::avx512, 2, true>(g2, clamp, len, spread, rng));
+        add(compare<Isa::avx512, 3, false>(g3, clamp, len, spread, rng));
+        add(compare<Isa::avx512, 3, true>(g3, clamp, len, spread, rng));
+        add(compare<Isa::avx512, 4, false>(g4, clamp, len, spread, rng));
+        add(compare<Isa::avx512, 4, true>(g4, clamp, len, spread, rng));
       }
   // every path ran: consecutive cells, other windows, gathers
   CHECK(total.consecutive > 100);
@@ -474,4 +481,55 @@ TEST_CASE("the boundary lines folded into the table interpolate as boundary_inte
   }
   CHECK(folded > 1900);  // refused only where a line is within 1/1000 of a cell of a grid point
   CHECK(refused < 100);
+}
+
+namespace {
+/// Three coupled stores, point-split (the per-point gain and leak from the state): the vector
+/// kernels read 4 corner rows per point.
+struct ThreeStores {
+  static constexpr std::size_t state_dim = 3;
+  static constexpr std::size_t control_dim = 1;
+  struct Exogenous {};
+  struct Prepared {
+    double u = 0;
+  };
+  struct PointData {
+    double gain = 0, leak = 0;
+  };
+  static PointData data_at(const dpems::State<3>& x) {
+    return {0.04 * (1 + x[1] * x[2]), 0.01 * x[2]};
+  }
+  Prepared prepare(const dpems::Control<1>& u, const Exogenous&, const dpems::Stage&) const {
+    return {u[0] - 0.5};
+  }
+  PointData point_data(const dpems::State<3>& x) const { return data_at(x); }
+  dpems::StepResult<3> step_point(const dpems::State<3>& x, const PointData& d, const Prepared& p,
+                                  const dpems::Stage&) const {
+    return {{x[0] + d.gain * p.u, x[1] + 0.02 * (x[0] - x[1]) - d.leak, x[2] + 0.1 * p.u * p.u},
+            p.u * p.u + d.leak + 0.01 * x[1],
+            true};
+  }
+  dpems::StepResult<3> step_prepared(const dpems::State<3>& x, const Prepared& p,
+                                     const dpems::Stage& s) const {
+    return step_point(x, data_at(x), p, s);
+  }
+  dpems::StepResult<3> step(const dpems::State<3>& x, const dpems::Control<1>& u,
+                            const Exogenous& w, const dpems::Stage& s) const {
+    return step_prepared(x, prepare(u, w, s), s);
+  }
+};
+}  // namespace
+
+TEST_CASE("three states run on the vector kernels and agree with the portable one", "[kernel]") {
+  const dpems::Problem<ThreeStores> p{
+      .states =
+          dpems::Grid<3>(Axis::uniform(0, 1, 61), Axis::uniform(0, 1, 9), Axis::uniform(0, 1, 7)),
+      .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 13)),
+      .exogenous = std::vector<ThreeStores::Exogenous>(12),
+      .target = {{0.4, 0.0, 0.0}, {0.6, 1.0, 1.0}}};
+  kernels_agree(p, "avx512-fused");
+  dpems::Options o;
+  o.final_state = dpems::FinalStateMethod::penalty;
+  o.out_of_grid = dpems::OutOfGrid::clamp;
+  kernels_agree(p, "avx512-fused", o);
 }

@@ -257,7 +257,7 @@ class BackwardPass {
   template <Isa I>
   static constexpr bool simd_capable() noexcept {
 #if defined(DPEMS_HAVE_AVX512_PASS2)
-    if (I == Isa::avx512 && N <= 2) return true;
+    if (I == Isa::avx512 && N <= 4) return true;
 #endif
 #if defined(DPEMS_HAVE_AVX2_PASS2)
     if (I == Isa::avx2 && N <= 4) return true;
@@ -396,7 +396,7 @@ class BackwardPass {
     const double tol = m_.s.tolerance;
     if constexpr (I == Isa::avx512) {
 #if defined(DPEMS_HAVE_AVX512_PASS2)
-      if constexpr (N <= 2) {
+      if constexpr (N <= 4) {
         if constexpr (F == ModelForm::point_split)
           fused_avx512<N, Lv, Clamp>(ax, p_.model, s.x0s, seg.x, *seg.pd, s.batch_preps,
                                      s.batch_controls, nb, v.st, seg.len, s.inb, v.jv, v.ln, tol,

@@ -92,7 +92,7 @@ const char* simd_obstacle(const Grid<N>& g) noexcept {
 template <std::size_t N>
 const char* avx512_obstacle(const Grid<N>& g) noexcept {
 #if defined(DPEMS_HAVE_AVX512_PASS2)
-  if (N > 2) return "more than two states (the AVX2 kernel runs up to four)";
+  if (N > 4) return "more than four states";
   if (const char* why = simd_obstacle(g)) return why;
   if (!avx512_available()) return "a CPU without AVX-512 F and DQ";
   return nullptr;

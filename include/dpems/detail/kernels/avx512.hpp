@@ -1,7 +1,7 @@
 #pragma once
 /// \file detail/kernels/avx512.hpp
-/// Pass 2 of the backward kernel written with AVX-512 intrinsics, for one- and two-state grids
-/// with uniform axes: bounds check, bi/linear interpolation of the next cost-to-go (and level
+/// Pass 2 of the backward kernel written with AVX-512 intrinsics, for one to four states on
+/// uniform axes: bounds check, multilinear interpolation of the next cost-to-go (and level
 /// set), running minima, eight points at a time.
 ///
 /// The corners of neighbouring points are neighbouring cells (physical dynamics move every
@@ -54,85 +54,52 @@ inline bool avx512_available() noexcept {
 #endif
 }
 
-/// Corner values of the table rows `row` (and `row + stride1` when N = 2) for the eight cells
-/// `cell0` of axis 0, as the two x-corners of each row.
-struct Avx512Corners {
-  __m512d a0, a1, b0, b1;
-};
+/// How a block of 8 points reads its corners (see the file comment).
+enum class Avx512Path { consecutive, window, gather };
 
-/// The corners of eight points from a window of 16 entries per row (see the file comment).
+/// Rows of axis 0 that a point's corners span: one per corner of axes 1..N-1 (bit d-1 of the
+/// row's index: the upper cell of axis d).
 template <std::size_t N>
-DPEMS_AVX512_TARGET inline Avx512Corners avx512_window(const double* __restrict tb,
-                                                       std::int64_t start, std::int64_t stride1,
-                                                       __m512i rel) noexcept {
-  const __m512i rel1 = _mm512_add_epi64(rel, _mm512_set1_epi64(1));
-  Avx512Corners k;
-  const double* p = tb + start;
-  const __m512d lo = _mm512_loadu_pd(p), hi = _mm512_loadu_pd(p + 8);
-  k.a0 = _mm512_permutex2var_pd(lo, rel, hi);
-  k.a1 = _mm512_permutex2var_pd(lo, rel1, hi);
-  if constexpr (N == 2) {
-    const __m512d lo2 = _mm512_loadu_pd(p + stride1), hi2 = _mm512_loadu_pd(p + stride1 + 8);
-    k.b0 = _mm512_permutex2var_pd(lo2, rel, hi2);
-    k.b1 = _mm512_permutex2var_pd(lo2, rel1, hi2);
-  } else {
-    (void)stride1;
-    k.b0 = k.b1 = k.a0;
-  }
-  return k;
-}
+inline constexpr std::size_t avx512_rows = std::size_t{1} << (N - 1);
 
-/// The corners of eight points in the eight consecutive cells from `start`: plain loads.
-template <std::size_t N>
-DPEMS_AVX512_TARGET inline Avx512Corners avx512_consecutive(const double* __restrict tb,
-                                                            std::int64_t start,
-                                                            std::int64_t stride1) noexcept {
-  Avx512Corners k;
-  const double* p = tb + start;
-  k.a0 = _mm512_loadu_pd(p);
-  k.a1 = _mm512_loadu_pd(p + 1);
-  if constexpr (N == 2) {
-    k.b0 = _mm512_loadu_pd(p + stride1);
-    k.b1 = _mm512_loadu_pd(p + stride1 + 1);
-  } else {
-    (void)stride1;
-    k.b0 = k.b1 = k.a0;
+/// Multilinear interpolation of table `tb` at eight points, their corners read along path P:
+/// from `start` (the first reachable point's cell in its row) as plain loads (consecutive) or
+/// two loads per row and `vpermt2pd` with the lanes' offsets `rel` / `rel1` (window), or
+/// gathered at `base` for the lanes `m`; the corner rows `row_start[r]` apart; weights `w`.
+template <std::size_t N, Avx512Path P>
+DPEMS_AVX512_TARGET inline __m512d avx512_interp(const double* __restrict tb, std::int64_t start,
+                                                 __m512i rel, __m512i rel1, __mmask8 m,
+                                                 __m512i base, const std::int64_t* row_start,
+                                                 const __m512d* w) noexcept {
+  constexpr std::size_t R = avx512_rows<N>;
+  __m512d c[R];
+  for (std::size_t r = 0; r < R; ++r) {
+    __m512d a0, a1;
+    if constexpr (P == Avx512Path::consecutive) {
+      const double* p = tb + start + row_start[r];
+      a0 = _mm512_loadu_pd(p);
+      a1 = _mm512_loadu_pd(p + 1);
+    } else if constexpr (P == Avx512Path::window) {
+      const double* p = tb + start + row_start[r];
+      const __m512d lo = _mm512_loadu_pd(p), hi = _mm512_loadu_pd(p + 8);
+      a0 = _mm512_permutex2var_pd(lo, rel, hi);
+      a1 = _mm512_permutex2var_pd(lo, rel1, hi);
+    } else {
+      const __m512d z = _mm512_setzero_pd();
+      const __m512i b = _mm512_add_epi64(base, _mm512_set1_epi64(row_start[r]));
+      a0 = _mm512_mask_i64gather_pd(z, m, b, tb, 8);
+      a1 = _mm512_mask_i64gather_pd(z, m, _mm512_add_epi64(b, _mm512_set1_epi64(1)), tb, 8);
+    }
+    c[r] = _mm512_fmadd_pd(w[0], _mm512_sub_pd(a1, a0), a0);
   }
-  return k;
-}
-
-/// The corners of eight points by gathers (any cells), for the lanes in `m`.
-template <std::size_t N>
-DPEMS_AVX512_TARGET inline Avx512Corners avx512_gather(const double* __restrict tb, __mmask8 m,
-                                                       __m512i base,
-                                                       std::int64_t stride1) noexcept {
-  const __m512d z = _mm512_setzero_pd();
-  const __m512i one = _mm512_set1_epi64(1);
-  Avx512Corners k;
-  k.a0 = _mm512_mask_i64gather_pd(z, m, base, tb, 8);
-  k.a1 = _mm512_mask_i64gather_pd(z, m, _mm512_add_epi64(base, one), tb, 8);
-  if constexpr (N == 2) {
-    const __m512i b = _mm512_add_epi64(base, _mm512_set1_epi64(stride1));
-    k.b0 = _mm512_mask_i64gather_pd(z, m, b, tb, 8);
-    k.b1 = _mm512_mask_i64gather_pd(z, m, _mm512_add_epi64(b, one), tb, 8);
-  } else {
-    k.b0 = k.b1 = k.a0;
+  // then axis by axis: rows that differ in bit d-1 of their index differ in the cell of axis d
+  for (std::size_t d = 1; d < N; ++d) {
+    const std::size_t h = std::size_t{1} << (d - 1);
+    for (std::size_t r = 0; r < R; r += 2 * h)
+      c[r] = _mm512_fmadd_pd(w[d], _mm512_sub_pd(c[r + h], c[r]), c[r]);
   }
-  return k;
-}
-
-/// Bi/linear blend of the corners with the weights of axis 0 and 1.
-template <std::size_t N>
-DPEMS_AVX512_TARGET inline __m512d avx512_blend(const Avx512Corners& k, __m512d w0,
-                                                __m512d w1) noexcept {
-  const __m512d a = _mm512_fmadd_pd(w0, _mm512_sub_pd(k.a1, k.a0), k.a0);
-  if constexpr (N == 1) {
-    (void)w1;
-    return a;
-  } else {
-    const __m512d b = _mm512_fmadd_pd(w0, _mm512_sub_pd(k.b1, k.b0), k.b0);
-    return _mm512_fmadd_pd(w1, _mm512_sub_pd(b, a), a);
-  }
+  (void)start, (void)rel, (void)rel1, (void)m, (void)base;
+  return c[0];
 }
 
 /// Leaves AVX-512 code for the caller's: `vzeroupper`, which GCC 12 does not emit at the end of
@@ -230,7 +197,16 @@ struct Avx512Consts {
       line_lo[d] = _mm512_set1_pd(ax.line_lo[d]);
       line_hi[d] = _mm512_set1_pd(ax.line_hi[d]);
     }
+    for (std::size_t r = 0; r < avx512_rows<N>; ++r) {
+      std::int64_t off = 0;
+      for (std::size_t d = 1; d < N; ++d)
+        if ((r >> (d - 1)) & 1U) off += ax.stride[d];
+      row_start[r] = off;
+      span = off > span ? off : span;
+    }
   }
+  std::int64_t row_start[avx512_rows<N>];  ///< table offset of each corner row
+  std::int64_t span = 0;                   ///< the largest row offset
 };
 
 /// One control for one block of 8 points (lanes `live`): reachability, cells, corners, blend,
@@ -245,8 +221,7 @@ DPEMS_AVX512_TARGET inline void avx512_block(const SimdAxes<N>& ax, const Avx512
                                              Avx512Block& m, __m512i& reach, double* __restrict okv,
                                              double* __restrict nfv,
                                              SimdPathCounts& paths) noexcept {
-  constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;         // QNaN, +inf, -inf, SNaN
-  const std::int64_t stride1 = N == 2 ? ax.stride[N - 1] : 0;  // rows of axis 1
+  constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;  // QNaN, +inf, -inf, SNaN
   const __m512d zero = _mm512_setzero_pd();
   const double* cost = slot + N * L;
   const double* feas = slot + (N + 1) * L;
@@ -300,47 +275,53 @@ DPEMS_AVX512_TARGET inline void avx512_block(const SimdAxes<N>& ax, const Avx512
     w[d] = _mm512_sub_pd(tt, _mm512_cvtepi64_pd(cell[d]));
   }
   // The window starts at the cell of the first reachable point; every reachable point must
-  // lie at most 14 cells above it (unsigned compare: below it fails) and, with two states, in
-  // its row of axis 1. One broadcast-permute per axis instead of horizontal reductions; the
-  // tests look for lanes that fail (a mask compared with zero).
+  // lie at most 14 cells above it (unsigned compare: below it fails) and, with more states, in
+  // its row of the other axes. One broadcast-permute per axis instead of horizontal reductions;
+  // the tests look for lanes that fail (a mask compared with zero).
   const __m512i first = _mm512_set1_epi64(__builtin_ctz(static_cast<unsigned>(ok)));
   const __m512i f0 = _mm512_permutexvar_epi64(first, cell[0]);
   const __m512i rel = _mm512_maskz_sub_epi64(ok, cell[0], f0);
   __mmask8 outside = _mm512_mask_cmp_epu64_mask(ok, rel, _mm512_set1_epi64(14), _MM_CMPINT_NLE);
   const std::int64_t c0 = _mm_cvtsi128_si64(_mm512_castsi512_si128(f0));
   std::int64_t row = 0;
-  if constexpr (N == 2) {
-    const __m512i f1 = _mm512_permutexvar_epi64(first, cell[1]);
-    outside = static_cast<__mmask8>(outside | _mm512_mask_cmpneq_epi64_mask(ok, cell[1], f1));
-    row = _mm_cvtsi128_si64(_mm512_castsi512_si128(f1)) * stride1;
+  for (std::size_t d = 1; d < N; ++d) {
+    const __m512i fd = _mm512_permutexvar_epi64(first, cell[d]);
+    outside = static_cast<__mmask8>(outside | _mm512_mask_cmpneq_epi64_mask(ok, cell[d], fd));
+    row += _mm_cvtsi128_si64(_mm512_castsi512_si128(fd)) * ax.stride[d];
   }
-  const bool window = outside == 0 && row + (N == 2 ? stride1 : 0) + c0 + 16 <= ax.table_size;
-  Avx512Corners kj, kl;
+  const bool window = outside == 0 && row + kc.span + c0 + 16 <= ax.table_size;
+  const __m512i rel1 = _mm512_add_epi64(rel, _mm512_set1_epi64(1));
+  __m512i base = cell[0];
+  __m512d j, l = zero;
+  const std::int64_t start = row + c0;
+  // (no lambda here: GCC does not compile a lambda for the enclosing function's target)
   // the eight points in eight consecutive cells (the common case): the corners are plain
   // unaligned loads, no permutes
+  constexpr Avx512Path consecutive = Avx512Path::consecutive, win = Avx512Path::window,
+                       gather = Avx512Path::gather;
   const __m512i iota = _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0);
   if (window && _mm512_mask_cmpneq_epi64_mask(ok, rel, iota) == 0) {
     ++paths.window;
     ++paths.consecutive;
-    kj = avx512_consecutive<N>(jn, row + c0, stride1);
-    if constexpr (Level) kl = avx512_consecutive<N>(ln, row + c0, stride1);
+    j = avx512_interp<N, consecutive>(jn, start, rel, rel1, ok, base, kc.row_start, w);
+    if constexpr (Level)
+      l = avx512_interp<N, consecutive>(ln, start, rel, rel1, ok, base, kc.row_start, w);
   } else if (window) {
     ++paths.window;
-    kj = avx512_window<N>(jn, row + c0, stride1, rel);
-    if constexpr (Level) kl = avx512_window<N>(ln, row + c0, stride1, rel);
+    j = avx512_interp<N, win>(jn, start, rel, rel1, ok, base, kc.row_start, w);
+    if constexpr (Level) l = avx512_interp<N, win>(ln, start, rel, rel1, ok, base, kc.row_start, w);
   } else {
     ++paths.gather;
-    __m512i base = cell[0];
-    if constexpr (N == 2)
-      base = _mm512_add_epi64(base, _mm512_mullo_epi64(cell[1], _mm512_set1_epi64(stride1)));
-    kj = avx512_gather<N>(jn, ok, base, stride1);
-    if constexpr (Level) kl = avx512_gather<N>(ln, ok, base, stride1);
+    for (std::size_t d = 1; d < N; ++d)
+      base = _mm512_add_epi64(base, _mm512_mullo_epi64(cell[d], _mm512_set1_epi64(ax.stride[d])));
+    j = avx512_interp<N, gather>(jn, start, rel, rel1, ok, base, kc.row_start, w);
+    if constexpr (Level)
+      l = avx512_interp<N, gather>(ln, start, rel, rel1, ok, base, kc.row_start, w);
   }
-  const __m512d j = _mm512_add_pd(ct, avx512_blend<N>(kj, w[0], w[N - 1]));
+  j = _mm512_add_pd(ct, j);
   // updates where a control is strictly better (the first minimum wins, as in the portable
   // pass); only reachable points (ok) take part
   if constexpr (Level) {
-    const __m512d l = avx512_blend<N>(kl, w[0], w[N - 1]);
     avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(ok, l, zero, _CMP_LE_OQ), j, cv);
     avx512_update(m.bJt, m.aJt, _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ), j, cv);
     m.jL = _mm512_mask_mov_pd(m.jL, avx512_update(m.bL, m.aL, ok, l, cv), j);
@@ -363,7 +344,7 @@ template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
     std::size_t nb, std::size_t len, const double* __restrict jn, const double* __restrict ln,
     double ltol, const SimdMinima& mins, double* __restrict okv, double* __restrict nfv,
     SimdPathCounts& paths) noexcept {
-  static_assert(N == 1 || N == 2, "pass2_avx512: one or two states");
+  static_assert(N >= 1 && N <= 4, "pass2_avx512: one to four states");
   static_assert(L % 8 == 0, "pass2_avx512: segments are whole vectors");
   const __m512d tol = _mm512_set1_pd(ltol);
   SimdPathCounts counts;  // a local: stores through `paths` would alias the tables for GCC

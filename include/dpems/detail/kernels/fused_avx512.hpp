@@ -12,8 +12,8 @@
 namespace dpems::detail {
 
 #if defined(DPEMS_HAVE_AVX512_PASS2)
-/// Passes 1 and 2 fused per block of 8 points, for point-split models on AVX-512 (one- and
-/// two-state uniform grids): for each block, the model for every control of the batch (a loop
+/// Passes 1 and 2 fused per block of 8 points, for point-split models on AVX-512 (one to four
+/// states on uniform grids): for each block, the model for every control of the batch (a loop
 /// of 8 points the compiler vectorises, its results in registers and a small local array), then
 /// pass 2 of the block over the batch with the running minima in registers. The model's code is
 /// inlined here and so compiled for AVX-512 in any build, and its square roots (the divider
@@ -29,7 +29,7 @@ template <std::size_t N, bool Level, unsigned Clamp, class M, class D, class P>
     const double* __restrict controls, std::size_t nb, const Stage st, std::size_t len,
     const double* __restrict inb, const double* __restrict jn, const double* __restrict ln,
     double ltol, const SimdMinima& mins, SimdPathCounts& paths) {
-  static_assert(N == 1 || N == 2, "fused_avx512: one or two states");
+  static_assert(N >= 1 && N <= 4, "fused_avx512: one to four states");
   constexpr std::size_t B = 8;
   const __m512d tol = _mm512_set1_pd(ltol);
   const Avx512Consts<N> kc(ax);
