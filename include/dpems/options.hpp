@@ -50,8 +50,8 @@ enum class ForwardMode {
 /// Which inner loop the backward pass runs (`Diagnostics::kernel` tells which ran).
 enum class Kernel {
   /// The fastest the CPU and the grid allow, for every final-state method: the AVX-512 kernel
-  /// where the CPU has AVX-512 F and DQ and the grid one or two uniform axes; else the AVX2
-  /// kernel where the CPU has AVX2 and FMA and the grid one to four uniform axes (both fused
+  /// where the CPU has AVX-512 F and DQ; else the AVX2 kernel where the CPU has AVX2 and FMA;
+  /// both for grids of one to four uniform axes, and both fused
   /// with the model pass for point-split models); the portable loops otherwise (non-uniform
   /// axes, five or more states, other CPUs). Default.
   automatic,

@@ -62,7 +62,7 @@ struct MemoryEstimate {
 /// The inner loop that ran the backward pass.
 enum class KernelUsed {
   portable,      ///< the portable loops (any CPU, any grid, every final-state method)
-  avx512,        ///< AVX-512 pass 2 (one or two uniform axes), the model pass separate
+  avx512,        ///< AVX-512 pass 2 (one to four uniform axes), the model pass separate
   avx512_fused,  ///< AVX-512 with a point-split model's pass fused in
   avx2,          ///< AVX2 pass 2 (one to four uniform axes), the model pass separate
   avx2_fused,    ///< AVX2 with a point-split model's pass fused in
