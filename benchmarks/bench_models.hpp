@@ -180,13 +180,30 @@ struct BusPrep {
 };
 
 /// Model 1: series hybrid, state SOC, control generator power P_g.
+/// Per-point data of the one-state models (SeriesSoc, RangeExtender): the cell at 25 C.
+struct SocPoint {
+  double voc, voc2, four_r, inv_2r;
+};
+inline SocPoint soc_point(const Battery& b, double soc) {
+  const Cell c = cell_at(b, soc, 25.0);
+  return {c.voc, c.voc2, c.four_r, c.inv_2r};
+}
+/// The one-state models' step: the prepared bus power through the battery at that point.
+inline dpems::StepResult<1> soc_step(const Battery& b, double soc_per_As, double soc,
+                                     const SocPoint& d, const BusPrep& p, const dpems::Stage& s) {
+  const Arc a = battery_arc({d.voc, d.voc2, d.four_r, d.inv_2r, 0, 0}, p.pb_W, b);
+  dpems::StepResult<1> r;
+  r.next[0] = soc - a.is * (s.dt_s * soc_per_As);
+  r.cost = p.fuel_kg;
+  r.feasible = a.ok;
+  return r;
+}
+
 struct SeriesSoc {
   static constexpr std::size_t state_dim = 1, control_dim = 1;
   using Exogenous = Drive;
   using Prepared = BusPrep;
-  struct PointData {
-    double voc, voc2, four_r, inv_2r;
-  };
+  using PointData = SocPoint;
   SeriesPowertrain drive;
   GenSet gen;
   Battery bat;
@@ -198,18 +215,10 @@ struct SeriesSoc {
     const MotorDemand m = drive.motor(w);
     return {m.feasible, m.p_el_W + aux_W - u[0], gen.fuel_kg_s(u[0]) * s.dt_s};
   }
-  PointData point_data(const dpems::State<1>& x) const {
-    const Cell c = cell_at(bat, x[0], 25.0);
-    return {c.voc, c.voc2, c.four_r, c.inv_2r};
-  }
+  PointData point_data(const dpems::State<1>& x) const { return soc_point(bat, x[0]); }
   dpems::StepResult<1> step_point(const dpems::State<1>& x, const PointData& d, const Prepared& p,
                                   const dpems::Stage& s) const {
-    const Arc a = battery_arc({d.voc, d.voc2, d.four_r, d.inv_2r, 0, 0}, p.pb_W, bat);
-    dpems::StepResult<1> r;
-    r.next[0] = x[0] - a.is * (s.dt_s * soc_per_As);
-    r.cost = p.fuel_kg;
-    r.feasible = a.ok;
-    return r;
+    return soc_step(bat, soc_per_As, x[0], d, p, s);
   }
   dpems::StepResult<1> step_prepared(const dpems::State<1>& x, const Prepared& p,
                                      const dpems::Stage& s) const {
@@ -270,7 +279,7 @@ struct RangeExtender {
   static constexpr std::size_t state_dim = 1, control_dim = 2;
   using Exogenous = Drive;
   using Prepared = BusPrep;
-  using PointData = SeriesSoc::PointData;
+  using PointData = SocPoint;
   SeriesPowertrain drive;
   GenSet gen{.p_max_W = 30e3, .c0 = 1.5e-4, .c1 = 6.2e-8, .c2 = 4e-13};
   Battery bat{.r0 = {0.0,
@@ -290,18 +299,10 @@ struct RangeExtender {
     return {m.feasible && (on || u[1] <= 0.0), m.p_el_W + aux - u[1],
             (on ? gen.running_kg_s(u[1]) : 0.0) * s.dt_s};
   }
-  PointData point_data(const dpems::State<1>& x) const {
-    const Cell c = cell_at(bat, x[0], 25.0);
-    return {c.voc, c.voc2, c.four_r, c.inv_2r};
-  }
+  PointData point_data(const dpems::State<1>& x) const { return soc_point(bat, x[0]); }
   dpems::StepResult<1> step_point(const dpems::State<1>& x, const PointData& d, const Prepared& p,
                                   const dpems::Stage& s) const {
-    const Arc a = battery_arc({d.voc, d.voc2, d.four_r, d.inv_2r, 0, 0}, p.pb_W, bat);
-    dpems::StepResult<1> r;
-    r.next[0] = x[0] - a.is * (s.dt_s * soc_per_As);
-    r.cost = p.fuel_kg;
-    r.feasible = a.ok;
-    return r;
+    return soc_step(bat, soc_per_As, x[0], d, p, s);
   }
   dpems::StepResult<1> step_prepared(const dpems::State<1>& x, const Prepared& p,
                                      const dpems::Stage& s) const {

@@ -173,14 +173,12 @@ dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::
 #endif
 }  // namespace
 
-TEST_CASE("AVX-512 pass 2 equals the portable pass 2, one to four states", "[kernel]") {
 #if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
-  if (!dpems::detail::avx512_available()) {
-    REQUIRE_FALSE(avx512_expected());  // CI's AVX-512 machines: the kernel must run
-    WARN("this CPU has no AVX-512 F/DQ: only the portable pass 2 runs here");
-    return;
-  }
-  std::mt19937 rng(20261213);
+namespace {
+/// The vector pass 2 of instruction set I against the portable one on grids of one to four
+/// states, every segment length, spread and clamp; checks that every corner path ran.
+template <Isa I>
+void compare_on_all_grids(std::mt19937& rng) {
   dpems::detail::SimdPathCounts total;
   const auto add = [&](dpems::detail::SimdPathCounts p) {
     total.window += p.window;
@@ -196,19 +194,32 @@ TEST_CASE("AVX-512 pass 2 equals the portable pass 2, one to four states", "[ker
   for (std::size_t len : {std::size_t{256}, std::size_t{61}, std::size_t{3}})
     for (double spread : {0.0, 0.5, 40.0})
       for (bool clamp : {false, true}) {
-        add(compare<Isa::avx512, 1, false>(g1, clamp, len, spread, rng));
-        add(compare<Isa::avx512, 1, true>(g1, clamp, len, spread, rng));
-        add(compare<Isa::avx512, 2, false>(g2, clamp, len, spread, rng));
-        add(compare<Isa::avx512, 2, true>(g2, clamp, len, spread, rng));
-        add(compare<Isa::avx512, 3, false>(g3, clamp, len, spread, rng));
-        add(compare<Isa::avx512, 3, true>(g3, clamp, len, spread, rng));
-        add(compare<Isa::avx512, 4, false>(g4, clamp, len, spread, rng));
-        add(compare<Isa::avx512, 4, true>(g4, clamp, len, spread, rng));
+        add(compare<I, 1, false>(g1, clamp, len, spread, rng));
+        add(compare<I, 1, true>(g1, clamp, len, spread, rng));
+        add(compare<I, 2, false>(g2, clamp, len, spread, rng));
+        add(compare<I, 2, true>(g2, clamp, len, spread, rng));
+        add(compare<I, 3, false>(g3, clamp, len, spread, rng));
+        add(compare<I, 3, true>(g3, clamp, len, spread, rng));
+        add(compare<I, 4, false>(g4, clamp, len, spread, rng));
+        add(compare<I, 4, true>(g4, clamp, len, spread, rng));
       }
-  // every path ran: consecutive cells, other windows, gathers
+  // every path ran: consecutive cells (plain loads), other windows (permutes), gathers
   CHECK(total.consecutive > 100);
   CHECK(total.window - total.consecutive > 100);
   CHECK(total.gather > 100);
+}
+}  // namespace
+#endif
+
+TEST_CASE("AVX-512 pass 2 equals the portable pass 2, one to four states", "[kernel]") {
+#if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
+  if (!dpems::detail::avx512_available()) {
+    REQUIRE_FALSE(avx512_expected());  // CI's AVX-512 machines: the kernel must run
+    WARN("this CPU has no AVX-512 F/DQ: only the portable pass 2 runs here");
+    return;
+  }
+  std::mt19937 rng(20261213);
+  compare_on_all_grids<Isa::avx512>(rng);
 #else
   REQUIRE_FALSE(avx512_expected());  // CI's native stage: the kernel must be built in
   WARN("not built for AVX-512: only the portable pass 2 exists in this build");
@@ -223,34 +234,7 @@ TEST_CASE("AVX2 pass 2 equals the portable pass 2, one to four states", "[kernel
     return;
   }
   std::mt19937 rng(20261215);
-  dpems::detail::SimdPathCounts total;
-  const auto add = [&](dpems::detail::SimdPathCounts p) {
-    total.consecutive += p.consecutive;
-    total.window += p.window;
-    total.gather += p.gather;
-  };
-  const dpems::Grid<1> g1(Axis::uniform(0.3, 0.8, 301));
-  const dpems::Grid<2> g2(Axis::uniform(0.3, 0.8, 301), Axis::uniform(20, 60, 41));
-  const dpems::Grid<3> g3(Axis::uniform(0.3, 0.8, 101), Axis::uniform(20, 60, 11),
-                          Axis::uniform(-1, 1, 5));
-  const dpems::Grid<4> g4(Axis::uniform(0.3, 0.8, 61), Axis::uniform(20, 60, 7),
-                          Axis::uniform(-1, 1, 5), Axis::uniform(0, 2, 4));
-  for (std::size_t len : {std::size_t{256}, std::size_t{61}, std::size_t{3}})
-    for (double spread : {0.0, 0.5, 40.0})
-      for (bool clamp : {false, true}) {
-        add(compare<Isa::avx2, 1, false>(g1, clamp, len, spread, rng));
-        add(compare<Isa::avx2, 1, true>(g1, clamp, len, spread, rng));
-        add(compare<Isa::avx2, 2, false>(g2, clamp, len, spread, rng));
-        add(compare<Isa::avx2, 2, true>(g2, clamp, len, spread, rng));
-        add(compare<Isa::avx2, 3, false>(g3, clamp, len, spread, rng));
-        add(compare<Isa::avx2, 3, true>(g3, clamp, len, spread, rng));
-        add(compare<Isa::avx2, 4, false>(g4, clamp, len, spread, rng));
-        add(compare<Isa::avx2, 4, true>(g4, clamp, len, spread, rng));
-      }
-  // every path ran: consecutive cells (plain loads), windows (permutes) and gathers
-  CHECK(total.consecutive > 100);
-  CHECK(total.window - total.consecutive > 100);
-  CHECK(total.gather > 100);
+  compare_on_all_grids<Isa::avx2>(rng);
 #else
   REQUIRE_FALSE(avx512_expected());
   WARN("not built with the AVX2 kernel: only the portable pass 2 exists in this build");
