@@ -62,7 +62,7 @@ echo "=== valgrind memcheck"
 for ex in quick_start example_one_state; do
   valgrind -q --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite \
     "$root/build/ci-clang/examples/$ex" >/dev/null  # (portable build: under valgrind, which
-  # reports no AVX-512, it takes the portable pass)
+  # reports no AVX-512, it takes the AVX2 kernel)
   echo "valgrind: $ex clean"
 done
 
