@@ -61,17 +61,18 @@ Tables make_tables() {
           dpems::hev::Table1D(sx, y, "ocv"), dpems::hev::Table2D(wx, tx, z, "eff")};
 }
 
-/// A model step written once over its number type: flops, a square root, min/max, selects, a
-/// 1-D and a 2-D look-up (the form of the header's example).
+/// A model step written once over its number type: flops, a square root, an exponential,
+/// min/max, selects, a condition of two comparisons, a 1-D and a 2-D look-up (the form of the
+/// header's example).
 template <class T>
 DPEMS_SIMD_INLINE T battery_current(const Tables& t, const T& soc, const T& P, const T& speed) {
   const T V = t.ocv.clamped(soc);
   const T eta = t.eff.clamped(speed, P * 1e-3);
-  const T R = ds::select(P > 0.0, T(0.10), T(0.12));
+  const T R = ds::select(P > 0.0, T(0.10), T(0.12)) * ds::exp(0.3 - 0.6 * soc);
   const T Pm = ds::select(P > 0.0, P / eta, P * eta);
   const T disc = V * V - 4.0 * R * Pm;
   const T I = (V - ds::sqrt(ds::max(disc, 0.0))) / (2.0 * R);
-  return ds::select(disc >= 0.0, ds::min(ds::max(I, -200.0), 200.0), 1e9);
+  return ds::select((disc >= 0.0) && (I > -150.0), ds::min(I, 200.0), 1e9);
 }
 
 /// Inputs of the model (a multiple of 8), with NaN and out-of-table entries.
@@ -181,7 +182,7 @@ TEMPLATE_TEST_CASE_SIG("batch arithmetic equals double arithmetic lane by lane",
     acc -= 1.0;
     acc /= b;
     const B mn = ds::min(a, b), mx = ds::max(a, b), ab = ds::abs(a), rt = ds::sqrt(ab);
-    const B fl = ds::floor(a), sel = ds::select(a < b, a, 0.5 * b);
+    const B fl = ds::floor(a), sel = ds::select(a < b, a, 0.5 * b), ex = ds::exp(a);
     const auto lt = a<b, le = a <= b, gt = a> b, ge = a >= b, eq = a == b, ne = a != b;
     for (std::size_t i = 0; i < W; ++i) {
       const double x = xs[k + i], y = ys[k + i];
@@ -200,6 +201,7 @@ TEMPLATE_TEST_CASE_SIG("batch arithmetic equals double arithmetic lane by lane",
       CHECK(same(rt[i], std::sqrt(std::fabs(x))));
       CHECK(same(fl[i], std::floor(x)));
       CHECK(same(sel[i], ds::select(x < y, x, 0.5 * y)));
+      CHECK(same(ex[i], ds::exp(x)));
       CHECK(lt[i] == (x < y));
       CHECK(le[i] == (x <= y));
       CHECK(gt[i] == (x > y));
@@ -210,6 +212,9 @@ TEMPLATE_TEST_CASE_SIG("batch arithmetic equals double arithmetic lane by lane",
       CHECK((lt & le)[i] == (x < y));
       CHECK((lt ^ le)[i] == (x == y));
       CHECK((!lt)[i] == !(x < y));
+      CHECK((lt && le)[i] == ((x < y) && (x <= y)));
+      CHECK((lt || eq)[i] == ((x < y) || (x == y)));
+      CHECK((gt && ne && ge)[i] == (x > y));
     }
     CHECK(ds::any(ne) == (ds::any(lt) || ds::any(gt) || ds::any(!(lt | gt | eq))));
     CHECK(ds::all((ab >= 0.0) | (ab != ab)));
@@ -223,6 +228,30 @@ TEMPLATE_TEST_CASE_SIG("batch arithmetic equals double arithmetic lane by lane",
   CHECK(out[0] == 2.0);
   CHECK(out[W - 1] == 5.0);
   CHECK(B()[0] == 0.0);
+}
+
+TEST_CASE("exp: within 5e-16 of std::exp for normal results, and its limits", "[simd]") {
+  double worst = 0, at = 0;
+  const int n = 1000000;
+  for (int i = 0; i <= n; ++i) {
+    const double x = -708.0 + (709.78 + 708.0) * i / n;
+    const double e = std::exp(x), d = std::abs(ds::exp(x) - e) / e;
+    if (d > worst) worst = d, at = x;
+  }
+  INFO("worst relative difference " << worst << " at x = " << at);
+  CHECK(worst <= 5e-16);
+  CHECK(ds::exp(0.0) == 1.0);
+  CHECK(ds::exp(1.0) == Approx(std::exp(1.0)).epsilon(1e-15));
+  CHECK(ds::exp(-745.2) == 0.0);
+  CHECK(ds::exp(-1e300) == 0.0);
+  CHECK(ds::exp(-inf_v) == 0.0);
+  CHECK(ds::exp(-745.0) > 0.0);  // subnormal
+  CHECK(ds::exp(709.79) == inf_v);
+  CHECK(ds::exp(inf_v) == inf_v);
+  CHECK(std::isnan(ds::exp(nan_v)));
+  const double xs[8] = {-746.0, -700.0, -1.0, 0.0, 0.5, 700.0, 710.0, nan_v};
+  const ds::batch<8> b = ds::exp(ds::batch<8>::load(xs));
+  for (int i = 0; i < 8; ++i) CHECK(same(b[i], ds::exp(xs[i])));
 }
 
 TEST_CASE("tables: the scalar instantiation is hev::Table1D / Table2D on uniform axes", "[simd]") {

@@ -47,6 +47,7 @@
 #error "dpems/simd.hpp needs GCC or clang (it is built on their vector extensions)"
 #endif
 
+#include <array>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -56,6 +57,7 @@
 #include <utility>
 #include <vector>
 
+#include "dpems/concepts.hpp"
 #include "dpems/error.hpp"
 #include "dpems/grid.hpp"
 
@@ -73,21 +75,21 @@ struct vec;
 /// 2 lanes (SSE2, NEON).
 template <>
 struct vec<2> {
-  typedef double f __attribute__((vector_size(16)));        ///< the values
+  typedef double f __attribute__((vector_size(16)));                         ///< the values
   typedef std::int64_t m __attribute__((vector_size(16)));  ///< masks: all bits set or clear
   typedef std::int32_t i __attribute__((vector_size(8)));   ///< table indices
 };
 /// 4 lanes (AVX2).
 template <>
 struct vec<4> {
-  typedef double f __attribute__((vector_size(32)));        ///< the values
+  typedef double f __attribute__((vector_size(32)));                         ///< the values
   typedef std::int64_t m __attribute__((vector_size(32)));  ///< masks: all bits set or clear
   typedef std::int32_t i __attribute__((vector_size(16)));  ///< table indices
 };
 /// 8 lanes (AVX-512).
 template <>
 struct vec<8> {
-  typedef double f __attribute__((vector_size(64)));        ///< the values
+  typedef double f __attribute__((vector_size(64)));                         ///< the values
   typedef std::int64_t m __attribute__((vector_size(64)));  ///< masks: all bits set or clear
   typedef std::int32_t i __attribute__((vector_size(32)));  ///< table indices
 };
@@ -97,6 +99,14 @@ template <std::size_t W>
 class batch;
 
 /// The result of comparing two batches: a true or false per lane.
+///
+/// `&` and `|` are the maximum and minimum of the lanes' bits (-1 true, 0 false), not bitwise:
+/// a comparison made in a function compiled for the x86-64 baseline (where this header's
+/// operators are) has a mask type of 64-bit lanes, and GCC 12 splits a bitwise `&` of two such
+/// masks into one scalar compare per lane once it is inlined into an AVX-512 function (whose
+/// masks are 1-bit); max/min stay vector instructions. (Nested selects with constant arms,
+/// `select(a, select(b, 1.0, 0.0), 0.0)`, are folded into that `&` by the compiler itself and
+/// split the same way: write `select(a && b, 1.0, 0.0)`.)
 template <std::size_t W>
 class mask {
  public:
@@ -122,11 +132,11 @@ class mask {
   }
   /// Lane-wise and.
   friend DPEMS_SIMD_INLINE mask operator&(const mask& a, const mask& b) noexcept {
-    return from_bits(a.m_ & b.m_);
+    return from_bits(a.m_ < b.m_ ? b.m_ : a.m_);  // max of -1 (true) and 0: see the class note
   }
   /// Lane-wise or.
   friend DPEMS_SIMD_INLINE mask operator|(const mask& a, const mask& b) noexcept {
-    return from_bits(a.m_ | b.m_);
+    return from_bits(a.m_ < b.m_ ? a.m_ : b.m_);  // min of -1 (true) and 0
   }
   /// Lane-wise exclusive or.
   friend DPEMS_SIMD_INLINE mask operator^(const mask& a, const mask& b) noexcept {
@@ -134,6 +144,12 @@ class mask {
   }
   /// Lane-wise not.
   friend DPEMS_SIMD_INLINE mask operator!(const mask& a) noexcept { return from_bits(~a.m_); }
+  /// Lane-wise and, written as for `bool` (both sides are evaluated): so that
+  /// `(a > 0.0) && (b < 1.0)` is a `bool` for doubles and a mask for batches (with `&` two
+  /// bools give an `int`, which a braced initialiser of `feasible` refuses as narrowing).
+  friend DPEMS_SIMD_INLINE mask operator&&(const mask& a, const mask& b) noexcept { return a & b; }
+  /// Lane-wise or, written as for `bool` (both sides are evaluated).
+  friend DPEMS_SIMD_INLINE mask operator||(const mask& a, const mask& b) noexcept { return a | b; }
 
  private:
   bits_type m_;
@@ -164,9 +180,13 @@ class batch {
 
   /// W doubles from `p` (any alignment).
   static DPEMS_SIMD_INLINE batch load(const double* p) noexcept {
-    batch r;
-    std::memcpy(&r.v_, p, sizeof r.v_);
-    return r;
+    // lane by lane (the compiler makes one unaligned vector load of it), not memcpy: GCC 12
+    // turns a 64-byte memcpy into a 512-bit integer load, which in a function compiled for the
+    // x86-64 baseline and inlined into an AVX-512 one splits every later operation into lanes
+    return [&]<std::size_t... L>(std::index_sequence<L...>) {
+      return from_vector(vector_type{p[L]...});
+    }
+    (std::make_index_sequence<W>{});
   }
   /// From the vector of lanes.
   static DPEMS_SIMD_INLINE batch from_vector(const vector_type& v) noexcept {
@@ -175,7 +195,9 @@ class batch {
     return r;
   }
   /// Writes the W lanes to `p` (any alignment).
-  DPEMS_SIMD_INLINE void store(double* p) const noexcept { std::memcpy(p, &v_, sizeof v_); }
+  DPEMS_SIMD_INLINE void store(double* p) const noexcept {
+    for (std::size_t i = 0; i < W; ++i) p[i] = v_[i];  // lane by lane, as load
+  }
   /// Lane i.
   DPEMS_SIMD_INLINE double operator[](std::size_t i) const noexcept { return v_[i]; }
   /// Sets lane i to x.
@@ -373,6 +395,83 @@ template <std::size_t W>
 DPEMS_SIMD_INLINE bool all(const mask<W>& m) noexcept {
   return !any(!m);
 }
+
+/// Lane-wise e^x, for doubles and batches by the same formula (so a batch's lanes equal the
+/// double results, up to contraction into fused multiply-adds): x = k ln 2 + r with
+/// |r| <= ln 2 / 2, e^r by its Taylor polynomial of degree 12, times 2^(k/2) twice, built in
+/// the exponent bits. Within 2 units in the last place of `std::exp` for normal results
+/// (tests/test_simd.cpp measures it), subnormal results below x = -708.4, 0 below -745.2,
+/// +inf above 709.78, NaN for NaN. Builtin operators only: one vector code path per
+/// instruction set, no calls.
+template <class T>
+DPEMS_SIMD_INLINE T exp(const T& x) noexcept {
+  constexpr double log2e = 1.4426950408889634, ln2_hi = 0.693147180369123816490,
+                   ln2_lo = 1.90821492927058770002e-10, shifter = 6755399441055744.0;  // 1.5 2^52
+  const T xc = min(max(x, T(-746.0)), T(709.8));  // beyond: 0 and inf by the scaling
+  const T t = xc * log2e + shifter;               // k in the low bits of t's representation
+  const T k = t - shifter;                        // round(x log2 e)
+  const T r = (xc - k * ln2_hi) - k * ln2_lo;
+  T p = 1.0 / 479001600.0;
+  constexpr double c[12] = {
+      1.0 / 39916800.0, 1.0 / 3628800.0, 1.0 / 362880.0, 1.0 / 40320.0, 1.0 / 5040.0, 1.0 / 720.0,
+      1.0 / 120.0,      1.0 / 24.0,      1.0 / 6.0,      0.5,           1.0,          1.0};
+  for (double ci : c) p = p * r + ci;
+  // 2^k as 2^k1 2^k2 (k1 = floor(k / 2), k2 = k - k1, each an exponent field in range): t's
+  // low bits hold k, its high bits cancel
+  T s1, s2;
+  if constexpr (is_batch_v<T>) {
+    using F = typename detail::vec<T::size>::f;
+    using I = typename detail::vec<T::size>::m;
+    const I kb = (I)t.vector() - (I)T(shifter).vector();
+    const I k1 = kb >> 1;
+    s1 = T::from_vector((F)((k1 + 1023) << 52));
+    s2 = T::from_vector((F)((kb - k1 + 1023) << 52));
+  } else {
+    std::int64_t tb, sb;
+    std::memcpy(&tb, &t, sizeof tb);
+    std::memcpy(&sb, &shifter, sizeof sb);
+    const std::int64_t kb = tb - sb, k1 = kb >> 1;
+    const std::int64_t b1 = (k1 + 1023) << 52, b2 = (kb - k1 + 1023) << 52;
+    std::memcpy(&s1, &b1, sizeof s1);
+    std::memcpy(&s2, &b2, sizeof s2);
+  }
+  return select(x != x, x, (p * s1) * s2);
+}
+
+/// The mask type of number type T: `bool` for double, `mask<W>` for `batch<W>`.
+template <class T>
+using mask_t = decltype(std::declval<const T&>() < std::declval<const T&>());
+
+/// The state of a step in number type T: `std::array<T, N>` (`dpems::State<N>` for double).
+template <std::size_t N, class T>
+using State = std::array<T, N>;
+
+/// The result of a step for W points: next states, stage costs and feasibility, lane by lane.
+/// A lane with `feasible` false is infeasible whatever its other values.
+template <std::size_t N, std::size_t W>
+struct StepResult {
+  std::array<batch<W>, N> next{};  ///< the states at the start of the next stage
+  batch<W> cost{};                 ///< the stage costs
+  mask<W> feasible{true};          ///< false: that point's arc is not allowed
+};
+
+namespace detail {
+template <std::size_t N, class T>
+struct result_of {
+  using type = dpems::StepResult<N>;
+};
+template <std::size_t N, std::size_t W>
+struct result_of<N, batch<W>> {
+  using type = simd::StepResult<N, W>;
+};
+}  // namespace detail
+
+/// The result type of a step in number type T: `dpems::StepResult<N>` for double,
+/// `simd::StepResult<N, W>` for `batch<W>`. A model's step written as
+/// `template <class T> ds::Result<N, T> step(const ds::State<N, T>& x, ...) const` is both the
+/// model's `step` (T = double) and its vector step (docs/concepts.md, "The vector step").
+template <std::size_t N, class T>
+using Result = typename detail::result_of<N, T>::type;
 
 namespace detail {
 /// The cell of a uniform axis as a whole number `c` in [0, last] (held in a double) and the
