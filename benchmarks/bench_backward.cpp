@@ -120,7 +120,8 @@ void time_kernel(benchmark::State& state, const dpems::Problem<M>& p, dpems::Opt
                  std::int64_t k) {
   o.kernel = kernel_arg(k);
   try {  // the kernel choice as backward makes it: one that cannot run here is skipped
-    (void)dpems::detail::choose_kernel(p.states, o, dpems::detail::form_for<M>(o));
+    (void)dpems::detail::choose_kernel(p.states, o,
+                                        dpems::detail::fuses<M>(dpems::detail::form_for<M>(o)));
   } catch (const dpems::InvalidInput& e) {
     state.SkipWithError(e.what());
     return;

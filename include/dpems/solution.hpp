@@ -61,11 +61,13 @@ struct MemoryEstimate {
 
 /// The inner loop that ran the backward pass.
 enum class KernelUsed {
-  portable,      ///< the portable loops (any CPU, any grid, every final-state method)
-  avx512,        ///< AVX-512 pass 2 (one to four uniform axes), the model pass separate
-  avx512_fused,  ///< AVX-512 with a point-split model's pass fused in
-  avx2,          ///< AVX2 pass 2 (one to four uniform axes), the model pass separate
-  avx2_fused,    ///< AVX2 with a point-split model's pass fused in
+  portable,  ///< the portable loops (any CPU, any grid, every final-state method)
+  avx512,    ///< AVX-512 pass 2 (one to four uniform axes), the model pass separate
+  /// AVX-512 with the model's pass fused in: a point-split model, or a vector step (a step
+  /// written as a template over its number type, run 8 points per call; docs/concepts.md)
+  avx512_fused,
+  avx2,        ///< AVX2 pass 2 (one to four uniform axes), the model pass separate
+  avx2_fused,  ///< AVX2 with the model's pass fused in (as avx512_fused; 4 points per call)
 };
 
 /// "portable", "avx512", "avx512-fused", "avx2" or "avx2-fused".
@@ -106,8 +108,12 @@ struct Diagnostics {
   /// Threads asked for (Options::threads, or the automatic choice). More than `threads` when the
   /// system refused to start some (a process limit): the pass ran on those it got.
   unsigned threads_requested = 1;
-  ModelForm model_form = ModelForm::plain;         ///< the form the model was evaluated in
-  KernelUsed kernel = KernelUsed::portable;        ///< the inner loop of the backward pass
+  ModelForm model_form = ModelForm::plain;   ///< the form the model was evaluated in
+  KernelUsed kernel = KernelUsed::portable;  ///< the inner loop of the backward pass
+  /// Points per call of the model's step in the backward pass: 8 (AVX-512) or 4 (AVX2) when
+  /// a vector step ran (a step that is a template over its number type, docs/concepts.md),
+  /// else 1.
+  std::size_t model_lanes = 1;
   KernelPaths kernel_paths{};                      ///< vector kernels: how corners were read
   ForwardMode forward_mode = ForwardMode::policy;  ///< forward mode that ran
   /// Forward simulation: stages whose control was chosen value-based (all with

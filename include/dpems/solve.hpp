@@ -57,7 +57,8 @@ MemoryEstimate check_backward_inputs(const Problem<M>& p, const Options& opt) {
     fail_input("Options::final_state", "boundary_line only for one-state problems",
                std::to_string(M::state_dim) + " states",
                "use FinalStateMethod::level_set, which works for any number of states");
-  (void)choose_kernel(p.states, opt, form_for<M>(opt));  // an impossible Kernel::avx512 throws
+  (void)choose_kernel(p.states, opt,
+                      fuses<M>(form_for<M>(opt)));  // an impossible Kernel::avx512 throws
   const MemoryEstimate mem = estimate(p, opt);
   const std::size_t limit = memory_limit(opt);
   if (limit && mem.total() > limit)

@@ -83,7 +83,7 @@ class BackwardPass {
         g_(p.states),
         fg_(p.states),
         form_(form_for<M>(opt)),
-        kernel_(choose_kernel(p.states, opt, form_)) {
+        kernel_(choose_kernel(p.states, opt, fuses<M>(form_))) {
     if constexpr (Method::id == FinalStateMethod::boundary_line) m_.lines = &r_.boundary;
   }
 
@@ -349,7 +349,7 @@ class BackwardPass {
   /// or (point split) both fused per block of points.
   template <ModelForm F, Isa I>
   void simd_controls(const StageView& v, const Segment& seg, Work& s) {
-    constexpr bool fused = F == ModelForm::point_split;
+    constexpr bool fused = fused_form<F>();
     SimdAxes<N> ax = simd_axes_;
     for (std::size_t d = 0; d < N; ++d)
       ax.next_lo[d] = v.admit.lo[d], ax.next_hi[d] = v.admit.hi[d];
@@ -375,9 +375,9 @@ class BackwardPass {
     for (std::size_t c = 0; c < C(); ++c) {
       if (veto_[c]) continue;
       s.evals += seg.active;
-      if constexpr (fused) {
+      if constexpr (F == ModelForm::point_split) {
         s.batch_preps[nb] = &prepared_[c];
-      } else {
+      } else if constexpr (!fused) {
         double* slot = s.batch[nb];
         model_pass<F>(v, seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
       }
@@ -385,6 +385,25 @@ class BackwardPass {
       if (nb == control_batch) flush();
     }
     if (nb != 0) flush();
+  }
+
+  /// Whether the vector kernels run form F fused (the model inlined into the kernel): a
+  /// point-split model, or a step in form F that is a template over the number type.
+  template <ModelForm F>
+  static constexpr bool fused_form() noexcept {
+    return F == ModelForm::point_split || vector_step<M, F>();
+  }
+
+  /// The model half of a fused kernel for form F (see fused_avx512).
+  template <ModelForm F>
+  auto model_block(const StageView& v, const Segment& seg, const Work& s) const {
+    if constexpr (F == ModelForm::point_split)
+      return PointSplitBlock<N, M, PD, Prep>{p_.model,      s.x0s, seg.x, *seg.pd,
+                                             s.batch_preps, v.st,  s.inb};
+    else
+      return VectorStepBlock<N, F, M>{
+          p_.model,         s.x0s, seg.x, cvals_.data(), prepared_.data(),
+          s.batch_controls, v.w,   v.st,  s.inb};
   }
 
   /// The vector pass 2 of instruction set I over a batch (fused: passes 1 and 2).
@@ -397,10 +416,9 @@ class BackwardPass {
     if constexpr (I == Isa::avx512) {
 #if defined(DPEMS_HAVE_AVX512_PASS2)
       if constexpr (N <= 4) {
-        if constexpr (F == ModelForm::point_split)
-          fused_avx512<N, Lv, Clamp>(ax, p_.model, s.x0s, seg.x, *seg.pd, s.batch_preps,
-                                     s.batch_controls, nb, v.st, seg.len, s.inb, v.jv, v.ln, tol,
-                                     mins, paths);
+        if constexpr (fused_form<F>())
+          fused_avx512<N, Lv, Clamp>(ax, model_block<F>(v, seg, s), s.batch_controls, nb, seg.len,
+                                     v.jv, v.ln, tol, mins, paths);
         else
           pass2_avx512<N, Lv, Clamp, L>(ax, &s.batch[0][0], s.batch_controls, nb, seg.len, v.jv,
                                         v.ln, tol, mins, nullptr, nullptr, paths);
@@ -409,10 +427,9 @@ class BackwardPass {
     } else {
 #if defined(DPEMS_HAVE_AVX2_PASS2)
       if constexpr (N <= 4) {
-        if constexpr (F == ModelForm::point_split)
-          fused_avx2<N, Lv, Clamp>(ax, p_.model, s.x0s, seg.x, *seg.pd, s.batch_preps,
-                                   s.batch_controls, nb, v.st, seg.len, s.inb, v.jv, v.ln, tol,
-                                   mins, paths);
+        if constexpr (fused_form<F>())
+          fused_avx2<N, Lv, Clamp>(ax, model_block<F>(v, seg, s), s.batch_controls, nb, seg.len,
+                                   v.jv, v.ln, tol, mins, paths);
         else
           pass2_avx2<N, Lv, Clamp, L>(ax, &s.batch[0][0], s.batch_controls, nb, seg.len, v.jv, v.ln,
                                       tol, mins, nullptr, nullptr, paths);
@@ -436,7 +453,7 @@ class BackwardPass {
       for (std::size_t b = 0; b < nb; ++b) {
         const auto c = static_cast<std::size_t>(s.batch_controls[b]);
         double* slot = s.batch[b];
-        if constexpr (F == ModelForm::point_split)
+        if constexpr (fused_form<F>())
           model_pass<F>(v, seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
         find_bad(seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
       }
@@ -537,6 +554,8 @@ class BackwardPass {
     }
     d.model_form = form_;
     d.kernel = kernel_;
+    if (form_ != ModelForm::point_split && kernel_ == KernelUsed::avx512_fused) d.model_lanes = 8;
+    if (form_ != ModelForm::point_split && kernel_ == KernelUsed::avx2_fused) d.model_lanes = 4;
     d.control_map_bytes = r_.control_map.bytes();
     d.index_bytes = r_.control_map.width();
   }

@@ -116,12 +116,21 @@ const char* avx2_obstacle(const Grid<N>& g) noexcept {
 #endif
 }
 
+/// Whether the vector kernels run model M in form `form` fused (the model inlined into the
+/// kernel): point-split models, and steps that are templates over the number type.
+template <class M>
+constexpr bool fuses(ModelForm form) noexcept {
+  if (form == ModelForm::point_split) return true;
+  return form == ModelForm::split ? vector_step<M, ModelForm::split>()
+                                  : vector_step<M, ModelForm::plain>();
+}
+
 /// The one kernel choice of a backward pass: it drives the dispatch and `Diagnostics::kernel`.
-/// Automatic: AVX-512 where it can run, else AVX2, else the portable loops.
+/// Automatic: AVX-512 where it can run, else AVX2, else the portable loops. `fused`: the
+/// model's pass fuses into the vector kernels (fuses).
 template <std::size_t N>
-KernelUsed choose_kernel(const Grid<N>& g, const Options& opt, ModelForm form) {
+KernelUsed choose_kernel(const Grid<N>& g, const Options& opt, bool fused) {
   if (opt.kernel == Kernel::portable) return KernelUsed::portable;
-  const bool fused = form == ModelForm::point_split;
   const auto refuse = [&](const char* what, const char* why) {
     fail_input("Options::kernel", std::string("a problem and CPU the ") + what + " kernel can run",
                std::string(why),

@@ -364,15 +364,15 @@ template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
   avx2_add_counts(paths, counts, reach);
 }
 
-/// Passes 1 and 2 fused per block of 4 points for point-split models, as `fused_avx512`: the
-/// model's `step_point` is inlined here and so compiled for AVX2 in any build.
-template <std::size_t N, bool Level, unsigned Clamp, class M, class D, class P>
-[[gnu::noinline]] DPEMS_AVX2_TARGET void fused_avx2(
-    const SimdAxes<N>& ax, const M& m, const double* __restrict x0, const State<N> x,
-    const PointStore<D, segment_length>& store, const P* const* __restrict preps,
-    const double* __restrict controls, std::size_t nb, const Stage st, std::size_t len,
-    const double* __restrict inb, const double* __restrict jn, const double* __restrict ln,
-    double ltol, const SimdMinima& mins, SimdPathCounts& paths) {
+/// Passes 1 and 2 fused per block of 4 points, as `fused_avx512`: the model (`block.run<4>`)
+/// is inlined here and so compiled for AVX2 in any build.
+template <std::size_t N, bool Level, unsigned Clamp, class Block>
+[[gnu::noinline]] DPEMS_AVX2_TARGET void fused_avx2(const SimdAxes<N>& ax, const Block& block,
+                                                    const double* __restrict controls,
+                                                    std::size_t nb, std::size_t len,
+                                                    const double* __restrict jn,
+                                                    const double* __restrict ln, double ltol,
+                                                    const SimdMinima& mins, SimdPathCounts& paths) {
   static_assert(N >= 1 && N <= 4, "fused_avx2: one to four states");
   constexpr std::size_t B = 4;
   const __m256d tol = _mm256_set1_pd(ltol);
@@ -383,7 +383,7 @@ template <std::size_t N, bool Level, unsigned Clamp, class M, class D, class P>
     const __m256d live = avx2_live(len, t);
     Avx2Block blk = avx2_load_block<Level>(mins, t);
     alignas(32) double out[control_batch][(N + 2) * B];
-    model_block<N, B>(m, x0, x, store, preps, nb, st, t, inb, out);
+    block.template run<B>(t, nb, out);
     for (std::size_t b = 0; b < nb; ++b)
       avx2_block<N, Level, Clamp, B>(ax, kc, out[b], 0, live, jn, ln, tol,
                                      _mm256_set1_pd(controls[b]), blk, reach, nullptr, nullptr,

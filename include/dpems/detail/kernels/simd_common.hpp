@@ -3,11 +3,15 @@
 /// What the vector kernels (AVX2, AVX-512) share: their loop constants, the running minima they
 /// update and what they count. No intrinsics here: the engine fills these on any build.
 
+#include <concepts>
 #include <cstddef>
 #include <cstdint>
 
 #include "dpems/concepts.hpp"
 #include "dpems/detail/forms.hpp"
+#if defined(__GNUC__) || defined(__clang__)
+#include "dpems/simd.hpp"
+#endif
 
 namespace dpems::detail {
 
@@ -46,29 +50,112 @@ struct SimdPathCounts {
   std::size_t reachable = 0, nonfinite = 0;
 };
 
-/// The first half of the fused kernels: a point-split model for the B points of a block (from
-/// t) and every control of a batch, into `out[b]` (N rows of next states, the stage costs and
-/// the feasibility flags, B apart). Always inlined into the kernel, whose target attribute then
-/// compiles the model for that instruction set.
-template <std::size_t N, std::size_t B, class M, class D, class P>
-[[gnu::always_inline]] inline void model_block(const M& m, const double* __restrict x0,
-                                               const State<N>& x,
-                                               const PointStore<D, segment_length>& store,
-                                               const P* const* __restrict preps, std::size_t nb,
-                                               const Stage& st, std::size_t t,
-                                               const double* __restrict inb,
-                                               double (*__restrict out)[(N + 2) * B]) {
-  for (std::size_t b = 0; b < nb; ++b) {
-    const P& prep = *preps[b];
-    for (std::size_t i = 0; i < B; ++i) {
-      State<N> xt = x;
-      xt[0] = x0[t + i];
-      const StepResult<N> res = step_at(m, xt, store, t + i, prep, st);
-      for (std::size_t d = 0; d < N; ++d) out[b][d * B + i] = res.next[d];
-      out[b][N * B + i] = res.cost;
-      out[b][(N + 1) * B + i] = (res.feasible & (inb[t + i] != 0.0)) ? 1.0 : 0.0;
+/// The first half of the fused kernels for a point-split model: the model for the B points of
+/// a block (from t) and every control of a batch, into `out[b]` (N rows of next states, the
+/// stage costs and the feasibility flags, B apart). Its `run` is always inlined into the
+/// kernel, whose target attribute then compiles the model for that instruction set.
+template <std::size_t N, class M, class D, class P>
+struct PointSplitBlock {
+  const M& m;
+  const double* __restrict x0;  ///< the segment's axis-0 values (L of them)
+  State<N> x;                   ///< the segment's other coordinates
+  const PointStore<D, segment_length>& store;
+  const P* const* __restrict preps;  ///< the batch's prepared parts
+  Stage st;
+  const double* __restrict inb;  ///< 1.0 inside the stage's bounds (L entries)
+
+  template <std::size_t B>
+  [[gnu::always_inline]] inline void run(std::size_t t, std::size_t nb,
+                                         double (*__restrict out)[(N + 2) * B]) const {
+    for (std::size_t b = 0; b < nb; ++b) {
+      const P& prep = *preps[b];
+      for (std::size_t i = 0; i < B; ++i) {
+        State<N> xt = x;
+        xt[0] = x0[t + i];
+        const StepResult<N> res = step_at(m, xt, store, t + i, prep, st);
+        for (std::size_t d = 0; d < N; ++d) out[b][d * B + i] = res.next[d];
+        out[b][N * B + i] = res.cost;
+        out[b][(N + 1) * B + i] = (res.feasible & (inb[t + i] != 0.0)) ? 1.0 : 0.0;
+      }
     }
   }
+};
+
+#if defined(__GNUC__) || defined(__clang__)
+#define DPEMS_HAVE_VECTOR_STEP 1
+
+/// Whether model M's step in form F (plain: `step`, split: `step_prepared`) is a template
+/// over its number type that also takes `simd::batch<W>` states and returns
+/// `simd::StepResult<N, W>`, for the widths of the vector kernels (W = 4 and 8); a model opts
+/// out with `static constexpr bool vector_step = false`.
+template <class M, ModelForm F>
+constexpr bool vector_step() noexcept {
+  constexpr std::size_t N = M::state_dim;
+  if constexpr (requires { M::vector_step; }) {
+    if constexpr (!M::vector_step) return false;
+  }
+  if constexpr (F == ModelForm::plain) {
+    return requires(const M& m, const simd::State<N, simd::batch<4>>& x4,
+                    const simd::State<N, simd::batch<8>>& x8, const Control<M::control_dim>& u,
+                    const typename M::Exogenous& w, const Stage& s) {
+      { m.step(x4, u, w, s) } -> std::same_as<simd::StepResult<N, 4>>;
+      { m.step(x8, u, w, s) } -> std::same_as<simd::StepResult<N, 8>>;
+    };
+  } else if constexpr (F == ModelForm::split && form_of<M>() != ModelForm::plain) {
+    return requires(const M& m, const simd::State<N, simd::batch<4>>& x4,
+                    const simd::State<N, simd::batch<8>>& x8, const typename M::Prepared& p,
+                    const Stage& s) {
+      { m.step_prepared(x4, p, s) } -> std::same_as<simd::StepResult<N, 4>>;
+      { m.step_prepared(x8, p, s) } -> std::same_as<simd::StepResult<N, 8>>;
+    };
+  } else {
+    return false;
+  }
 }
+
+/// The first half of the fused kernels for a vector step (see vector_step): the model's step
+/// in form F called once per control of the batch with B points of the block as
+/// `simd::batch<B>` states, its results stored as PointSplitBlock's. Inlined into the kernel,
+/// so the model's template is compiled for its instruction set.
+template <std::size_t N, ModelForm F, class M>
+struct VectorStepBlock {
+  using Prep = PreparedT<M>;
+  const M& m;
+  const double* __restrict x0;           ///< the segment's axis-0 values (L of them)
+  State<N> x;                            ///< the segment's other coordinates
+  const Control<M::control_dim>* cvals;  ///< every control's values (plain)
+  const Prep* prepared;                  ///< every control's prepared part (split)
+  const double* __restrict controls;     ///< the batch's control indices
+  const typename M::Exogenous* w;
+  Stage st;
+  const double* __restrict inb;  ///< 1.0 inside the stage's bounds (L entries)
+
+  template <std::size_t B>
+  [[gnu::always_inline]] inline void run(std::size_t t, std::size_t nb,
+                                         double (*__restrict out)[(N + 2) * B]) const {
+    using T = simd::batch<B>;
+    simd::State<N, T> xs;
+    xs[0] = T::load(x0 + t);
+    for (std::size_t d = 1; d < N; ++d) xs[d] = T(x[d]);
+    const simd::mask<B> in = T::load(inb + t) != 0.0;
+    for (std::size_t b = 0; b < nb; ++b) {
+      const auto c = static_cast<std::size_t>(controls[b]);
+      simd::StepResult<N, B> res;
+      if constexpr (F == ModelForm::split)
+        res = m.step_prepared(xs, prepared[c], st);
+      else
+        res = m.step(xs, cvals[c], *w, st);
+      for (std::size_t d = 0; d < N; ++d) res.next[d].store(out[b] + d * B);
+      res.cost.store(out[b] + N * B);
+      simd::select(res.feasible & in, T(1.0), T(0.0)).store(out[b] + (N + 1) * B);
+    }
+  }
+};
+#else
+template <class M, ModelForm F>
+constexpr bool vector_step() noexcept {
+  return false;
+}
+#endif
 
 }  // namespace dpems::detail
