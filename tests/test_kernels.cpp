@@ -520,3 +520,118 @@ TEST_CASE("three states run on the vector kernels and agree with the portable on
   o.out_of_grid = dpems::OutOfGrid::clamp;
   kernels_agree(p, "avx512-fused", o);
 }
+
+namespace {
+namespace ds = dpems::simd;
+
+/// A storage model with a vector step (docs/concepts.md, "The vector step"): `step_prepared`
+/// and `step` are templates over the number type, with a table look-up, an exponential, a
+/// square root, selects and a feasibility of three comparisons; controls u >= 0.9 are vetoed by
+/// the prepared part. N states: the first is the charge, the others relax towards 0.3 d.
+template <std::size_t N>
+struct VectorStores {
+  static constexpr std::size_t state_dim = N, control_dim = 1;
+  using Exogenous = double;  // the demand
+  struct Prepared {
+    bool feasible;
+    double p, cost;
+  };
+  ds::UniformTable1D ocv{
+      Axis::uniform(0, 1, 11), {3.0, 3.3, 3.4, 3.5, 3.55, 3.6, 3.7, 3.8, 3.9, 4.0, 4.2}, "ocv"};
+  Prepared prepare(const dpems::Control<1>& u, const double& w, const dpems::Stage&) const {
+    return {u[0] < 0.9, w - u[0], 0.1 * u[0] * u[0]};
+  }
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<N, T> step_prepared(const ds::State<N, T>& x, const Prepared& p,
+                                                   const dpems::Stage&) const {
+    if (!p.feasible) return {.feasible = false};
+    const T V = ocv.clamped(x[0]);
+    const T R = 0.05 + 0.05 * ds::exp(-x[N - 1]);
+    const T disc = V * V - 4.0 * R * p.p;
+    const T I = (V - ds::sqrt(ds::max(disc, 0.0))) / (2.0 * R);
+    ds::Result<N, T> r;
+    r.next[0] = x[0] - 0.03 * I;
+    for (std::size_t d = 1; d < N; ++d)
+      r.next[d] = x[d] + 0.2 * R * I * I - 0.1 * (x[d] - 0.3 * static_cast<double>(d));
+    r.cost = p.cost + ds::select(I > 0.0, 0.01 * R * I * I, T(0.0));
+    r.feasible = (disc >= 0.0) && (I < 1.5) && (I > -1.5);
+    return r;
+  }
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<N, T> step(const ds::State<N, T>& x, const dpems::Control<1>& u,
+                                          const double& w, const dpems::Stage& s) const {
+    return step_prepared(x, prepare(u, w, s), s);
+  }
+};
+static_assert(dpems::form_of<VectorStores<2>>() == dpems::ModelForm::split);
+static_assert(dpems::detail::vector_step<VectorStores<2>, dpems::ModelForm::split>());
+static_assert(dpems::detail::vector_step<VectorStores<2>, dpems::ModelForm::plain>());
+
+template <std::size_t N>
+dpems::Problem<VectorStores<N>> vector_stores_problem() {
+  const std::size_t n[4][4] = {{301}, {61, 9}, {41, 7, 5}, {21, 5, 5, 3}};
+  dpems::State<N> lo, hi;
+  std::array<Axis, N> axes;
+  for (std::size_t d = 0; d < N; ++d) {
+    axes[d] = Axis::uniform(0, 1, n[N - 1][d]);
+    lo[d] = d == 0 ? 0.4 : 0.0;
+    hi[d] = d == 0 ? 0.6 : 1.0;
+  }
+  std::vector<double> demand(10);
+  for (std::size_t k = 0; k < demand.size(); ++k) demand[k] = 0.4 * std::sin(0.9 * k);
+  return {.states = std::apply([](const auto&... a) { return dpems::Grid<N>(a...); }, axes),
+          .controls = dpems::ControlGrid<1>(Axis::uniform(-1, 1, 17)),
+          .exogenous = demand,
+          .target = {lo, hi}};
+}
+
+/// Every vector kernel the CPU has, with the split form and the plain one (both vector steps),
+/// against the portable kernel (the double instantiation of the same templates).
+template <std::size_t N>
+void vector_steps_agree(dpems::FinalStateMethod method) {
+  const auto p = vector_stores_problem<N>();
+  dpems::Options o;
+  o.threads = 1;
+  o.final_state = method;
+  o.kernel = dpems::Kernel::portable;
+  const auto c = dpems::backward(p, o);
+  REQUIRE(c.diagnostics.model_lanes == 1);
+  const bool level = method == dpems::FinalStateMethod::level_set;
+  int ran = 0;
+#if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
+  for (const auto kernel : {dpems::Kernel::avx512, dpems::Kernel::avx2}) {
+    const bool wide = kernel == dpems::Kernel::avx512;
+    if (!(wide ? dpems::detail::avx512_available() : dpems::detail::avx2_available())) continue;
+    ++ran;
+    for (const bool split : {true, false}) {
+      o.kernel = kernel;
+      o.use_split = split;
+      const auto a = dpems::backward(p, o);
+      INFO(N << " states, " << (wide ? "AVX-512" : "AVX2") << (split ? ", split" : ", plain"));
+      CHECK(std::string(dpems::to_string(a.diagnostics.kernel)) ==
+            (wide ? "avx512-fused" : "avx2-fused"));
+      CHECK(a.diagnostics.model_lanes == (wide ? 8U : 4U));
+      CHECK(a.diagnostics.model_form ==
+            (split ? dpems::ModelForm::split : dpems::ModelForm::plain));
+      CHECK(a.diagnostics.evaluations == c.diagnostics.evaluations);
+      CHECK(a.diagnostics.infeasible_arcs == c.diagnostics.infeasible_arcs);
+      CHECK(c.diagnostics.infeasible_arcs > 0);  // the feasibility test decides somewhere
+      require_agree(a, c, level, p.stages(), split ? "split" : "plain");
+    }
+  }
+#endif
+  if (ran < 2) REQUIRE_FALSE(avx512_expected());
+}
+}  // namespace
+
+TEST_CASE("vector steps run fused on AVX-512 and AVX2 and agree with the portable pass",
+          "[kernel][vector-step]") {
+  using M = dpems::FinalStateMethod;
+  vector_steps_agree<1>(M::level_set);
+  vector_steps_agree<1>(M::penalty);
+  vector_steps_agree<1>(M::boundary_line);
+  vector_steps_agree<2>(M::level_set);
+  vector_steps_agree<2>(M::penalty);
+  vector_steps_agree<3>(M::level_set);
+  vector_steps_agree<4>(M::penalty);
+}
