@@ -55,6 +55,7 @@ tsan="$root/build/ci-tsan"
 cmake -S "$root" -B "$tsan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
   -DDPEMS_TSAN=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF \
   >/dev/null
+# the executables with tests named "...threads..." or "...NaN..." (test_pipeline_targets has none)
 cmake --build "$tsan" -j "$jobs" --target test_invariants test_errors test_pipeline
 TSAN_OPTIONS="halt_on_error=1" ctest --test-dir "$tsan" --output-on-failure -R "threads|NaN"
 

@@ -16,6 +16,7 @@ set(DPEMS_TESTS
   test_final_state
   test_kernels
   test_pipeline
+  test_pipeline_targets
   test_resources
   test_vehicle_files
   test_hev_docs
