@@ -14,10 +14,20 @@
 # one-node Slurm cluster; issue 15).
 # The gcc stage runs the fault-injection suite of phev_study (ctest "phev_study faults: *"); its
 # disk-full case mounts a tmpfs and needs root (it is skipped with a message otherwise).
+# Prints the seconds each stage took ("=== NAME: done in Ns") and the total at the end.
 # Exits non-zero on the first failure.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+# stage_done NAME: the seconds since the previous stage ended (bash's SECONDS: since the start)
+stage_start=0
+stage_done() {
+  echo "=== $1: done in $((SECONDS - stage_start))s"
+  stage_start=$SECONDS
+}
+
 "$root/scripts/install-deps.sh"
+stage_done install-deps
 jobs="$(nproc)"
 
 configure_build_test() {
@@ -43,12 +53,16 @@ fi
 if [ "$(id -u)" -eq 0 ]; then export DPEMS_EXPECT_SLURM=1; fi
 configure_build_test gcc -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=g++ \
   -DDPEMS_BUILD_BENCHMARKS=ON -DDPEMS_BENCHMARK_SMOKE_TEST=ON -DDPEMS_NATIVE=$native
+stage_done gcc
 echo "=== gcc: reference manual (Doxygen, warnings are errors)"
 cmake --build "$root/build/ci-gcc" --target dpems_docs
+stage_done docs
 CTEST_EXCLUDE_LABEL=sweep configure_build_test clang -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
   -DDPEMS_PACKAGE_TESTS=OFF
+stage_done clang
 configure_build_test asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
   -DDPEMS_SANITIZE=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF
+stage_done asan
 
 echo "=== tsan: configure, build and run the threaded tests"
 tsan="$root/build/ci-tsan"
@@ -58,6 +72,7 @@ cmake -S "$root" -B "$tsan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C
 # the executables with tests named "...threads..." or "...NaN..." (test_pipeline_targets has none)
 cmake --build "$tsan" -j "$jobs" --target test_invariants test_errors test_pipeline
 TSAN_OPTIONS="halt_on_error=1" ctest --test-dir "$tsan" --output-on-failure -R "threads|NaN"
+stage_done tsan
 
 echo "=== valgrind memcheck"
 for ex in quick_start example_one_state; do
@@ -66,9 +81,11 @@ for ex in quick_start example_one_state; do
   # reports no AVX-512, it takes the AVX2 kernel)
   echo "valgrind: $ex clean"
 done
+stage_done valgrind
 
 echo "=== clang-tidy"
 "$root/scripts/clang-tidy.sh"
+stage_done clang-tidy
 
 echo "=== libFuzzer"
 fuzz="$root/build/ci-fuzz"
@@ -76,5 +93,6 @@ cmake -S "$root" -B "$fuzz" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C
   -DDPEMS_FUZZ=ON -DDPEMS_BUILD_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF >/dev/null
 cmake --build "$fuzz" -j "$jobs"
 FUZZ_SECONDS="${FUZZ_SECONDS:-20}" "$root/tests/fuzz/run.sh" "$fuzz"
+stage_done libFuzzer
 
-echo "=== all test configurations passed"
+echo "=== all test configurations passed in ${SECONDS}s"
