@@ -23,6 +23,14 @@ set(DPEMS_TESTS
   test_simd
 )
 foreach(t IN LISTS DPEMS_TESTS)
+  # catch_discover_tests cuts a test name at ';' (CMake's list separator): that ctest entry
+  # then matches no test case and passes without running anything. Refuse such names here.
+  file(READ ${t}.cpp src)
+  string(REGEX MATCH "TEST_CASE[A-Z_]*\\([ \n]*\"[^\"]*;[^\"]*\"" bad "${src}")
+  if(bad)
+    message(FATAL_ERROR "tests/${t}.cpp: a test name with ';' (${bad}): ctest would never run "
+                        "it; use ',' instead")
+  endif()
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE dpems_dev Catch2::Catch2WithMain)
   target_compile_definitions(${t} PRIVATE DPEMS_DATA_DIR="${PROJECT_SOURCE_DIR}/data")

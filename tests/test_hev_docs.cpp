@@ -61,7 +61,7 @@ TEST_CASE("docs: wheel, crank speed, d-omega, T_c and T_tot at a driving stage")
   CHECK(e.total_torque_Nm == Approx(0.03 * domega + Tc).epsilon(1e-13));
 }
 
-TEST_CASE("docs: braking means T_tot < 0; u < 0 is then infeasible; T_c with losses on output") {
+TEST_CASE("docs: braking means T_tot < 0, u < 0 is then infeasible, T_c with losses on output") {
   const CycleStage w{12.0, -1.5, 3};
   const double r = 6.3;
   const double Tw = (144 + 0.48 * 144 - 1800 * 1.5) * 0.3;

@@ -124,7 +124,7 @@ TEST_CASE("a non-finite terminal cost off the grid and an overflowing total are 
   CHECK_THROWS_WITH(dpems::solve(q, {0.0}), Catch::Contains("expected a finite sum"));
 }
 
-TEST_CASE("Diagnostics name the model form and the kernel; an impossible kernel is refused",
+TEST_CASE("Diagnostics name the model form and the kernel, an impossible kernel is refused",
           "[pipeline][kernel]") {
   const auto p = storage_problem<VetoStorage<true>>();
   const auto a = dpems::backward(p, {.kernel = dpems::Kernel::portable});

@@ -191,7 +191,7 @@ TEST_CASE("a .mat cycle (DPM's names, v5 and v7.3) gives the same results as the
   }
 }
 
-TEST_CASE("a .mat time/speed trace equals the CSV trace; names are selectable") {
+TEST_CASE("a .mat time/speed trace equals the CSV trace, names are selectable") {
   const CsvTable t = read_csv(data + "/cycles/jn1015.csv");
   const std::string p = tmp_dir() + "/trace.mat";
   REQUIRE(write_mat(
