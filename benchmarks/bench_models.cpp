@@ -1,7 +1,8 @@
 // Benchmarks of user-style models (issue 12, part 1): the series hybrid (SOC; SOC x battery
 // temperature), a range extender with a 2-D (on/off x power) control grid, and a three-state
 // series hybrid (SOC, battery and coolant temperature), each in the model forms the docs describe
-// (plain, split, point-split) and beside a hand-written dense DP loop of the same model.
+// (plain, split, point-split, and the vector steps: plain and split as templates over the number
+// type) and beside a hand-written dense DP loop of the same model.
 //
 // All cases: JN-1015 from stage 500 on (DPEMS_BENCH_STAGES stages, default 100; bench_common.hpp),
 // 1 s stages, penalty method with infeasible_cost = 2 kg (more than any path's fuel: at most
@@ -93,12 +94,16 @@ std::vector<Drive> drives() {
   return d;
 }
 
-dpems::Options options(bool portable) {
+// kernel: 0 automatic, 1 portable, 2 AVX2 (forced: on an AVX-512 machine, what a CPU without
+// AVX-512 runs)
+dpems::Options options(long kernel) {
   dpems::Options o;
   o.final_state = dpems::FinalStateMethod::penalty;
   o.infeasible_cost = kInfeasibleCost;
   o.threads = 1;
-  o.kernel = portable ? dpems::Kernel::portable : dpems::Kernel::automatic;
+  o.kernel = kernel == 1   ? dpems::Kernel::portable
+             : kernel == 2 ? dpems::Kernel::avx2
+                           : dpems::Kernel::automatic;
   return o;
 }
 
@@ -361,8 +366,8 @@ std::size_t nominal(const dpems::Problem<M>& p) {
 
 // The engine's backward pass on p: time, counters, label "<kernel> <form>".
 template <class M>
-void engine_case(benchmark::State& state, const dpems::Problem<M>& p, bool portable) {
-  const dpems::Options o = options(portable);
+void engine_case(benchmark::State& state, const dpems::Problem<M>& p, long kernel) {
+  const dpems::Options o = options(kernel);
   dpems::Diagnostics d;
   for (auto _ : state) {
     auto b = dpems::backward(p, o);
@@ -371,22 +376,31 @@ void engine_case(benchmark::State& state, const dpems::Problem<M>& p, bool porta
   }
   report(state, d, nominal(p), d.threads);
   state.SetLabel(std::string(dpems::to_string(d.kernel)) + " " +
-                 std::string(dpems::to_string(d.model_form)));
+                 std::string(dpems::to_string(d.model_form)) +
+                 (d.model_lanes > 1 ? " x" + std::to_string(d.model_lanes) : std::string()));
 }
 
-// range(0) selects the form: 0 plain, 1 split, 2 point-split; range(1) != 0: portable kernel.
-template <class M, class MakeProblem>
+// range(0) selects the form: 0 plain, 1 split, 2 point-split (model M), 3 plain and 4 split
+// vector steps (model MV, the same physics as a template over the number type); range(1): the
+// kernel (options()).
+template <class M, class MV, class MakeProblem>
 void engine_by_form(benchmark::State& state, MakeProblem make) {
-  const bool portable = state.range(1) != 0;
+  const long kernel = state.range(1);
   switch (state.range(0)) {
     case 0:
-      engine_case(state, make(Plain<M>{}), portable);
+      engine_case(state, make(Plain<M>{}), kernel);
       break;
     case 1:
-      engine_case(state, make(Split<M>{}), portable);
+      engine_case(state, make(Split<M>{}), kernel);
+      break;
+    case 3:
+      engine_case(state, make(Plain<MV>{}), kernel);
+      break;
+    case 4:
+      engine_case(state, make(MV{}), kernel);
       break;
     default:
-      engine_case(state, make(M{}), portable);
+      engine_case(state, make(M{}), kernel);
       break;
   }
 }
@@ -400,7 +414,7 @@ void hand_case(benchmark::State& state, const dpems::Problem<M>& p, std::size_t 
     J = hand();
     benchmark::DoNotOptimize(J.data());
   }
-  const auto b = dpems::backward(p, options(false));
+  const auto b = dpems::backward(p, options(0));
   const double je = b.cost0[q0], jh = J[q0];
   double max_diff = 0;
   for (std::size_t q = 0; q < J.size(); ++q)
@@ -421,7 +435,7 @@ void hand_case(benchmark::State& state, const dpems::Problem<M>& p, std::size_t 
 // The cases
 
 void BM_SeriesSoc(benchmark::State& state) {
-  engine_by_form<SeriesSoc>(state, [](const auto& m) { return series_soc_problem(m); });
+  engine_by_form<SeriesSoc, SeriesSocV>(state, [](const auto& m) { return series_soc_problem(m); });
 }
 void BM_SeriesSocHand(benchmark::State& state) {
   const auto p = series_soc_problem(SeriesSoc{});
@@ -429,7 +443,8 @@ void BM_SeriesSocHand(benchmark::State& state) {
 }
 
 void BM_SeriesSocTemp(benchmark::State& state) {
-  engine_by_form<SeriesSocTemp>(state, [](const auto& m) { return series_soc_temp_problem(m); });
+  engine_by_form<SeriesSocTemp, SeriesSocTempV>(
+      state, [](const auto& m) { return series_soc_temp_problem(m); });
 }
 void BM_SeriesSocTempHand(benchmark::State& state) {
   const auto p = series_soc_temp_problem(SeriesSocTemp{});
@@ -438,7 +453,8 @@ void BM_SeriesSocTempHand(benchmark::State& state) {
 }
 
 void BM_RangeExtender(benchmark::State& state) {
-  engine_by_form<RangeExtender>(state, [](const auto& m) { return range_extender_problem(m); });
+  engine_by_form<RangeExtender, RangeExtenderV>(
+      state, [](const auto& m) { return range_extender_problem(m); });
 }
 void BM_RangeExtenderHand(benchmark::State& state) {
   const auto p = range_extender_problem(RangeExtender{});
@@ -446,7 +462,8 @@ void BM_RangeExtenderHand(benchmark::State& state) {
 }
 
 void BM_ThreeState(benchmark::State& state) {
-  engine_by_form<SeriesThreeState>(state, [](const auto& m) { return three_state_problem(m); });
+  engine_by_form<SeriesThreeState, ThreeStateV>(
+      state, [](const auto& m) { return three_state_problem(m); });
 }
 void BM_ThreeStateHand(benchmark::State& state) {
   const auto p = three_state_problem(SeriesThreeState{});
@@ -454,15 +471,21 @@ void BM_ThreeStateHand(benchmark::State& state) {
             [&] { return hand_three_state(p.model, p.exogenous); });
 }
 
-// form: 0 plain, 1 split, 2 point-split; portable: 1 = Options::kernel = portable. Real time for
+// form: 0 plain, 1 split, 2 point-split, 3 vector plain, 4 vector split; kernel: 0 automatic,
+// 1 portable, 2 AVX2 (options()). Real time for
 // the rates (as bench_backward.cpp); the CPU column is the process's (every thread), which on a
 // shared machine is the steadier figure of a one-thread run.
 void forms(benchmark::internal::Benchmark* b) {
-  b->ArgNames({"form", "portable"})
+  b->ArgNames({"form", "kernel"})
       ->Args({0, 0})
       ->Args({1, 0})
       ->Args({2, 0})
       ->Args({2, 1})
+      ->Args({3, 0})
+      ->Args({4, 0})
+      ->Args({4, 1})
+      ->Args({2, 2})
+      ->Args({4, 2})
       ->Unit(benchmark::kMillisecond)
       ->MeasureProcessCPUTime()
       ->UseRealTime();

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include <dpems/dpems.hpp>
+#include <dpems/simd.hpp>
 
 namespace bench::models {
 
@@ -164,9 +165,14 @@ inline Arc battery_arc(const Cell& c, double pb, const Battery& b) {
 struct Coolant {
   double heat_capacity_J_K = 40e3, to_coolant = 0.28, lhv_J_kg = 42.5e6;
   double loss_W_K = 40, ambient_C = 25, radiator_W_K = 1500, thermostat_C = 95;
-  double cold_factor(double te) const { return 1 + 0.3 * std::clamp((90 - te) / 70, 0.0, 1.0); }
-  double loss_W(double te) const {
-    return loss_W_K * (te - ambient_C) + radiator_W_K * std::max(te - thermostat_C, 0.0);
+  // templates over the number type (double, or a dpems::simd::batch for the vector steps)
+  template <class T>
+  DPEMS_SIMD_INLINE T cold_factor(const T& te) const {
+    return 1.0 + 0.3 * dpems::simd::min(dpems::simd::max((90.0 - te) * (1.0 / 70), 0.0), 1.0);
+  }
+  template <class T>
+  DPEMS_SIMD_INLINE T loss_W(const T& te) const {
+    return loss_W_K * (te - ambient_C) + radiator_W_K * dpems::simd::max(te - thermostat_C, 0.0);
   }
 };
 
@@ -199,11 +205,11 @@ inline dpems::StepResult<1> soc_step(const Battery& b, double soc_per_As, double
   return r;
 }
 
-struct SeriesSoc {
-  static constexpr std::size_t state_dim = 1, control_dim = 1;
+/// What the series hybrid models share: the powertrain, genset and battery, and the prepared part
+/// of a control (bus power, fuel).
+struct SeriesParts {
   using Exogenous = Drive;
   using Prepared = BusPrep;
-  using PointData = SocPoint;
   SeriesPowertrain drive;
   GenSet gen;
   Battery bat;
@@ -215,6 +221,11 @@ struct SeriesSoc {
     const MotorDemand m = drive.motor(w);
     return {m.feasible, m.p_el_W + aux_W - u[0], gen.fuel_kg_s(u[0]) * s.dt_s};
   }
+};
+
+struct SeriesSoc : SeriesParts {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  using PointData = SocPoint;
   PointData point_data(const dpems::State<1>& x) const { return soc_point(bat, x[0]); }
   dpems::StepResult<1> step_point(const dpems::State<1>& x, const PointData& d, const Prepared& p,
                                   const dpems::Stage& s) const {
@@ -232,22 +243,9 @@ struct SeriesSoc {
 };
 
 /// Model 2: the same series hybrid with the battery temperature as second state.
-struct SeriesSocTemp {
+struct SeriesSocTemp : SeriesParts {
   static constexpr std::size_t state_dim = 2, control_dim = 1;
-  using Exogenous = Drive;
-  using Prepared = BusPrep;
   using PointData = Cell;
-  SeriesPowertrain drive;
-  GenSet gen;
-  Battery bat;
-  double aux_W = 600;
-  // 1 / capacity, 1 / heat capacity: no division left per arc (docs/tutorial-own-model.md)
-  double soc_per_As = 1 / bat.capacity_As, temp_per_J = 1 / bat.heat_capacity_J_K;
-
-  Prepared prepare(const dpems::Control<1>& u, const Drive& w, const dpems::Stage& s) const {
-    const MotorDemand m = drive.motor(w);
-    return {m.feasible, m.p_el_W + aux_W - u[0], gen.fuel_kg_s(u[0]) * s.dt_s};
-  }
   PointData point_data(const dpems::State<2>& x) const { return cell_at(bat, x[0], x[1]); }
   dpems::StepResult<2> step_point(const dpems::State<2>& x, const PointData& d, const Prepared& p,
                                   const dpems::Stage& s) const {
@@ -275,11 +273,9 @@ struct SeriesSocTemp {
 /// 0; winter cabin heating: 2.5 kW electric when the engine is off, 0.6 kW when on (coolant heat).
 /// Off with P_g > 0 is vetoed in `prepare` (the 2-D control grid enumerates 2 x 31 = 62 controls,
 /// 32 of them admissible).
-struct RangeExtender {
-  static constexpr std::size_t state_dim = 1, control_dim = 2;
+struct RangeExtenderParts {
   using Exogenous = Drive;
   using Prepared = BusPrep;
-  using PointData = SocPoint;
   SeriesPowertrain drive;
   GenSet gen{.p_max_W = 30e3, .c0 = 1.5e-4, .c1 = 6.2e-8, .c2 = 4e-13};
   Battery bat{.r0 = {0.0,
@@ -299,6 +295,11 @@ struct RangeExtender {
     return {m.feasible && (on || u[1] <= 0.0), m.p_el_W + aux - u[1],
             (on ? gen.running_kg_s(u[1]) : 0.0) * s.dt_s};
   }
+};
+
+struct RangeExtender : RangeExtenderParts {
+  static constexpr std::size_t state_dim = 1, control_dim = 2;
+  using PointData = SocPoint;
   PointData point_data(const dpems::State<1>& x) const { return soc_point(bat, x[0]); }
   dpems::StepResult<1> step_point(const dpems::State<1>& x, const PointData& d, const Prepared& p,
                                   const dpems::Stage& s) const {
@@ -316,15 +317,11 @@ struct RangeExtender {
 };
 
 /// Model 4: series hybrid with SOC, battery temperature and engine coolant temperature.
-struct SeriesThreeState {
-  static constexpr std::size_t state_dim = 3, control_dim = 1;
+struct ThreeStateParts {
   using Exogenous = Drive;
   struct Prepared {
     bool feasible;
     double pb_W, fuel_warm_kg, heat_fuel_W, heat_pg_W;  // fuel and coolant heat of a warm engine
-  };
-  struct PointData {
-    double voc, voc2, four_r, inv_2r, r, cool_W, cold_factor, coolant_loss_W;
   };
   SeriesPowertrain drive;
   GenSet gen;
@@ -341,6 +338,13 @@ struct SeriesThreeState {
     return {m.feasible, m.p_el_W + aux_W - u[0], mf * s.dt_s,
             coolant.to_coolant * coolant.lhv_J_kg * mf, coolant.to_coolant * u[0]};
   }
+};
+
+struct SeriesThreeState : ThreeStateParts {
+  static constexpr std::size_t state_dim = 3, control_dim = 1;
+  struct PointData {
+    double voc, voc2, four_r, inv_2r, r, cool_W, cold_factor, coolant_loss_W;
+  };
   PointData point_data(const dpems::State<3>& x) const {
     const Cell c = cell_at(bat, x[0], x[1]);
     return {c.voc,
@@ -376,6 +380,135 @@ struct SeriesThreeState {
 };
 
 // ----------------------------------------------------------------------------------------------
+// Vector steps (docs/concepts.md, "The vector step"): the same physics with the per-state part
+// written once as a template over the number type T (double, or dpems::simd::batch<W> when the
+// engine runs W grid points per call) and no point data: a split model whose `step_prepared` is
+// the template. Its tables are dpems::simd's (the same breakpoints and values as Battery's).
+
+namespace ds = dpems::simd;
+
+inline dpems::Axis axis_of(const Table1& t) {
+  return dpems::Axis::uniform(t.lo, t.lo + t.step * static_cast<double>(t.y.size() - 1),
+                              t.y.size());
+}
+
+/// The battery's tables for templated steps.
+struct BatteryTables {
+  ds::UniformTable1D ocv, r0;
+  explicit BatteryTables(const Battery& b)
+      : ocv(axis_of(b.ocv), b.ocv.y, "V_oc"), r0(axis_of(b.r0), b.r0.y, "R_0") {}
+};
+
+/// battery_arc for T points at once: current and SOC current for the bus power pb (W).
+template <class T>
+struct ArcT {
+  T i, is;
+  ds::mask_t<T> ok;
+};
+template <class T>
+DPEMS_SIMD_INLINE ArcT<T> battery_arc_t(const T& voc, const T& r, double pb, const Battery& b) {
+  const T disc = voc * voc - (4.0 * pb) * r;
+  const T i = (voc - ds::sqrt(ds::max(disc, 0.0))) / (2.0 * r);
+  return {i, ds::select(i > 0.0, i, b.eta_charge * i),
+          (disc >= 0.0) && (i <= b.i_max) && (i >= b.i_min)};
+}
+
+/// The one-state models' templated step: the prepared bus power through the battery at 25 C.
+template <class T>
+DPEMS_SIMD_INLINE ds::Result<1, T> soc_step_t(const BatteryTables& tab, const Battery& b,
+                                              double soc_per_As, const ds::State<1, T>& x,
+                                              const BusPrep& p, const dpems::Stage& s) {
+  const T soc = x[0];
+  const ArcT<T> a = battery_arc_t(tab.ocv.clamped(soc), tab.r0.clamped(soc), p.pb_W, b);
+  return {.next = {soc - a.is * (s.dt_s * soc_per_As)}, .cost = T(p.fuel_kg), .feasible = a.ok};
+}
+
+/// Model 1 with a vector step: SeriesSoc's `prepare`, the battery per state as a template.
+struct SeriesSocV : SeriesParts {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  BatteryTables tab{bat};
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<1, T> step_prepared(const ds::State<1, T>& x, const Prepared& p,
+                                                   const dpems::Stage& s) const {
+    return soc_step_t(tab, bat, soc_per_As, x, p, s);
+  }
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<1, T> step(const ds::State<1, T>& x, const dpems::Control<1>& u,
+                                          const Drive& w, const dpems::Stage& s) const {
+    const Prepared p = prepare(u, w, s);
+    if (!p.feasible) return {.feasible = false};  // step_prepared is never given a veto
+    return step_prepared(x, p, s);
+  }
+};
+/// Model 2 with a vector step: the resistance's temperature factor per arc (ds::exp).
+struct SeriesSocTempV : SeriesParts {
+  static constexpr std::size_t state_dim = 2, control_dim = 1;
+  BatteryTables tab{bat};
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<2, T> step_prepared(const ds::State<2, T>& x, const Prepared& p,
+                                                   const dpems::Stage& s) const {
+    const T r = tab.r0.clamped(x[0]) * ds::exp(bat.r_temp_coeff * (25.0 - x[1]));
+    const ArcT<T> a = battery_arc_t(tab.ocv.clamped(x[0]), r, p.pb_W, bat);
+    const T cool = bat.hA_W_K * (x[1] - bat.ambient_C);
+    return {.next = {x[0] - a.is * (s.dt_s * soc_per_As),
+                     x[1] + (s.dt_s * temp_per_J) * (r * a.i * a.i - cool)},
+            .cost = T(p.fuel_kg),
+            .feasible = a.ok};
+  }
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<2, T> step(const ds::State<2, T>& x, const dpems::Control<1>& u,
+                                          const Drive& w, const dpems::Stage& s) const {
+    const Prepared p = prepare(u, w, s);
+    if (!p.feasible) return {.feasible = false};  // step_prepared is never given a veto
+    return step_prepared(x, p, s);
+  }
+};
+
+/// Model 3 with a vector step.
+struct RangeExtenderV : RangeExtenderParts {
+  static constexpr std::size_t state_dim = 1, control_dim = 2;
+  BatteryTables tab{bat};
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<1, T> step_prepared(const ds::State<1, T>& x, const Prepared& p,
+                                                   const dpems::Stage& s) const {
+    return soc_step_t(tab, bat, soc_per_As, x, p, s);
+  }
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<1, T> step(const ds::State<1, T>& x, const dpems::Control<2>& u,
+                                          const Drive& w, const dpems::Stage& s) const {
+    const Prepared p = prepare(u, w, s);
+    if (!p.feasible) return {.feasible = false};  // step_prepared is never given a veto
+    return step_prepared(x, p, s);
+  }
+};
+
+/// Model 4 with a vector step.
+struct ThreeStateV : ThreeStateParts {
+  static constexpr std::size_t state_dim = 3, control_dim = 1;
+  BatteryTables tab{bat};
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<3, T> step_prepared(const ds::State<3, T>& x, const Prepared& p,
+                                                   const dpems::Stage& s) const {
+    const T r = tab.r0.clamped(x[0]) * ds::exp(bat.r_temp_coeff * (25.0 - x[1]));
+    const ArcT<T> a = battery_arc_t(tab.ocv.clamped(x[0]), r, p.pb_W, bat);
+    const T cool = bat.hA_W_K * (x[1] - bat.ambient_C), cold = coolant.cold_factor(x[2]);
+    return {.next = {x[0] - a.is * (s.dt_s * soc_per_As),
+                     x[1] + (s.dt_s * temp_per_J) * (r * a.i * a.i - cool),
+                     x[2] + (s.dt_s * coolant_per_J) *
+                                (cold * p.heat_fuel_W - p.heat_pg_W - coolant.loss_W(x[2]))},
+            .cost = p.fuel_warm_kg * cold,
+            .feasible = a.ok};
+  }
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<3, T> step(const ds::State<3, T>& x, const dpems::Control<1>& u,
+                                          const Drive& w, const dpems::Stage& s) const {
+    const Prepared p = prepare(u, w, s);
+    if (!p.feasible) return {.feasible = false};  // step_prepared is never given a veto
+    return step_prepared(x, p, s);
+  }
+};
+
+// ----------------------------------------------------------------------------------------------
 // The plain and split forms of a point-split model: wrappers that expose only `step`, or only
 // `Prepared` / `prepare` / `step_prepared` (+ `step`). The arithmetic per evaluation is the
 // model's own; what changes is what the engine may compute once per (stage, control) or per point.
@@ -385,9 +518,11 @@ struct Plain {
   static constexpr std::size_t state_dim = M::state_dim, control_dim = M::control_dim;
   using Exogenous = typename M::Exogenous;
   M m;
-  dpems::StepResult<state_dim> step(const dpems::State<state_dim>& x,
-                                    const dpems::Control<control_dim>& u, const Exogenous& w,
-                                    const dpems::Stage& s) const {
+  // a template: M's vector step, when M has one, stays a vector step (T = a batch)
+  template <class T>
+  DPEMS_SIMD_INLINE auto step(const std::array<T, state_dim>& x,
+                              const dpems::Control<control_dim>& u, const Exogenous& w,
+                              const dpems::Stage& s) const -> decltype(m.step(x, u, w, s)) {
     return m.step(x, u, w, s);
   }
 };
@@ -402,13 +537,16 @@ struct Split {
                    const dpems::Stage& s) const {
     return m.prepare(u, w, s);
   }
-  dpems::StepResult<state_dim> step_prepared(const dpems::State<state_dim>& x, const Prepared& p,
-                                             const dpems::Stage& s) const {
+  template <class T>
+  DPEMS_SIMD_INLINE auto step_prepared(const std::array<T, state_dim>& x, const Prepared& p,
+                                       const dpems::Stage& s) const
+      -> decltype(m.step_prepared(x, p, s)) {
     return m.step_prepared(x, p, s);
   }
-  dpems::StepResult<state_dim> step(const dpems::State<state_dim>& x,
-                                    const dpems::Control<control_dim>& u, const Exogenous& w,
-                                    const dpems::Stage& s) const {
+  template <class T>
+  DPEMS_SIMD_INLINE auto step(const std::array<T, state_dim>& x,
+                              const dpems::Control<control_dim>& u, const Exogenous& w,
+                              const dpems::Stage& s) const -> decltype(m.step(x, u, w, s)) {
     return m.step(x, u, w, s);
   }
 };
@@ -416,5 +554,9 @@ struct Split {
 static_assert(dpems::form_of<SeriesSoc>() == dpems::ModelForm::point_split);
 static_assert(dpems::form_of<Split<SeriesSoc>>() == dpems::ModelForm::split);
 static_assert(dpems::form_of<Plain<SeriesSoc>>() == dpems::ModelForm::plain);
+static_assert(dpems::form_of<SeriesSocV>() == dpems::ModelForm::split);
+static_assert(dpems::detail::vector_step<SeriesSocV, dpems::ModelForm::split>());
+static_assert(dpems::detail::vector_step<Plain<SeriesSocV>, dpems::ModelForm::plain>());
+static_assert(!dpems::detail::vector_step<Plain<SeriesSoc>, dpems::ModelForm::plain>());
 
 }  // namespace bench::models
