@@ -91,7 +91,8 @@ struct Avx2Block {
 
 /// The running minima of the block at point t.
 template <bool Level>
-DPEMS_AVX2_TARGET inline Avx2Block avx2_load_block(const SimdMinima& mins, std::size_t t) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE Avx2Block avx2_load_block(const SimdMinima& mins,
+                                                                std::size_t t) noexcept {
   Avx2Block m{};
   m.bJ = _mm256_load_pd(mins.bJ + t);
   m.aJ = _mm256_load_pd(mins.aJ + t);
@@ -107,8 +108,8 @@ DPEMS_AVX2_TARGET inline Avx2Block avx2_load_block(const SimdMinima& mins, std::
 
 /// Stores the running minima of the block at point t.
 template <bool Level>
-DPEMS_AVX2_TARGET inline void avx2_store_block(const SimdMinima& mins, std::size_t t,
-                                               const Avx2Block& m) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_store_block(const SimdMinima& mins, std::size_t t,
+                                                            const Avx2Block& m) noexcept {
   _mm256_store_pd(mins.bJ + t, m.bJ);
   _mm256_store_pd(mins.aJ + t, m.aJ);
   if constexpr (Level) {
@@ -121,21 +122,21 @@ DPEMS_AVX2_TARGET inline void avx2_store_block(const SimdMinima& mins, std::size
 }
 
 /// The lanes of the block at point t of a segment of `len` points (all bits set: live).
-DPEMS_AVX2_TARGET inline __m256d avx2_live(std::size_t len, std::size_t t) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_live(std::size_t len, std::size_t t) noexcept {
   const double rem = static_cast<double>(len - t);
   return _mm256_cmp_pd(_mm256_set_pd(3, 2, 1, 0), _mm256_set1_pd(rem), _CMP_LT_OQ);
 }
 
 /// The lanes where x is not finite (NaN or +-inf): there, and only there, x - x is NaN.
-DPEMS_AVX2_TARGET inline __m256d avx2_nonfinite(__m256d x) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_nonfinite(__m256d x) noexcept {
   const __m256d d = _mm256_sub_pd(x, x);
   return _mm256_cmp_pd(d, d, _CMP_UNORD_Q);
 }
 
 /// Takes `val` (and control `cv` as argmin) where it is strictly below `best` in the lanes of
 /// `take`; returns those lanes.
-DPEMS_AVX2_TARGET inline __m256d avx2_update(__m256d& best, __m256d& arg, __m256d take, __m256d val,
-                                             __m256d cv) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_update(__m256d& best, __m256d& arg, __m256d take,
+                                                          __m256d val, __m256d cv) noexcept {
   const __m256d better = _mm256_and_pd(take, _mm256_cmp_pd(val, best, _CMP_LT_OQ));
   best = _mm256_blendv_pd(best, val, better);
   arg = _mm256_blendv_pd(arg, cv, better);
@@ -155,14 +156,14 @@ struct Avx2Window {
 };
 
 /// The element pairs (2 (r mod 4), 2 (r mod 4) + 1) of 64-bit lanes r, for vpermd.
-DPEMS_AVX2_TARGET inline __m256i avx2_pair(__m256i r) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256i avx2_pair(__m256i r) noexcept {
   const __m256i t = _mm256_slli_epi64(_mm256_and_si256(r, _mm256_set1_epi64x(3)), 1);
   return _mm256_or_si256(_mm256_or_si256(t, _mm256_slli_epi64(t, 32)),
                          _mm256_set1_epi64x(std::int64_t{1} << 32));
 }
 
 /// The window permutes for offsets `rel` (0..6 in the lanes that count) from the window start.
-DPEMS_AVX2_TARGET inline Avx2Window avx2_window(__m128i rel) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE Avx2Window avx2_window(__m128i rel) noexcept {
   const __m256i r0 = _mm256_cvtepi32_epi64(rel);
   const __m256i r1 = _mm256_add_epi64(r0, _mm256_set1_epi64x(1));
   const __m256i three = _mm256_set1_epi64x(3);
@@ -171,13 +172,14 @@ DPEMS_AVX2_TARGET inline Avx2Window avx2_window(__m128i rel) noexcept {
 }
 
 /// Lane `first` of x in every lane.
-DPEMS_AVX2_TARGET inline __m128i avx2_broadcast_lane(__m128i x, __m128i first) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m128i avx2_broadcast_lane(__m128i x,
+                                                                  __m128i first) noexcept {
   return _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(x), first));
 }
 
 /// Lane i of the eight doubles (lo, hi) at the element pair `idx` picks (upper register in `up`).
-DPEMS_AVX2_TARGET inline __m256d avx2_pick(__m256d lo, __m256d hi, __m256i idx,
-                                           __m256d up) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_pick(__m256d lo, __m256d hi, __m256i idx,
+                                                        __m256d up) noexcept {
   const __m256d a = _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(lo), idx));
   const __m256d b = _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(hi), idx));
   return _mm256_blendv_pd(a, b, up);
@@ -186,10 +188,11 @@ DPEMS_AVX2_TARGET inline __m256d avx2_pick(__m256d lo, __m256d hi, __m256i idx,
 /// Multilinear interpolation of table `tb` at four points: their base offsets `base`, weights
 /// `w`, the lanes `ok`, read along `path` from `start` (see Avx2Path).
 template <std::size_t N>
-DPEMS_AVX2_TARGET inline __m256d avx2_interp(const double* __restrict tb, Avx2Path path,
-                                             std::int64_t start, const Avx2Window& win,
-                                             __m128i base, __m256d ok, const Avx2Consts<N>& kc,
-                                             const __m256d* w) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_interp(const double* __restrict tb,
+                                                          Avx2Path path, std::int64_t start,
+                                                          const Avx2Window& win, __m128i base,
+                                                          __m256d ok, const Avx2Consts<N>& kc,
+                                                          const __m256d* w) noexcept {
   constexpr std::size_t R = avx2_rows<N>;
   const __m256d zero = _mm256_setzero_pd();
   const __m128i one = _mm_set1_epi32(1);
@@ -223,12 +226,11 @@ DPEMS_AVX2_TARGET inline __m256d avx2_interp(const double* __restrict tb, Avx2Pa
 /// One control for one block of 4 points (lanes `live`): reachability, cells, corners, blend,
 /// and the update of the running minima `m`, as `avx512_block` does for 8 points.
 template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
-DPEMS_AVX2_TARGET inline void avx2_block(const SimdAxes<N>& ax, const Avx2Consts<N>& kc,
-                                         const double* __restrict slot, std::size_t t, __m256d live,
-                                         const double* __restrict jn, const double* __restrict ln,
-                                         __m256d tol, __m256d cv, Avx2Block& m, __m256i& reach,
-                                         double* __restrict okv, double* __restrict nfv,
-                                         SimdPathCounts& paths) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
+    const SimdAxes<N>& ax, const Avx2Consts<N>& kc, const double* __restrict slot, std::size_t t,
+    __m256d live, const double* __restrict jn, const double* __restrict ln, __m256d tol, __m256d cv,
+    Avx2Block& m, __m256i& reach, double* __restrict okv, double* __restrict nfv,
+    SimdPathCounts& paths) noexcept {
   const __m256d zero = _mm256_setzero_pd();
   const double* cost = slot + N * L;
   const double* feas = slot + (N + 1) * L;
@@ -328,8 +330,9 @@ DPEMS_AVX2_TARGET inline void avx2_block(const SimdAxes<N>& ax, const Avx2Consts
 }
 
 /// Adds the counts of one call and the reachable points counted in the lanes of `reach`.
-DPEMS_AVX2_TARGET inline void avx2_add_counts(SimdPathCounts& paths, const SimdPathCounts& c,
-                                              __m256i reach) noexcept {
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_add_counts(SimdPathCounts& paths,
+                                                           const SimdPathCounts& c,
+                                                           __m256i reach) noexcept {
   alignas(32) std::int64_t r[4];
   _mm256_store_si256(reinterpret_cast<__m256i*>(r), reach);
   paths.window += c.window;

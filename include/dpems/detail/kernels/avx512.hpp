@@ -67,10 +67,9 @@ inline constexpr std::size_t avx512_rows = std::size_t{1} << (N - 1);
 /// two loads per row and `vpermt2pd` with the lanes' offsets `rel` / `rel1` (window), or
 /// gathered at `base` for the lanes `m`; the corner rows `row_start[r]` apart; weights `w`.
 template <std::size_t N, Avx512Path P>
-DPEMS_AVX512_TARGET inline __m512d avx512_interp(const double* __restrict tb, std::int64_t start,
-                                                 __m512i rel, __m512i rel1, __mmask8 m,
-                                                 __m512i base, const std::int64_t* row_start,
-                                                 const __m512d* w) noexcept {
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE __m512d
+avx512_interp(const double* __restrict tb, std::int64_t start, __m512i rel, __m512i rel1,
+              __mmask8 m, __m512i base, const std::int64_t* row_start, const __m512d* w) noexcept {
   constexpr std::size_t R = avx512_rows<N>;
   __m512d c[R];
   for (std::size_t r = 0; r < R; ++r) {
@@ -107,17 +106,18 @@ DPEMS_AVX512_TARGET inline __m512d avx512_interp(const double* __restrict tb, st
 /// the model pass, the boundary-line search, the forward pass — ran with the upper halves
 /// of the vector registers dirty, and study A with the boundary line took 0.075 s against
 /// 0.040 s on the AVX2 kernel (whose functions GCC does end with it).
-DPEMS_AVX512_TARGET inline void avx512_leave() noexcept { _mm256_zeroupper(); }
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_leave() noexcept { _mm256_zeroupper(); }
 
 /// The sum of the eight lanes (a count of reachable points).
-DPEMS_AVX512_TARGET inline std::size_t avx512_lane_sum(__m512i v) noexcept {
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE std::size_t avx512_lane_sum(__m512i v) noexcept {
   return static_cast<std::size_t>(_mm512_reduce_add_epi64(v));
 }
 
 /// Takes `val` (and control `cv` as argmin) where it is strictly below `best` in the lanes of
 /// `take`; returns those lanes.
-DPEMS_AVX512_TARGET inline __mmask8 avx512_update(__m512d& best, __m512d& arg, __mmask8 take,
-                                                  __m512d val, __m512d cv) noexcept {
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE __mmask8 avx512_update(__m512d& best, __m512d& arg,
+                                                               __mmask8 take, __m512d val,
+                                                               __m512d cv) noexcept {
   const __mmask8 better = _mm512_mask_cmp_pd_mask(take, val, best, _CMP_LT_OQ);
   best = _mm512_mask_mov_pd(best, better, val);
   arg = _mm512_mask_mov_pd(arg, better, cv);
@@ -131,8 +131,8 @@ struct Avx512Block {
 
 /// The running minima of the block at point t.
 template <bool Level>
-DPEMS_AVX512_TARGET inline Avx512Block avx512_load_block(const SimdMinima& mins,
-                                                         std::size_t t) noexcept {
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE Avx512Block avx512_load_block(const SimdMinima& mins,
+                                                                      std::size_t t) noexcept {
   Avx512Block m{};
   m.bJ = _mm512_load_pd(mins.bJ + t);
   m.aJ = _mm512_load_pd(mins.aJ + t);
@@ -148,8 +148,9 @@ DPEMS_AVX512_TARGET inline Avx512Block avx512_load_block(const SimdMinima& mins,
 
 /// Stores the running minima of the block at point t.
 template <bool Level>
-DPEMS_AVX512_TARGET inline void avx512_store_block(const SimdMinima& mins, std::size_t t,
-                                                   const Avx512Block& m) noexcept {
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_store_block(const SimdMinima& mins,
+                                                                std::size_t t,
+                                                                const Avx512Block& m) noexcept {
   _mm512_store_pd(mins.bJ + t, m.bJ);
   _mm512_store_pd(mins.aJ + t, m.aJ);
   if constexpr (Level) {
@@ -169,8 +170,9 @@ inline __mmask8 avx512_live(std::size_t len, std::size_t t) noexcept {
 
 /// Adds the counts of one call (`c`, kept in a local: stores through `paths` would alias the
 /// tables for GCC) and the reachable points counted in the lanes of `reach` to `paths`.
-DPEMS_AVX512_TARGET inline void avx512_add_counts(SimdPathCounts& paths, const SimdPathCounts& c,
-                                                  __m512i reach) noexcept {
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_add_counts(SimdPathCounts& paths,
+                                                               const SimdPathCounts& c,
+                                                               __m512i reach) noexcept {
   paths.window += c.window;
   paths.gather += c.gather;
   paths.consecutive += c.consecutive;
@@ -214,13 +216,11 @@ struct Avx512Consts {
 /// `reach`; non-finite results and the paths in `paths`. The slot's rows are read as whole
 /// vectors (they are L long): lanes past `live` are masked.
 template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
-DPEMS_AVX512_TARGET inline void avx512_block(const SimdAxes<N>& ax, const Avx512Consts<N>& kc,
-                                             const double* __restrict slot, std::size_t t,
-                                             __mmask8 live, const double* __restrict jn,
-                                             const double* __restrict ln, __m512d tol, __m512d cv,
-                                             Avx512Block& m, __m512i& reach, double* __restrict okv,
-                                             double* __restrict nfv,
-                                             SimdPathCounts& paths) noexcept {
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
+    const SimdAxes<N>& ax, const Avx512Consts<N>& kc, const double* __restrict slot, std::size_t t,
+    __mmask8 live, const double* __restrict jn, const double* __restrict ln, __m512d tol,
+    __m512d cv, Avx512Block& m, __m512i& reach, double* __restrict okv, double* __restrict nfv,
+    SimdPathCounts& paths) noexcept {
   constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;  // QNaN, +inf, -inf, SNaN
   const __m512d zero = _mm512_setzero_pd();
   const double* cost = slot + N * L;

@@ -13,6 +13,11 @@
 #include "dpems/simd.hpp"
 #endif
 
+/// The vector kernels' helpers (interpolation, updates, one block of pass 2) are always inlined
+/// into their entry points: at -O2 (CMake's RelWithDebInfo) GCC 12 left `avx512_block` and
+/// `avx512_interp` out of line (docs/performance.md, "-O2"); -O3 inlined them already.
+#define DPEMS_KERNEL_INLINE [[gnu::always_inline]] inline
+
 namespace dpems::detail {
 
 /// Controls per batch of the vector kernels (their running minima stay in registers over a
@@ -84,33 +89,10 @@ struct PointSplitBlock {
 #if defined(__GNUC__) || defined(__clang__)
 #define DPEMS_HAVE_VECTOR_STEP 1
 
-/// Whether model M's step in form F (plain: `step`, split: `step_prepared`) is a template
-/// over its number type that also takes `simd::batch<W>` states and returns
-/// `simd::StepResult<N, W>`, for the widths of the vector kernels (W = 4 and 8); a model opts
-/// out with `static constexpr bool vector_step = false`.
+/// Whether model M's step in form F is a vector step (`simd::vector_step`).
 template <class M, ModelForm F>
 constexpr bool vector_step() noexcept {
-  constexpr std::size_t N = M::state_dim;
-  if constexpr (requires { M::vector_step; }) {
-    if constexpr (!M::vector_step) return false;
-  }
-  if constexpr (F == ModelForm::plain) {
-    return requires(const M& m, const simd::State<N, simd::batch<4>>& x4,
-                    const simd::State<N, simd::batch<8>>& x8, const Control<M::control_dim>& u,
-                    const typename M::Exogenous& w, const Stage& s) {
-      { m.step(x4, u, w, s) } -> std::same_as<simd::StepResult<N, 4>>;
-      { m.step(x8, u, w, s) } -> std::same_as<simd::StepResult<N, 8>>;
-    };
-  } else if constexpr (F == ModelForm::split && form_of<M>() != ModelForm::plain) {
-    return requires(const M& m, const simd::State<N, simd::batch<4>>& x4,
-                    const simd::State<N, simd::batch<8>>& x8, const typename M::Prepared& p,
-                    const Stage& s) {
-      { m.step_prepared(x4, p, s) } -> std::same_as<simd::StepResult<N, 4>>;
-      { m.step_prepared(x8, p, s) } -> std::same_as<simd::StepResult<N, 8>>;
-    };
-  } else {
-    return false;
-  }
+  return simd::vector_step<M, F>();
 }
 
 /// The first half of the fused kernels for a vector step (see vector_step): the model's step
