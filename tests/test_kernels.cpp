@@ -566,6 +566,8 @@ struct VectorStores {
 static_assert(dpems::form_of<VectorStores<2>>() == dpems::ModelForm::split);
 static_assert(dpems::detail::vector_step<VectorStores<2>, dpems::ModelForm::split>());
 static_assert(dpems::detail::vector_step<VectorStores<2>, dpems::ModelForm::plain>());
+static_assert(dpems::simd::vector_step<VectorStores<3>>());  // the public check, as the docs say
+static_assert(!dpems::simd::vector_step<ThreeStores>());     // point split: its own loop
 
 template <std::size_t N>
 dpems::Problem<VectorStores<N>> vector_stores_problem() {

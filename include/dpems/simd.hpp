@@ -49,6 +49,7 @@
 
 #include <array>
 #include <cmath>
+#include <concepts>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -75,21 +76,21 @@ struct vec;
 /// 2 lanes (SSE2, NEON).
 template <>
 struct vec<2> {
-  typedef double f __attribute__((vector_size(16)));                         ///< the values
+  typedef double f __attribute__((vector_size(16)));        ///< the values
   typedef std::int64_t m __attribute__((vector_size(16)));  ///< masks: all bits set or clear
   typedef std::int32_t i __attribute__((vector_size(8)));   ///< table indices
 };
 /// 4 lanes (AVX2).
 template <>
 struct vec<4> {
-  typedef double f __attribute__((vector_size(32)));                         ///< the values
+  typedef double f __attribute__((vector_size(32)));        ///< the values
   typedef std::int64_t m __attribute__((vector_size(32)));  ///< masks: all bits set or clear
   typedef std::int32_t i __attribute__((vector_size(16)));  ///< table indices
 };
 /// 8 lanes (AVX-512).
 template <>
 struct vec<8> {
-  typedef double f __attribute__((vector_size(64)));                         ///< the values
+  typedef double f __attribute__((vector_size(64)));        ///< the values
   typedef std::int64_t m __attribute__((vector_size(64)));  ///< masks: all bits set or clear
   typedef std::int32_t i __attribute__((vector_size(32)));  ///< table indices
 };
@@ -633,5 +634,37 @@ class UniformTable2D {
   double row_ = 0;
   std::vector<double> z_;
 };
+
+/// Whether model M's step in form F (plain: `step`, split: `step_prepared`; by default the
+/// form the engine runs) is a vector step: a template over its number type that also takes
+/// `State<N, batch<W>>` and returns `StepResult<N, W>`, for the widths of the vector kernels
+/// (W = 4 and 8). The engine then runs it W points per call (docs/concepts.md, "The vector
+/// step"). A model opts out with `static constexpr bool vector_step = false`. A signature slip
+/// (another return type, a parameter that is not a template) makes this false and the model
+/// runs one point at a time: `static_assert(dpems::simd::vector_step<MyModel>());` says so at
+/// compile time.
+template <class M, ModelForm F = form_of<M>()>
+constexpr bool vector_step() noexcept {
+  constexpr std::size_t N = M::state_dim;
+  if constexpr (requires { M::vector_step; }) {
+    if constexpr (!M::vector_step) return false;
+  }
+  if constexpr (F == ModelForm::plain) {
+    return requires(const M& m, const State<N, batch<4>>& x4, const State<N, batch<8>>& x8,
+                    const Control<M::control_dim>& u, const typename M::Exogenous& w,
+                    const Stage& s) {
+      { m.step(x4, u, w, s) } -> std::same_as<StepResult<N, 4>>;
+      { m.step(x8, u, w, s) } -> std::same_as<StepResult<N, 8>>;
+    };
+  } else if constexpr (F == ModelForm::split && form_of<M>() != ModelForm::plain) {
+    return requires(const M& m, const State<N, batch<4>>& x4, const State<N, batch<8>>& x8,
+                    const typename M::Prepared& p, const Stage& s) {
+      { m.step_prepared(x4, p, s) } -> std::same_as<StepResult<N, 4>>;
+      { m.step_prepared(x8, p, s) } -> std::same_as<StepResult<N, 8>>;
+    };
+  } else {
+    return false;
+  }
+}
 
 }  // namespace dpems::simd
