@@ -9,6 +9,7 @@
 
 #include "baseline.hpp"
 #include "bench_common.hpp"
+#include "bench_reference_vector.hpp"
 
 namespace {
 
@@ -121,7 +122,7 @@ void time_kernel(benchmark::State& state, const dpems::Problem<M>& p, dpems::Opt
   o.kernel = kernel_arg(k);
   try {  // the kernel choice as backward makes it: one that cannot run here is skipped
     (void)dpems::detail::choose_kernel(p.states, o,
-                                        dpems::detail::fuses<M>(dpems::detail::form_for<M>(o)));
+                                       dpems::detail::fuses<M>(dpems::detail::form_for<M>(o)));
   } catch (const dpems::InvalidInput& e) {
     state.SkipWithError(e.what());
     return;
@@ -148,6 +149,18 @@ void BM_MethodA(benchmark::State& state) {
 
 void BM_KernelC(benchmark::State& state) {
   time_kernel(state, study_c(state), dpems::Options{}, state.range(3));
+}
+
+// The same problem with the reference model written as a vector step
+// (bench_reference_vector.hpp); range(3) the kernel as BM_KernelC.
+void BM_KernelCV(benchmark::State& state) {
+  const auto st = bench::settings(static_cast<std::size_t>(state.range(0)),
+                                  static_cast<std::size_t>(state.range(1)),
+                                  static_cast<std::size_t>(state.range(2)));
+  time_kernel(state,
+              sd::soc_temp_problem(bench::ReferenceSocTempV<1>{bench::hev()}, bench::cycle(), st,
+                                   bench::hev()),
+              dpems::Options{}, state.range(3));
 }
 
 // Generic engine vs hand-written loops, same problem.
@@ -207,6 +220,11 @@ BENCHMARK(BM_StudyC)
 BENCHMARK(BM_KernelC)
     ->ArgNames({"soc", "temp", "u", "kernel"})
     ->ArgsProduct({{201}, {101}, {81}, {0, 1, 2}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_KernelCV)
+    ->ArgNames({"soc", "temp", "u", "kernel"})
+    ->ArgsProduct({{201}, {101}, {81}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_KernelA)
