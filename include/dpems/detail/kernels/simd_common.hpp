@@ -15,8 +15,14 @@
 
 /// The vector kernels' helpers (interpolation, updates, one block of pass 2) are always inlined
 /// into their entry points: at -O2 (CMake's RelWithDebInfo) GCC 12 left `avx512_block` and
-/// `avx512_interp` out of line (docs/performance.md, "-O2"); -O3 inlined them already.
+/// `avx512_interp` out of line (docs/performance.md, "-O2"); -O3 inlined them already. Not in
+/// sanitizer builds (CI's ASan and TSan stages, -O2), which test correctness, not speed: there
+/// the forced inlining made test_kernels.cpp compile in 845 s instead of 580 s.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define DPEMS_KERNEL_INLINE inline
+#else
 #define DPEMS_KERNEL_INLINE [[gnu::always_inline]] inline
+#endif
 
 namespace dpems::detail {
 
