@@ -423,8 +423,22 @@ DPEMS_SIMD_INLINE ds::Result<1, T> soc_step_t(const BatteryTables& tab, const Ba
   return {.next = {soc - a.is * (s.dt_s * soc_per_As)}, .cost = T(p.fuel_kg), .feasible = a.ok};
 }
 
+/// The plain vector step of a split model D (`prepare`, then D's templated `step_prepared`):
+/// a base of the V models below, so that their `use_split = false` form is a vector step too.
+template <class D, std::size_t N, std::size_t Nc>
+struct StepFromSplit {
+  template <class T>
+  DPEMS_SIMD_INLINE ds::Result<N, T> step(const ds::State<N, T>& x, const dpems::Control<Nc>& u,
+                                          const Drive& w, const dpems::Stage& s) const {
+    const D& d = static_cast<const D&>(*this);
+    const typename D::Prepared p = d.prepare(u, w, s);
+    if (!p.feasible) return {.feasible = false};  // step_prepared is never given a veto
+    return d.step_prepared(x, p, s);
+  }
+};
+
 /// Model 1 with a vector step: SeriesSoc's `prepare`, the battery per state as a template.
-struct SeriesSocV : SeriesParts {
+struct SeriesSocV : SeriesParts, StepFromSplit<SeriesSocV, 1, 1> {
   static constexpr std::size_t state_dim = 1, control_dim = 1;
   BatteryTables tab{bat};
   template <class T>
@@ -432,16 +446,10 @@ struct SeriesSocV : SeriesParts {
                                                    const dpems::Stage& s) const {
     return soc_step_t(tab, bat, soc_per_As, x, p, s);
   }
-  template <class T>
-  DPEMS_SIMD_INLINE ds::Result<1, T> step(const ds::State<1, T>& x, const dpems::Control<1>& u,
-                                          const Drive& w, const dpems::Stage& s) const {
-    const Prepared p = prepare(u, w, s);
-    if (!p.feasible) return {.feasible = false};  // step_prepared is never given a veto
-    return step_prepared(x, p, s);
-  }
 };
+
 /// Model 2 with a vector step: the resistance's temperature factor per arc (ds::exp).
-struct SeriesSocTempV : SeriesParts {
+struct SeriesSocTempV : SeriesParts, StepFromSplit<SeriesSocTempV, 2, 1> {
   static constexpr std::size_t state_dim = 2, control_dim = 1;
   BatteryTables tab{bat};
   template <class T>
@@ -455,17 +463,10 @@ struct SeriesSocTempV : SeriesParts {
             .cost = T(p.fuel_kg),
             .feasible = a.ok};
   }
-  template <class T>
-  DPEMS_SIMD_INLINE ds::Result<2, T> step(const ds::State<2, T>& x, const dpems::Control<1>& u,
-                                          const Drive& w, const dpems::Stage& s) const {
-    const Prepared p = prepare(u, w, s);
-    if (!p.feasible) return {.feasible = false};  // step_prepared is never given a veto
-    return step_prepared(x, p, s);
-  }
 };
 
 /// Model 3 with a vector step.
-struct RangeExtenderV : RangeExtenderParts {
+struct RangeExtenderV : RangeExtenderParts, StepFromSplit<RangeExtenderV, 1, 2> {
   static constexpr std::size_t state_dim = 1, control_dim = 2;
   BatteryTables tab{bat};
   template <class T>
@@ -473,17 +474,10 @@ struct RangeExtenderV : RangeExtenderParts {
                                                    const dpems::Stage& s) const {
     return soc_step_t(tab, bat, soc_per_As, x, p, s);
   }
-  template <class T>
-  DPEMS_SIMD_INLINE ds::Result<1, T> step(const ds::State<1, T>& x, const dpems::Control<2>& u,
-                                          const Drive& w, const dpems::Stage& s) const {
-    const Prepared p = prepare(u, w, s);
-    if (!p.feasible) return {.feasible = false};  // step_prepared is never given a veto
-    return step_prepared(x, p, s);
-  }
 };
 
 /// Model 4 with a vector step.
-struct ThreeStateV : ThreeStateParts {
+struct ThreeStateV : ThreeStateParts, StepFromSplit<ThreeStateV, 3, 1> {
   static constexpr std::size_t state_dim = 3, control_dim = 1;
   BatteryTables tab{bat};
   template <class T>
@@ -498,13 +492,6 @@ struct ThreeStateV : ThreeStateParts {
                                 (cold * p.heat_fuel_W - p.heat_pg_W - coolant.loss_W(x[2]))},
             .cost = p.fuel_warm_kg * cold,
             .feasible = a.ok};
-  }
-  template <class T>
-  DPEMS_SIMD_INLINE ds::Result<3, T> step(const ds::State<3, T>& x, const dpems::Control<1>& u,
-                                          const Drive& w, const dpems::Stage& s) const {
-    const Prepared p = prepare(u, w, s);
-    if (!p.feasible) return {.feasible = false};  // step_prepared is never given a veto
-    return step_prepared(x, p, s);
   }
 };
 
