@@ -391,7 +391,7 @@ class BackwardPass {
   /// point-split model, or a step in form F that is a template over the number type.
   template <ModelForm F>
   static constexpr bool fused_form() noexcept {
-    return F == ModelForm::point_split || vector_step<M, F>();
+    return fuses<M>(F);  // (workspace.hpp: the kernel choice asks the same)
   }
 
   /// The model half of a fused kernel for form F (see fused_avx512).

@@ -3,7 +3,6 @@
 /// What the vector kernels (AVX2, AVX-512) share: their loop constants, the running minima they
 /// update and what they count. No intrinsics here: the engine fills these on any build.
 
-#include <concepts>
 #include <cstddef>
 #include <cstdint>
 
@@ -93,8 +92,6 @@ struct PointSplitBlock {
 };
 
 #if defined(__GNUC__) || defined(__clang__)
-#define DPEMS_HAVE_VECTOR_STEP 1
-
 /// Whether model M's step in form F is a vector step (`simd::vector_step`).
 template <class M, ModelForm F>
 constexpr bool vector_step() noexcept {
