@@ -60,8 +60,10 @@ stage_done docs
 CTEST_EXCLUDE_LABEL=sweep configure_build_test clang -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
   -DDPEMS_PACKAGE_TESTS=OFF
 stage_done clang
+# -O1 -g1 (line tables, enough for the sanitizers' reports): half the compile time of -O2 -g
+# (measured on test_errors.cpp: 56 s against 111 s), and this build was CI's long pole
 configure_build_test asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
-  -DDPEMS_SANITIZE=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DDPEMS_SANITIZE=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF
 stage_done asan
 
 echo "=== tsan: configure, build and run the threaded tests"
