@@ -4,6 +4,9 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <functional>
+#include <limits>
+#include <random>
 
 #include <phev_study/studies.hpp>
 
@@ -81,6 +84,62 @@ TEST_CASE("fishery: the boundary line hits the target and catches more than the 
   CHECK(bl.diagnostics.boundary_lo.back() == Approx(750.0));
   CHECK(bl.diagnostics.boundary_lo[990] < 750.0);
   CHECK(bl.diagnostics.boundary_lo[0] < 250.0);
+}
+
+namespace {
+// line_edge on a predicate "x < r" with the gap g(x) (NaN where the step would be infeasible):
+// the bracket it returns and the probes it took
+struct EdgeRun {
+  dpems::detail::LineBracket k;
+  int probes;
+};
+EdgeRun edge(double r, const std::function<double(double)>& g, double tol) {
+  int probes = 0;
+  const auto probe = [&](double x) {
+    ++probes;
+    return dpems::detail::LineProbe{x < r, false, g(x)};
+  };
+  const dpems::detail::LineBracket k0{0.0, 1.0, probe(0.0), probe(1.0)};
+  probes = 0;
+  return {dpems::detail::line_edge(probe, k0, tol), probes};
+}
+}  // namespace
+
+TEST_CASE("the line search brackets the line to the tolerance, in few probes when smooth",
+          "[final_state]") {
+  const double tol = 1e-12, nan = std::numeric_limits<double>::quiet_NaN();
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> U(0.01, 0.99);
+  int worst_smooth = 0, worst_any = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const double r = U(rng), s = 0.2 + 5 * U(rng);
+    // gaps whose sign is the predicate's: linear, curved (as a battery's next SOC), steep on
+    // one side only, infeasible (NaN) below a feasibility edge at r, and flat then jumping
+    const std::vector<std::pair<bool, std::function<double(double)>>> gaps = {
+        {true, [&](double x) { return s * (x - r); }},
+        {true, [&](double x) { return std::exp(s * x) - std::exp(s * r); }},
+        {false, [&](double x) { return x < r ? 1e-9 * (x - r) : 1e6 * (x - r); }},
+        {false, [&](double x) { return x < r ? nan : x - r + 0.1; }},
+        {false, [&](double x) { return x < r ? -1.0 : 1e-300; }},
+    };
+    for (const auto& [smooth, g] : gaps) {
+      const EdgeRun e = edge(r, g, tol);
+      INFO("r = " << r << ", s = " << s << ", bracket [" << e.k.a << ", " << e.k.b << "], "
+                  << e.probes << " probes");
+      REQUIRE(e.k.a < r);  // the ends keep their sides: a on the near side, b beyond
+      REQUIRE(e.k.b >= r);
+      REQUIRE(e.k.pa.left);
+      REQUIRE_FALSE(e.k.pb.left);
+      REQUIRE(e.k.b - e.k.a <= tol);
+      if (smooth) worst_smooth = std::max(worst_smooth, e.probes);
+      worst_any = std::max(worst_any, e.probes);
+    }
+  }
+  // bisection alone takes 40 probes from [0, 1] to 1e-12; on smooth gaps the secant needs a
+  // handful (measured: 2 on the lines, at most 13 on the exponentials), and whatever the gaps
+  // the ITP bound allows at most 7 more than bisection
+  CHECK(worst_smooth <= 16);
+  CHECK(worst_any <= 47);
 }
 
 TEST_CASE("boundary line needs exactly one state", "[final_state]") {

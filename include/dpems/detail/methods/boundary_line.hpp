@@ -46,10 +46,65 @@ inline bool between(const BoundaryLine& b, double x, double slack) noexcept {
   return !b.empty && x >= b.lo - slack && x <= b.hi + slack;
 }
 
-/// Bisection steps when inverting the dynamics; the interval also stops shrinking at
-/// `boundary_tolerance` x the grid span.
+/// A bound on the probes of the search that inverts the dynamics (line_edge needs at most 7
+/// more than bisection's 40); the interval stops shrinking at `boundary_tolerance` x the span.
 inline constexpr int boundary_iterations = 60;
 inline constexpr double boundary_tolerance = 1e-12;
+
+/// One probe of a line search at a state x: whether x lies on the near side of the line
+/// (`left`), whether the step from x reaches between the next stage's lines, and the signed
+/// distance of its next state beyond the line it has to cross (finite only where the step is
+/// feasible and finite; its sign is then `left`'s: negative or zero on the near side).
+struct LineProbe {
+  bool left = false, reaches = false;
+  double gap = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// A bracket of a line: `a` on the near side (pa.left), `b` beyond it (!pb.left).
+struct LineBracket {
+  double a, b;
+  LineProbe pa, pb;
+};
+
+/// Shrinks a bracket of a line to `tol` or less. `left` is monotone in x (true, then false)
+/// and decides each probe's side alone, so the bracket stays exact; the gaps only propose
+/// where to probe: an Illinois (modified regula falsi) point, which for dynamics smooth in x
+/// closes in on the line in a handful of probes, kept within the ITP method's distance of the
+/// middle (Oliveira & Takahashi 2021, with n0 = 6), which bounds the probes to 7 over bisection
+/// (40 from a span to 1e-12 of it) whatever the gaps do. Without a finite gap at both ends (an
+/// infeasible end) the probe is the middle.
+template <class Probe>
+LineBracket line_edge(const Probe& probe, LineBracket k, double tol) {
+  const double w0 = k.b - k.a;
+  if (!(w0 > tol)) return k;
+  const int n_max = static_cast<int>(std::ceil(std::log2(w0 / tol))) + 6;
+  double r_scale = 0.5 * tol * std::ldexp(1.0, n_max);  // the ITP bound: eps 2^(n_max - j)
+  double ga = k.pa.gap, gb = k.pb.gap;  // the gaps the secant uses (Illinois halves a stale one)
+  int last = 0;                         // -1: a moved in the previous probe, +1: b did
+  for (int j = 0; j < boundary_iterations && k.b - k.a > tol; ++j, r_scale *= 0.5) {
+    const double w = k.b - k.a, mid = 0.5 * (k.a + k.b);
+    double x = mid;
+    if (std::isfinite(ga) && std::isfinite(gb) && ga <= 0.0 && gb >= 0.0 && gb > ga) {
+      // the secant's root, at least a quarter of the tolerance inside the bracket (so that an
+      // end at the line is passed and the bracket closes), then projected
+      const double xs =
+          std::min(std::max(k.a - ga * (w / (gb - ga)), k.a + 0.25 * tol), k.b - 0.25 * tol);
+      const double r = std::max(r_scale - 0.5 * w, 0.0);
+      x = std::min(std::max(xs, mid - r), mid + r);
+    }
+    const LineProbe p = probe(x);
+    if (p.left) {
+      k.a = x, k.pa = p, ga = p.gap;
+      if (last < 0) gb *= 0.5;  // b stayed twice
+      last = -1;
+    } else {
+      k.b = x, k.pb = p, gb = p.gap;
+      if (last > 0) ga *= 0.5;
+      last = 1;
+    }
+  }
+  return k;
+}
 
 /// Pass 2 for the boundary-line method (scalar): admission, next states between the next
 /// stage's lines, interpolation next to a line with the line's exact cost.
@@ -125,7 +180,7 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
   // where x goes with control c: feasible and finite (or not), and whether it lands between
   // the next stage's lines
   struct Where {
-    bool feasible, reaches;
+    bool feasible, finite, reaches;  // finite: feasible with a finite cost and next state
     double next, cost;
   };
   const auto go = [&](double x, std::size_t c) {
@@ -133,7 +188,7 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
     const StepResult<1> r = prepared ? evaluate_prepared(p.model, form, {x}, u, w, st, prepared[c])
                                      : evaluate_arc(p.model, form, {x}, u, w, st);
     const bool f = r.feasible && std::isfinite(r.cost) && std::isfinite(r.next[0]);
-    return Where{r.feasible, f && between(next, r.next[0], slack), r.next[0], r.cost};
+    return Where{r.feasible, f, f && between(next, r.next[0], slack), r.next[0], r.cost};
   };
   // Along x the step first undershoots the lower line, then reaches, then overshoots the upper
   // one: "too low" (infeasible or undershooting) is monotone in x.
@@ -142,42 +197,40 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
   const double none = std::numeric_limits<double>::quiet_NaN();
   const std::size_t C = p.controls.size();
   std::vector<double> line_lo(C, none), line_hi(C, none);  // per control, NaN: none
+  const double tol = boundary_tolerance * span;
   run(C, [&](std::size_t c) {
-    const auto too_low = [&](double x) {
+    // lower line: the smallest x that is not "too low" (infeasible, or below the next lower
+    // line); the gap is the next state's distance above that line
+    const auto below = [&](double x) {
       const Where g = go(x, c);
-      return !g.reaches && (!g.feasible || !(g.next > next.hi + slack));
+      return LineProbe{!g.reaches && (!g.feasible || !(g.next > next.hi + slack)), g.reaches,
+                       g.finite ? g.next - (next.lo - slack) : none};
     };
-    const auto too_high = [&](double x) {
-      const Where g = go(x, c);
-      return !g.reaches && (!g.feasible || !(g.next < next.lo - slack));
-    };
-    // lower line for this control: the smallest x that is not too low
-    double a = lo, b = hi;
-    if (!too_low(a)) {
-      b = a;
-    } else if (too_low(b)) {
+    LineBracket k{lo, hi, below(lo), {}};
+    if (!k.pa.left) {
+      if (k.pa.reaches) line_lo[c] = lo;
+    } else if ((k.pb = below(hi)).left) {
       return;  // this control cannot reach from anywhere in the box
     } else {
-      for (int it = 0; it < boundary_iterations && b - a > boundary_tolerance * span; ++it) {
-        const double m = 0.5 * (a + b);
-        (too_low(m) ? a : b) = m;
-      }
+      k = line_edge(below, k, tol);
+      if (k.pb.reaches) line_lo[c] = k.b;
     }
-    if (go(b, c).reaches) line_lo[c] = b;
-    // upper line: the largest x that is not too high
-    a = lo;
-    b = hi;
-    if (!too_high(b)) {
-      a = b;
-    } else if (too_high(a)) {
+    // upper line: the largest x that is not "too high" (infeasible, or above the next upper
+    // line); the gap is the next state's distance above the next upper line
+    const auto not_above = [&](double x) {
+      const Where g = go(x, c);
+      return LineProbe{g.reaches || (g.feasible && g.next < next.lo - slack), g.reaches,
+                       g.finite ? g.next - (next.hi + slack) : none};
+    };
+    k = LineBracket{lo, hi, {}, not_above(hi)};
+    if (k.pb.left) {
+      if (k.pb.reaches) line_hi[c] = hi;
+    } else if (!(k.pa = not_above(lo)).left) {
       return;
     } else {
-      for (int it = 0; it < boundary_iterations && b - a > boundary_tolerance * span; ++it) {
-        const double m = 0.5 * (a + b);
-        (too_high(m) ? b : a) = m;
-      }
+      k = line_edge(not_above, k, tol);
+      if (k.pa.reaches) line_hi[c] = k.a;
     }
-    if (go(a, c).reaches) line_hi[c] = a;
   });
   double best_lo = std::numeric_limits<double>::infinity(), best_hi = -best_lo;
   for (std::size_t c = 0; c < C; ++c) {
