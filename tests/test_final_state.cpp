@@ -84,6 +84,18 @@ TEST_CASE("fishery: the boundary line hits the target and catches more than the 
   CHECK(bl.diagnostics.boundary_lo.back() == Approx(750.0));
   CHECK(bl.diagnostics.boundary_lo[990] < 750.0);
   CHECK(bl.diagnostics.boundary_lo[0] < 250.0);
+  // the lower line against its closed form: with no catch (u = 0) the step from x reaches
+  // x + 0.004 (x - x^2 / 1000), which is increasing on the grid, so the line of stage k is the
+  // root of that quadratic at the next line (less the bounds' rounding slack, 1e-12 of the span)
+  const auto line_before = [](double next) {
+    const double a = 0.004 / 1000.0, b = 1.004, c = next - 1e-9;
+    return (b - std::sqrt(b * b - 4.0 * a * c)) / (2.0 * a);
+  };
+  for (const std::size_t k : {0U, 1U, 100U, 500U, 900U, 990U, 999U}) {
+    INFO("stage " << k);
+    CHECK(bl.diagnostics.boundary_lo[k] ==
+          Approx(line_before(bl.diagnostics.boundary_lo[k + 1])).margin(1e-8));
+  }
 }
 
 namespace {
