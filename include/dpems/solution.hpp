@@ -225,8 +225,8 @@ struct BoundaryLine {
   double hi = 0;                 ///< highest state that reaches the target
   double cost_lo = 0;            ///< optimal cost-to-go at the lower line
   double cost_hi = 0;            ///< optimal cost-to-go at the upper line
-  std::uint32_t control_lo = 0;  ///< the control index that realises the lower line
-  std::uint32_t control_hi = 0;  ///< the control index that realises the upper line
+  std::uint32_t control_lo = 0;  ///< the index of the optimal control from the lower line
+  std::uint32_t control_hi = 0;  ///< the index of the optimal control from the upper line
   bool empty = false;            ///< no state of this stage reaches the target
 };
 
