@@ -223,21 +223,20 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_interp(const double* __restri
   return c[0];
 }
 
-/// One control for one block of 4 points (lanes `live`): reachability, cells, corners, blend,
-/// and the update of the running minima `m`, as `avx512_block` does for 8 points.
-template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
-DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
-    const SimdAxes<N>& ax, const Avx2Consts<N>& kc, const double* __restrict slot, std::size_t t,
-    __m256d live, const double* __restrict jn, const double* __restrict ln, __m256d tol, __m256d cv,
-    Avx2Block& m, __m256i& reach, double* __restrict okv, double* __restrict nfv,
-    SimdPathCounts& paths) noexcept {
+/// The admission of one control's results for one block of 4 points (lanes `live`), as
+/// `avx512_admit` does for 8: the next states into `v`, the stage cost into `ct`, and the lanes
+/// (all bits set) that are feasible, finite and within the next stage's bounds.
+template <std::size_t N, unsigned Clamp, std::size_t L>
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d
+avx2_admit(const Avx2Consts<N>& kc, const double* __restrict slot, std::size_t t, __m256d live,
+           __m256d (&v)[N], __m256d& ct, __m256i& reach, double* __restrict okv,
+           double* __restrict nfv, SimdPathCounts& paths) noexcept {
   const __m256d zero = _mm256_setzero_pd();
   const double* cost = slot + N * L;
   const double* feas = slot + (N + 1) * L;
   const __m256d f =
       _mm256_and_pd(live, _mm256_cmp_pd(_mm256_loadu_pd(feas + t), zero, _CMP_NEQ_OQ));
-  const __m256d ct = _mm256_loadu_pd(cost + t);
-  __m256d v[N];
+  ct = _mm256_loadu_pd(cost + t);
   __m256d sum = ct;
   for (std::size_t d = 0; d < N; ++d) {
     v[d] = _mm256_loadu_pd(slot + d * L + t);
@@ -270,8 +269,22 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
     _mm256_maskstore_pd(nfv + t, lanes, _mm256_and_pd(nf, one));
   }
   reach = _mm256_sub_epi64(reach, _mm256_castpd_si256(ok));  // ok lanes are -1
+  return ok;
+}
+
+/// One control for one block of 4 points (lanes `live`): admission (avx2_admit), cells,
+/// corners, blend, and the update of the running minima `m`, as `avx512_block` does for 8.
+template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
+    const SimdAxes<N>& ax, const Avx2Consts<N>& kc, const double* __restrict slot, std::size_t t,
+    __m256d live, const double* __restrict jn, const double* __restrict ln, __m256d tol, __m256d cv,
+    Avx2Block& m, __m256i& reach, double* __restrict okv, double* __restrict nfv,
+    SimdPathCounts& paths) noexcept {
+  __m256d v[N], ct;
+  const __m256d ok = avx2_admit<N, Clamp, L>(kc, slot, t, live, v, ct, reach, okv, nfv, paths);
   const int okbits = _mm256_movemask_pd(ok);
   if (okbits == 0) return;  // no point of the block reaches the next grid: nothing changes
+  const __m256d zero = _mm256_setzero_pd();
 
   // cells and weights, as in the AVX-512 kernel (those of masked lanes are never used)
   __m128i cell[N];

@@ -211,23 +211,22 @@ struct Avx512Consts {
   std::int64_t span = 0;                   ///< the largest row offset
 };
 
-/// One control for one block of 8 points (lanes `live`): reachability, cells, corners, blend,
-/// and the update of the running minima `m`. Reachable points are counted in the lanes of
-/// `reach`; non-finite results and the paths in `paths`. The slot's rows are read as whole
-/// vectors (they are L long): lanes past `live` are masked.
-template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
-DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
-    const SimdAxes<N>& ax, const Avx512Consts<N>& kc, const double* __restrict slot, std::size_t t,
-    __mmask8 live, const double* __restrict jn, const double* __restrict ln, __m512d tol,
-    __m512d cv, Avx512Block& m, __m512i& reach, double* __restrict okv, double* __restrict nfv,
-    SimdPathCounts& paths) noexcept {
+/// The admission of one control's results for one block of 8 points (lanes `live`): loads the
+/// next states into `v` (clamped to the grid and onto the lines as `Clamp` asks) and the stage
+/// cost into `ct`, and returns the lanes that are feasible, finite and within the next stage's
+/// bounds. Those are counted in the lanes of `reach`, non-finite results in `paths`; `okv` /
+/// `nfv` take the flags when given.
+template <std::size_t N, unsigned Clamp, std::size_t L>
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE __mmask8
+avx512_admit(const Avx512Consts<N>& kc, const double* __restrict slot, std::size_t t, __mmask8 live,
+             __m512d (&v)[N], __m512d& ct, __m512i& reach, double* __restrict okv,
+             double* __restrict nfv, SimdPathCounts& paths) noexcept {
   constexpr int nonfinite = 0x01 | 0x08 | 0x10 | 0x80;  // QNaN, +inf, -inf, SNaN
   const __m512d zero = _mm512_setzero_pd();
   const double* cost = slot + N * L;
   const double* feas = slot + (N + 1) * L;
   const __mmask8 f = _mm512_mask_cmp_pd_mask(live, _mm512_loadu_pd(feas + t), zero, _CMP_NEQ_OQ);
-  const __m512d ct = _mm512_loadu_pd(cost + t);
-  __m512d v[N];
+  ct = _mm512_loadu_pd(cost + t);
   __m512d sum = ct;
   for (std::size_t d = 0; d < N; ++d) {
     v[d] = _mm512_loadu_pd(slot + d * L + t);
@@ -259,7 +258,22 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
     _mm512_mask_storeu_pd(nfv + t, live, _mm512_maskz_mov_pd(nf, one));
   }
   reach = _mm512_mask_sub_epi64(reach, ok, reach, _mm512_set1_epi64(-1));
+  return ok;
+}
+
+/// One control for one block of 8 points (lanes `live`): admission (avx512_admit), cells,
+/// corners, blend, and the update of the running minima `m`. The slot's rows are read as whole
+/// vectors (they are L long): lanes past `live` are masked.
+template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
+    const SimdAxes<N>& ax, const Avx512Consts<N>& kc, const double* __restrict slot, std::size_t t,
+    __mmask8 live, const double* __restrict jn, const double* __restrict ln, __m512d tol,
+    __m512d cv, Avx512Block& m, __m512i& reach, double* __restrict okv, double* __restrict nfv,
+    SimdPathCounts& paths) noexcept {
+  __m512d v[N], ct;
+  const __mmask8 ok = avx512_admit<N, Clamp, L>(kc, slot, t, live, v, ct, reach, okv, nfv, paths);
   if (ok == 0) return;  // no point of the block reaches the next grid: nothing changes
+  const __m512d zero = _mm512_setzero_pd();
 
   // cells and weights (those of masked points are never used: the window ignores them and
   // the gathers skip them)
