@@ -6,7 +6,8 @@
 #      (F and DQ), so that the AVX-512 kernel is also built as plain native code (the other
 #      stages build it with target attributes and dispatch to it at run time);
 #   2. clang 14, Release, the same warnings: every test;
-#   3. g++ with AddressSanitizer + UndefinedBehaviorSanitizer (-fno-sanitize-recover=all);
+#   3. g++ with AddressSanitizer + UndefinedBehaviorSanitizer (-fno-sanitize-recover=all), at
+#      -O1 -g1;
 #   4. g++ with ThreadSanitizer: the multi-threaded tests;
 #   5. valgrind memcheck on two examples, clang-tidy on the headers, and libFuzzer on every file
 #      parser and on phev_study's argument parser for FUZZ_SECONDS (default 20) seconds each.
@@ -63,7 +64,8 @@ stage_done clang
 # -O1 -g1 (line tables, enough for the sanitizers' reports): half the compile time of -O2 -g
 # (measured on test_errors.cpp: 56 s against 111 s), and this build was CI's long pole
 configure_build_test asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
-  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DDPEMS_SANITIZE=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DDPEMS_SANITIZE=ON -DDPEMS_PACKAGE_TESTS=OFF \
+  -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF
 stage_done asan
 
 echo "=== tsan: configure, build and run the threaded tests"
