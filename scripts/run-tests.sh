@@ -5,12 +5,17 @@
 #      Doxygen with warnings as errors); with -march=native when the CPU has AVX-512
 #      (F and DQ), so that the AVX-512 kernel is also built as plain native code (the other
 #      stages build it with target attributes and dispatch to it at run time);
-#   2. clang 14, Release, the same warnings: every test;
-#   3. g++ with AddressSanitizer + UndefinedBehaviorSanitizer (-fno-sanitize-recover=all), at
-#      -O1 -g1;
+#   2. clang 14, Release, the same warnings: the examples and the kernel and SIMD tests (the
+#      code whose speed depends on the optimiser);
+#   3. clang 14 with AddressSanitizer + UndefinedBehaviorSanitizer (-fno-sanitize-recover=all),
+#      at -O1 -g1, the same warnings: every test;
 #   4. g++ with ThreadSanitizer: the multi-threaded tests;
 #   5. valgrind memcheck on two examples, clang-tidy on the headers, and libFuzzer on every file
-#      parser and on phev_study's argument parser for FUZZ_SECONDS (default 20) seconds each.
+#      parser and on phev_study's argument parser for FUZZ_SECONDS (default 20) seconds each,
+#      as many at once as there are cores.
+# Stages 2 and 3 build the suite once with clang, sanitized (which covers clang's warnings too),
+# instead of a full clang Release build and a full g++ ASan build: CI time is measured in
+# docs/performance.md ("Session 8").
 # The gcc stage alone runs the sweep tests (ctest label "sweep", GNU parallel, and as root a
 # one-node Slurm cluster; issue 15).
 # The gcc stage runs the fault-injection suite of phev_study (ctest "phev_study faults: *"); its
@@ -37,10 +42,13 @@ configure_build_test() {
   echo "=== $name: configure"
   cmake -S "$root" -B "$dir" -G Ninja "$@" >/dev/null
   echo "=== $name: build"
-  cmake --build "$dir" -j "$jobs"
+  # CI_TARGETS: the targets this stage builds (default all)
+  cmake --build "$dir" -j "$jobs" ${CI_TARGETS:+--target $CI_TARGETS}
   echo "=== $name: test"
-  # CTEST_EXCLUDE_LABEL: a ctest label this stage does not run (the sweep tests run in gcc only)
-  ctest --test-dir "$dir" --output-on-failure -j "$jobs" ${CTEST_EXCLUDE_LABEL:+-LE "$CTEST_EXCLUDE_LABEL"}
+  # CTEST_EXCLUDE_LABEL: a ctest label this stage does not run (the sweep tests run in gcc only);
+  # CTEST_INCLUDE: a regular expression of the tests it runs (default all)
+  ctest --test-dir "$dir" --output-on-failure -j "$jobs" \
+    ${CTEST_EXCLUDE_LABEL:+-LE "$CTEST_EXCLUDE_LABEL"} ${CTEST_INCLUDE:+-R "$CTEST_INCLUDE"}
 }
 
 native=OFF
@@ -58,14 +66,17 @@ stage_done gcc
 echo "=== gcc: reference manual (Doxygen, warnings are errors)"
 cmake --build "$root/build/ci-gcc" --target dpems_docs
 stage_done docs
-CTEST_EXCLUDE_LABEL=sweep configure_build_test clang -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
-  -DDPEMS_PACKAGE_TESTS=OFF
+# the examples (valgrind below runs two of them) and the tests of the optimised kernels
+CI_TARGETS="test_kernels test_simd quick_start example_one_state example_two_state \
+tutorial_own_model phev_study" CTEST_INCLUDE="^(test_kernels|test_simd|examples|phev_study): " \
+  configure_build_test clang -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
+  -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_HEADER_TESTS=OFF
 stage_done clang
 # -O1 -g1 (line tables, enough for the sanitizers' reports): half the compile time of -O2 -g
-# (measured on test_errors.cpp: 56 s against 111 s), and this build was CI's long pole
-configure_build_test asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=g++ \
-  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DDPEMS_SANITIZE=ON -DDPEMS_PACKAGE_TESTS=OFF \
-  -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF
+# (measured with g++ on test_errors.cpp: 56 s against 111 s)
+CTEST_EXCLUDE_LABEL=sweep configure_build_test asan -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
+  -DDPEMS_SANITIZE=ON -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_BUILD_EXAMPLES=OFF -DDPEMS_HEADER_TESTS=OFF
 stage_done asan
 
 echo "=== tsan: configure, build and run the threaded tests"
