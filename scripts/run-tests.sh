@@ -68,9 +68,15 @@ cmake --build "$root/build/ci-gcc" --target dpems_docs
 stage_done docs
 # the examples (valgrind below runs two of them) and the tests of the optimised kernels
 CI_TARGETS="test_kernels test_simd quick_start example_one_state example_two_state \
-tutorial_own_model phev_study" CTEST_INCLUDE="^(test_kernels|test_simd|examples|phev_study): " \
+tutorial_own_model phev_study" CTEST_INCLUDE="^(test_kernels|test_simd|examples|phev_study):" \
   configure_build_test clang -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++ \
   -DDPEMS_PACKAGE_TESTS=OFF -DDPEMS_HEADER_TESTS=OFF
+# a pattern that matched nothing would pass silently: each of these must have run
+for t in test_kernels test_simd examples phev_study; do
+  n="$(ctest --test-dir "$root/build/ci-clang" -N -R "^$t:" | sed -n 's/^Total Tests: //p')"
+  if [ "${n:-0}" -eq 0 ]; then echo "clang: no test named '$t:...' ran" >&2; exit 1; fi
+  echo "clang: $n tests '$t:...'"
+done
 stage_done clang
 # -O1 -g1 (line tables, enough for the sanitizers' reports): half the compile time of -O2 -g
 # (measured with g++ on test_errors.cpp: 56 s against 111 s)
