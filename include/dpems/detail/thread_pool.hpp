@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstddef>
 #include <exception>
@@ -43,7 +44,7 @@ class ThreadPool {
   ~ThreadPool() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      stop_ = true;
+      stop_.store(true, std::memory_order_release);
     }
     wake_.notify_all();
     for (auto& t : workers_) t.join();
@@ -62,49 +63,81 @@ class ThreadPool {
       std::lock_guard<std::mutex> lock(mutex_);
       job_ = &f;
       tasks_ = tasks;
-      next_.store(0);
-      pending_ = size_ - 1;
+      next_.store(0, std::memory_order_relaxed);
+      pending_.store(size_ - 1, std::memory_order_relaxed);
       error_ = nullptr;
-      ++generation_;
+      // publishes the job to the workers that are still spinning (acquire in loop)
+      generation_.fetch_add(1, std::memory_order_release);
     }
-    wake_.notify_all();
+    wake_.notify_all();  // no system call when every worker is spinning
     work(0);
-    std::unique_lock<std::mutex> lock(mutex_);
-    done_.wait(lock, [this] { return pending_ == 0; });
+    if (!spin_until([this] { return pending_.load(std::memory_order_acquire) == 0; })) {
+      std::unique_lock<std::mutex> lock(mutex_);
+      done_.wait(lock, [this] { return pending_.load(std::memory_order_acquire) == 0; });
+    }
     job_ = nullptr;
     if (error_) std::rethrow_exception(error_);
   }
 
  private:
+  /// How long a thread that ran out of work polls for the next before it sleeps: the back-to-back
+  /// stages of a backward pass start again within microseconds, and a sleeping thread takes
+  /// tens of microseconds to wake (docs/performance.md, "Session 8").
+  static constexpr std::chrono::microseconds spin_time{50};
+
+  /// Polls `ready` for up to spin_time; true when it became true.
+  template <class Ready>
+  static bool spin_until(const Ready& ready) {
+    const auto until = std::chrono::steady_clock::now() + spin_time;
+    for (unsigned i = 1;; ++i) {
+      if (ready()) return true;
+      relax();
+      if (i % 64 == 0 && std::chrono::steady_clock::now() >= until) return ready();
+    }
+  }
+  static void relax() noexcept {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#elif defined(__aarch64__)
+    asm volatile("yield");
+#endif
+  }
+
   void work(unsigned worker) {
+    const std::size_t tasks = tasks_;
     for (;;) {
       const std::size_t t = next_.fetch_add(1);
-      if (t >= tasks_) return;
+      if (t >= tasks) return;
       try {
         (*job_)(t, worker);
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex_);
         if (!error_) error_ = std::current_exception();
-        next_.store(tasks_);  // stop handing out tasks
+        next_.store(tasks);  // stop handing out tasks
       }
     }
   }
 
   void loop(unsigned worker) {
     std::size_t seen = 0;
+    const auto posted = [&] {
+      return stop_.load(std::memory_order_acquire) ||
+             generation_.load(std::memory_order_acquire) != seen;
+    };
     for (;;) {
-      {
+      if (!spin_until(posted)) {
         std::unique_lock<std::mutex> lock(mutex_);
-        wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
-        if (stop_) return;
-        seen = generation_;
+        wake_.wait(lock, posted);
       }
+      if (stop_.load(std::memory_order_acquire)) return;
+      // the caller waits for every worker, so no generation is skipped
+      seen = generation_.load(std::memory_order_acquire);
       work(worker);
-      {
+      if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+        // the caller has either not looked yet or sleeps on done_ (it checks under the mutex)
         std::lock_guard<std::mutex> lock(mutex_);
-        --pending_;
+        done_.notify_one();
       }
-      done_.notify_one();
     }
   }
 
@@ -115,9 +148,9 @@ class ThreadPool {
   const std::function<void(std::size_t, unsigned)>* job_ = nullptr;
   std::size_t tasks_ = 0;
   std::atomic<std::size_t> next_{0};
-  unsigned pending_ = 0;
-  std::size_t generation_ = 0;
-  bool stop_ = false;
+  std::atomic<unsigned> pending_{0};
+  std::atomic<std::size_t> generation_{0};
+  std::atomic<bool> stop_{false};
   std::exception_ptr error_;
 };
 
