@@ -143,7 +143,11 @@ TEST_CASE("the split HEV model equals its monolithic evaluation", "[study]") {
   const auto split = dpems::backward(p, o);
   o.use_split = false;
   const auto mono = dpems::backward(p, o);
-  for (std::size_t k = 0; k <= p.stages(); ++k) REQUIRE(split.cost[k] == mono.cost[k]);
+  for (std::size_t k = 0; k <= p.stages(); ++k) {
+    REQUIRE(!split.cost[k].empty());
+    REQUIRE(std::vector<double>(split.cost[k].begin(), split.cost[k].end()) ==
+            std::vector<double>(mono.cost[k].begin(), mono.cost[k].end()));
+  }
   for (std::size_t k = 0; k < p.stages(); ++k)
     for (std::size_t q = 0; q < p.states.size(); ++q)
       REQUIRE(split.control_index(k, q) == mono.control_index(k, q));

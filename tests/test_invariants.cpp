@@ -2,6 +2,8 @@
 
 #include <catch2/catch.hpp>
 #include <limits>
+#include <span>
+#include <vector>
 
 #include <dpems/eigen.hpp>
 
@@ -21,14 +23,19 @@ dpems::Problem<Model> tanks(std::size_t n, std::size_t nu, std::size_t stages) {
       .target = {{0.5, 0.5}, {1.0, 1.0}}};
 }
 
+// a kept table as a vector, which Catch prints when a comparison fails
+std::vector<double> vec(std::span<const double> t) { return {t.begin(), t.end()}; }
+
 template <class B>
 void require_identical(const B& a, const B& b) {
   REQUIRE(a.stages == b.stages);
   REQUIRE(a.cost.size() == b.cost.size());
   for (std::size_t k = 0; k < a.cost.size(); ++k) {
-    REQUIRE(a.cost[k] == b.cost[k]);  // bit for bit
-    if (!a.level.empty()) REQUIRE(a.level[k] == b.level[k]);
+    REQUIRE(vec(a.cost[k]) == vec(b.cost[k]));  // bit for bit
+    if (!a.level.empty()) REQUIRE(vec(a.level[k]) == vec(b.level[k]));
   }
+  REQUIRE(a.cost == b.cost);
+  REQUIRE(a.level == b.level);
   for (std::size_t k = 0; k < a.stages; ++k)
     for (std::size_t q = 0; q < a.states.size(); ++q)
       REQUIRE(a.control_index(k, q) == b.control_index(k, q));
@@ -234,9 +241,11 @@ TEST_CASE("a kept tail of cost tables makes the forward pass value-based over it
   REQUIRE(s10.diagnostics.value_forward_stages == 10);
   dpems::Options none;
   none.keep_last_stages = 0;
-  REQUIRE(dpems::estimate_memory(p, tail10).cost_tables -
-              dpems::estimate_memory(p, none).cost_tables ==
-          10 * table);
+  // (the cost and the level tables are one block each, rounded up to 64 bytes)
+  const std::size_t kept10 =
+      dpems::estimate_memory(p, tail10).cost_tables - dpems::estimate_memory(p, none).cost_tables;
+  REQUIRE(kept10 >= 10 * table);
+  REQUIRE(kept10 < 10 * table + 2 * 64);
   // the last 10 controls are the value-based choices from where the policy path left off:
   // recomputed here from the kept tables (level set: strictly inside, then within the
   // tolerance, then the smallest level)

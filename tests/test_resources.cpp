@@ -9,8 +9,10 @@
 #include <unistd.h>
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -222,5 +224,67 @@ TEST_CASE("the memory estimate is within 20 % of the measured peak, short and lo
         est);
     INFO("estimated " << est << " bytes, measured peak " << used << " bytes");
     CHECK(std::abs(static_cast<double>(est) - static_cast<double>(used)) <= 0.2 * used);
+  }
+}
+
+TEST_CASE("kept tables: one block, a slot per stage, deep copies, large blocks on huge pages",
+          "[resources][memory]") {
+  SECTION("a tail of stages kept") {
+    dpems::StageTables t(9, 5, 7);  // stages 0..9, tables for 7, 8, 9
+    REQUIRE(t.size() == 10);
+    REQUIRE(t.first() == 7);
+    for (std::size_t k = 0; k < 7; ++k) REQUIRE(t[k].empty());
+    REQUIRE(t[10].empty());  // past the end: empty, not out of bounds
+    for (std::size_t k = 7; k < 10; ++k) {
+      REQUIRE(t[k].size() == 5);
+      for (std::size_t q = 0; q < 5; ++q) t[k][q] = static_cast<double>(10 * k + q);
+    }
+    REQUIRE(t[8][3] == 83.0);
+    REQUIRE(t[9].data() == t[7].data() + 10);  // one block
+    REQUIRE(t.bytes() >= 15 * sizeof(double));
+    const dpems::StageTables u = t;  // a copy owns its own block
+    REQUIRE(u == t);
+    REQUIRE(u[8].data() != t[8].data());
+    t[8][3] = -1.0;
+    REQUIRE_FALSE(u == t);
+    REQUIRE(u[8][3] == 83.0);
+    dpems::StageTables m = std::move(t);
+    REQUIRE(m[8][3] == -1.0);
+    REQUIRE(dpems::StageTables{}.empty());
+    REQUIRE(dpems::StageTables{}[0].empty());
+  }
+  SECTION("a block of 4 MiB or more is aligned to 2 MiB and counted whole in bytes()") {
+    const std::size_t points = 100001;  // 11 stages: 8.8 MB
+    dpems::StageTables t(10, points, 0);
+    REQUIRE(reinterpret_cast<std::uintptr_t>(t[0].data()) % (std::size_t{2} << 20) == 0);
+    REQUIRE(t.bytes() % (std::size_t{2} << 20) == 0);
+    REQUIRE(t.bytes() >= 11 * points * sizeof(double));
+    REQUIRE(t.bytes() < 11 * points * sizeof(double) + (std::size_t{2} << 20));
+    for (std::size_t k = 0; k <= 10; ++k) std::fill(t[k].begin(), t[k].end(), double(k));
+    REQUIRE(t[10][points - 1] == 10.0);
+  }
+  SECTION("the kept tail of a solve equals the same stages of a solve that keeps them all") {
+    const auto p = [] {
+      auto q = tanks_problem();
+      q.exogenous.assign(12, None{});
+      return q;
+    }();
+    dpems::Options all;
+    all.keep_cost_to_go = true;
+    dpems::Options tail;
+    tail.keep_last_stages = 4;
+    const auto a = dpems::backward(p, all), b = dpems::backward(p, tail);
+    REQUIRE(a.has_cost_tables());
+    REQUIRE_FALSE(b.has_cost_tables());
+    REQUIRE(b.cost.size() == 13);
+    REQUIRE(b.cost.first() == 9);
+    for (std::size_t k = 0; k <= 12; ++k) {
+      REQUIRE(b.has_cost_table(k) == (k >= 9));
+      if (k < 9) continue;
+      REQUIRE(std::vector<double>(a.cost[k].begin(), a.cost[k].end()) ==
+              std::vector<double>(b.cost[k].begin(), b.cost[k].end()));
+      REQUIRE(std::vector<double>(a.level[k].begin(), a.level[k].end()) ==
+              std::vector<double>(b.level[k].begin(), b.level[k].end()));
+    }
   }
 }

@@ -35,18 +35,18 @@ Eigen::MatrixXd controls_matrix(const Solution<N, M>& s) {
 /// Needs the tables kept (Options::keep_cost_to_go) for k > 0.
 template <std::size_t M>
 Eigen::Map<const Eigen::MatrixXd> cost_to_go_map(const BackwardResult<2, M>& b, std::size_t k) {
-  const std::vector<double>* t = nullptr;
+  const double* t = nullptr;
   if (k == 0)
-    t = &b.cost0;
+    t = b.cost0.data();
   else if (k <= b.stages && k < b.cost.size() && !b.cost[k].empty())
-    t = &b.cost[k];
+    t = b.cost[k].data();
   if (!t)
     detail::fail_input(
         "cost_to_go_map",
         std::string("a stage whose cost-to-go was kept (0..") + std::to_string(b.stages) + ")",
         std::string("stage ") + std::to_string(k),
         "set Options::keep_cost_to_go = true (or keep_last_stages) for backward()");
-  return {t->data(), static_cast<Eigen::Index>(b.states.extent(0)),
+  return {t, static_cast<Eigen::Index>(b.states.extent(0)),
           static_cast<Eigen::Index>(b.states.extent(1))};
 }
 

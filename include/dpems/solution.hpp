@@ -2,14 +2,17 @@
 /// \file solution.hpp
 /// Results: the backward pass (control maps, cost-to-go), the forward trajectory and diagnostics.
 
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <span>
 #include <string>
 #include <vector>
 
+#include "dpems/detail/large_block.hpp"
 #include "dpems/grid.hpp"
 #include "dpems/options.hpp"
 #include "dpems/problem.hpp"
@@ -219,6 +222,66 @@ class ReachableMap {
   std::vector<std::uint64_t> words_;
 };
 
+/// Kept tables of one value per grid point and stage (the cost-to-go or the level-set function),
+/// in one block of memory: `t[k]` is stage k's table as a `std::span<const double>` of one value
+/// per grid point (`t[k][q]`, `t[k].data()`, `t[k].size()`, `t[k].begin()`), empty when stage k
+/// was not kept; `std::vector<double>(t[k].begin(), t[k].end())` copies one out. One block
+/// instead of a vector per stage: its memory is allocated and populated at once (huge pages
+/// where Linux offers them), where fresh memory stage by stage costs a page fault per 4 KiB.
+class StageTables {
+ public:
+  StageTables() = default;
+  /// Slots for stages 0..`stages`; stages `first`..`stages` get a table of `points` values each
+  /// (uninitialised until written).
+  StageTables(std::size_t stages, std::size_t points, std::size_t first)
+      : slots_(stages + 1),
+        points_(points),
+        first_(std::min(first, stages + 1)),
+        data_(detail::allocate_block((slots_ - first_) * points_)) {}
+  StageTables(const StageTables& o)
+      : slots_(o.slots_),
+        points_(o.points_),
+        first_(o.first_),
+        data_(detail::allocate_block(o.values())) {
+    std::copy(o.data_.get(), o.data_.get() + o.values(), data_.get());
+  }
+  StageTables& operator=(const StageTables& o) {
+    if (this != &o) *this = StageTables(o);
+    return *this;
+  }
+  StageTables(StageTables&&) noexcept = default;
+  StageTables& operator=(StageTables&&) noexcept = default;
+  ~StageTables() = default;
+
+  /// Number of stage slots (stages + 1), 0 when no table was kept.
+  std::size_t size() const noexcept { return slots_; }
+  bool empty() const noexcept { return slots_ == 0; }  ///< no slot
+  /// The first stage with a table (size() when none).
+  std::size_t first() const noexcept { return first_; }
+  /// Stage k's table (empty when it was not kept or k >= size()).
+  std::span<const double> operator[](std::size_t k) const noexcept {
+    if (k < first_ || k >= slots_) return {};
+    return {data_.get() + (k - first_) * points_, points_};
+  }
+  /// Stage k's table, writable.
+  std::span<double> operator[](std::size_t k) noexcept {
+    if (k < first_ || k >= slots_) return {};
+    return {data_.get() + (k - first_) * points_, points_};
+  }
+  /// Bytes of the tables (what the memory estimate counts).
+  std::size_t bytes() const noexcept { return detail::block_bytes(values() * sizeof(double)); }
+  /// The same stages kept and equal values.
+  bool operator==(const StageTables& o) const noexcept {
+    return slots_ == o.slots_ && points_ == o.points_ && first_ == o.first_ &&
+           std::equal(data_.get(), data_.get() + values(), o.data_.get());
+  }
+
+ private:
+  std::size_t values() const noexcept { return (slots_ - first_) * points_; }
+  std::size_t slots_ = 0, points_ = 0, first_ = 0;
+  detail::Block data_{nullptr, detail::BlockDelete{}};
+};
+
 /// Boundary-line method: the two lines of one stage.
 struct BoundaryLine {
   double lo = 0;                 ///< lowest state that reaches the target
@@ -242,15 +305,15 @@ struct BackwardResult {
   /// widened on each axis to at least one grid cell, and the tolerance band around it in
   /// normalised units (level-set values at or below it count as inside).
   Box<N> target{};
-  double target_tolerance = 0.0;           ///< in units of the normalised level set
-  ControlMap control_map;                  ///< argmin control index per stage and grid point
-  ReachableMap reachable;                  ///< per stage 0..N: grid point reaches the target
-  std::vector<double> cost0;               ///< cost-to-go at stage 0
-  std::vector<double> level0;              ///< level-set function at stage 0 (level set only)
-  std::vector<std::vector<double>> cost;   ///< cost-to-go of every stage 0..N (if kept)
-  std::vector<std::vector<double>> level;  ///< level-set function of every stage (if kept)
-  std::vector<BoundaryLine> boundary;      ///< boundary lines, stage 0..N (boundary line)
-  Diagnostics diagnostics;                 ///< what the backward pass measured
+  double target_tolerance = 0.0;       ///< in units of the normalised level set
+  ControlMap control_map;              ///< argmin control index per stage and grid point
+  ReachableMap reachable;              ///< per stage 0..N: grid point reaches the target
+  std::vector<double> cost0;           ///< cost-to-go at stage 0
+  std::vector<double> level0;          ///< level-set function at stage 0 (level set only)
+  StageTables cost;                    ///< cost-to-go of every stage 0..N (if kept)
+  StageTables level;                   ///< level-set function of every stage (if kept)
+  std::vector<BoundaryLine> boundary;  ///< boundary lines, stage 0..N (boundary line)
+  Diagnostics diagnostics;             ///< what the backward pass measured
 
   /// Optimal control index at stage k and grid point `point`.
   std::uint32_t control_index(std::size_t k, std::size_t point) const noexcept {

@@ -112,8 +112,8 @@ class BackwardPass {
       v->assign(K() + 1, 0.0);
     first_kept_ = K() + 1 - kept_stages(opt_, K());
     if (first_kept_ <= K()) {
-      r_.cost.assign(K() + 1, {});
-      if (Method::level) r_.level.assign(K() + 1, {});
+      r_.cost = StageTables(K(), P(), first_kept_);
+      if (Method::level) r_.level = StageTables(K(), P(), first_kept_);
     }
     cvals_.resize(C());
     for (std::size_t c = 0; c < C(); ++c) cvals_[c] = p_.controls.control(c);
@@ -529,8 +529,8 @@ class BackwardPass {
     d.reachable_lo[k] = n ? g_.axis(0)[ilo] : std::numeric_limits<double>::quiet_NaN();
     d.reachable_hi[k] = n ? g_.axis(0)[ihi] : std::numeric_limits<double>::quiet_NaN();
     if (k >= first_kept_) {
-      r_.cost[k] = Jn_;
-      if (Method::level) r_.level[k] = Ln_;
+      std::copy(Jn_.begin(), Jn_.end(), r_.cost[k].begin());
+      if (Method::level) std::copy(Ln_.begin(), Ln_.end(), r_.level[k].begin());
     }
   }
 

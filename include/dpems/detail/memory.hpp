@@ -14,6 +14,7 @@
 #include "dpems/concepts.hpp"
 #include "dpems/detail/backward_pass.hpp"
 #include "dpems/detail/forms.hpp"
+#include "dpems/detail/large_block.hpp"
 #include "dpems/detail/workspace.hpp"
 #include "dpems/error.hpp"
 #include "dpems/options.hpp"
@@ -76,8 +77,14 @@ MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
   // current + next stage, the stage-0 copy in the result, the kept stages (and with the
   // boundary lines the next stage's table with the lines folded in, for the vector kernels)
   const std::size_t tables = opt.final_state == FinalStateMethod::boundary_line ? 4 : 3;
-  e.cost_tables = Bytes::add(Bytes::mul(tables, table, "cost table"),
-                             Bytes::mul(kept_stages(opt, K), table, "kept cost-to-go tables"));
+  // the kept stages: one block each for the cost and the level tables (StageTables), rounded
+  // up to whole huge pages when large (detail/large_block.hpp)
+  const std::size_t kept = Bytes::mul(Bytes::mul(kept_stages(opt, K), P, "kept cost-to-go tables"),
+                                      sizeof(double), "kept cost-to-go tables");
+  (void)Bytes::add(kept, huge_page_bytes);  // block_bytes below cannot overflow
+  e.cost_tables =
+      Bytes::add(Bytes::mul(tables, table, "cost table"),
+                 Bytes::mul(block_bytes(kept), level ? 2 : 1, "kept cost-to-go tables"));
   // per stage: reachable share, lo, hi (in the backward result and the solution's copy), the
   // boundary lines and their diagnostics; the trajectory: states, controls, stage costs, signals
   std::size_t per_stage = sizeof(double) * 6;
