@@ -153,7 +153,13 @@ TEST_CASE("forward rejects a backward result of another problem or without cost 
   q.exogenous.resize(5);
   CHECK_THROWS_WITH(dpems::forward(q, b, {0.0}), Contains("backward result of this problem"));
   CHECK_THROWS_WITH(dpems::forward(p, b, {0.0}, {.forward = dpems::ForwardMode::value}),
-                    Contains("keep_cost_to_go"));
+                    Contains("got a result without them") && Contains("keep_cost_to_go"));
+  // a kept tail is not enough for value-based forward, and the message says how much was kept
+  const auto tail = dpems::backward(p, {.keep_last_stages = 2});
+  CHECK_THROWS_WITH(dpems::forward(p, tail, {0.0}, {.forward = dpems::ForwardMode::value}),
+                    Contains("got a result with the tables of the last 2 of " +
+                             std::to_string(p.stages() + 1) + " stages") &&
+                        Contains("forward = automatic"));
 }
 
 TEST_CASE("a set cancel flag stops the backward pass", "[errors]") {

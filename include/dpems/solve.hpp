@@ -166,12 +166,18 @@ SolutionOf<M> forward(const Problem<M>& p, const BackwardOf<M>& b, const State<M
   const auto t0 = std::chrono::steady_clock::now();
   detail::check_backward_matches(p, b);
   detail::check_x0(p, x0);
-  if (opt.forward == ForwardMode::value && !b.has_cost_tables())
+  if (opt.forward == ForwardMode::value && !b.has_cost_tables()) {
+    std::size_t kept = 0;
+    for (std::size_t k = 0; k <= b.stages; ++k) kept += b.has_cost_table(k) ? 1 : 0;
     detail::fail_input("forward",
                        "a backward result with every stage's cost-to-go table for "
                        "value-based forward simulation",
-                       "a result without them",
-                       "set Options::keep_cost_to_go = true for backward(), or call solve()");
+                       kept == 0 ? std::string("a result without them")
+                                 : "a result with the tables of the last " + std::to_string(kept) +
+                                       " of " + std::to_string(b.stages + 1) + " stages",
+                       "set Options::keep_cost_to_go = true for backward(), use forward = "
+                       "automatic (value-based over the kept stages), or call solve()");
+  }
   SolutionOf<M> s = detail::with_method(b.method, detail::setting_of(b), [&](auto method) {
     return detail::ForwardPass<M, decltype(method)>(p, b, opt, method).run(x0);
   });
