@@ -286,7 +286,9 @@ TEST_CASE("the control map is stored with the smallest index type", "[memory]") 
                                  .exogenous = std::vector<None>(3)};
     const auto b = dpems::backward(p);
     CHECK(b.diagnostics.control_map_bytes == 5 * 3 * b.diagnostics.index_bytes);
-    CHECK(dpems::estimate_memory(p).control_maps == b.diagnostics.control_map_bytes);
+    // the estimate counts the map's block as allocated: rounded up to 64 bytes
+    CHECK(dpems::estimate_memory(p).control_maps ==
+          (b.diagnostics.control_map_bytes + 63) / 64 * 64);
     return b.diagnostics.index_bytes;
   };
   CHECK(width(256) == 1);

@@ -145,19 +145,39 @@ class ControlMap {
  public:
   ControlMap() = default;
   /// A map of `stages` x `points` indices into a grid of `controls` controls.
+  /// One block of memory, zeroed (large maps on huge pages, as StageTables).
   ControlMap(std::size_t stages, std::size_t points, std::size_t controls)
-      : points_(points), width_(width_for(controls)) {
-    bytes_.resize(stages * points * width_);
+      : points_(points),
+        width_(width_for(controls)),
+        size_(stages * points * width_),
+        bytes_(detail::allocate_block<unsigned char>(size_)) {
+    if (size_) std::memset(bytes_.get(), 0, size_);
   }
+  /// A deep copy: a block of its own.
+  ControlMap(const ControlMap& o)
+      : points_(o.points_),
+        width_(o.width_),
+        size_(o.size_),
+        bytes_(detail::allocate_block<unsigned char>(size_)) {
+    if (size_) std::memcpy(bytes_.get(), o.bytes_.get(), size_);
+  }
+  /// A deep copy: a block of its own.
+  ControlMap& operator=(const ControlMap& o) {
+    if (this != &o) *this = ControlMap(o);
+    return *this;
+  }
+  ControlMap(ControlMap&&) noexcept = default;             ///< takes the block
+  ControlMap& operator=(ControlMap&&) noexcept = default;  ///< takes the block
+  ~ControlMap() = default;
   /// Bytes per index for a grid of `controls` controls.
   static std::size_t width_for(std::size_t controls) noexcept {
     return controls <= 256 ? 1 : (controls <= 65536 ? 2 : 4);
   }
-  std::size_t width() const noexcept { return width_; }         ///< bytes per index
-  std::size_t bytes() const noexcept { return bytes_.size(); }  ///< bytes of the whole map
+  std::size_t width() const noexcept { return width_; }  ///< bytes per index
+  std::size_t bytes() const noexcept { return size_; }   ///< bytes of the whole map
   /// Stores control index `c` for (stage, point).
   void set(std::size_t stage, std::size_t point, std::uint32_t c) noexcept {
-    unsigned char* p = bytes_.data() + (stage * points_ + point) * width_;
+    unsigned char* p = bytes_.get() + (stage * points_ + point) * width_;
     if (width_ == 1) {
       *p = static_cast<unsigned char>(c);
     } else if (width_ == 2) {
@@ -169,7 +189,7 @@ class ControlMap {
   }
   /// The control index of (stage, point).
   std::uint32_t get(std::size_t stage, std::size_t point) const noexcept {
-    const unsigned char* p = bytes_.data() + (stage * points_ + point) * width_;
+    const unsigned char* p = bytes_.get() + (stage * points_ + point) * width_;
     if (width_ == 1) return *p;
     if (width_ == 2) {
       std::uint16_t v;
@@ -184,7 +204,8 @@ class ControlMap {
  private:
   std::size_t points_ = 0;
   std::size_t width_ = 1;
-  std::vector<unsigned char> bytes_;
+  std::size_t size_ = 0;  // bytes
+  detail::BlockOf<unsigned char> bytes_{nullptr, detail::BlockDelete{}};
 };
 
 /// Which grid points reach the target, per stage: one bit per (stage, point) in one flat array
@@ -238,6 +259,7 @@ class StageTables {
         points_(points),
         first_(std::min(first, stages + 1)),
         data_(detail::allocate_block((slots_ - first_) * points_)) {}
+  /// A deep copy: a block of its own.
   StageTables(const StageTables& o)
       : slots_(o.slots_),
         points_(o.points_),
@@ -245,12 +267,13 @@ class StageTables {
         data_(detail::allocate_block(o.values())) {
     std::copy(o.data_.get(), o.data_.get() + o.values(), data_.get());
   }
+  /// A deep copy: a block of its own.
   StageTables& operator=(const StageTables& o) {
     if (this != &o) *this = StageTables(o);
     return *this;
   }
-  StageTables(StageTables&&) noexcept = default;
-  StageTables& operator=(StageTables&&) noexcept = default;
+  StageTables(StageTables&&) noexcept = default;             ///< takes the block
+  StageTables& operator=(StageTables&&) noexcept = default;  ///< takes the block
   ~StageTables() = default;
 
   /// Number of stage slots (stages + 1), 0 when no table was kept.

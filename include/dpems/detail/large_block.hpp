@@ -38,16 +38,20 @@ constexpr std::size_t block_bytes(std::size_t bytes) noexcept {
 /// deallocation by default).
 struct BlockDelete {
   std::size_t bytes = 0;
-  void operator()(double* p) const noexcept {
+  void operator()(void* p) const noexcept {
     ::operator delete (p, std::align_val_t{block_alignment(bytes)});
   }
 };
-using Block = std::unique_ptr<double[], BlockDelete>;
+/// A block of T (a trivially copyable type).
+template <class T>
+using BlockOf = std::unique_ptr<T[], BlockDelete>;
+using Block = BlockOf<double>;
 
-/// A block of `count` doubles, uninitialised; throws std::bad_alloc when there is no memory.
-inline Block allocate_block(std::size_t count) {
-  if (count == 0) return Block(nullptr, BlockDelete{0});
-  const std::size_t bytes = count * sizeof(double);
+/// A block of `count` T, uninitialised; throws std::bad_alloc when there is no memory.
+template <class T = double>
+BlockOf<T> allocate_block(std::size_t count) {
+  if (count == 0) return BlockOf<T>(nullptr, BlockDelete{0});
+  const std::size_t bytes = count * sizeof(T);
   const std::size_t total = block_bytes(bytes);
   void* p = ::operator new (total, std::align_val_t{block_alignment(bytes)});
 #if defined(__linux__)
@@ -60,7 +64,7 @@ inline Block allocate_block(std::size_t count) {
 #endif
   }
 #endif
-  return Block(static_cast<double*>(p), BlockDelete{bytes});
+  return BlockOf<T>(static_cast<T*>(p), BlockDelete{bytes});
 }
 
 }  // namespace dpems::detail

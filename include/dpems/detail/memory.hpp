@@ -73,6 +73,8 @@ MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
   const std::size_t table = heap(P, sizeof(double) * (level ? 2 : 1), "cost table");
   MemoryEstimate e;
   e.control_maps = heap(Bytes::mul(K, P, "control map"), ControlMap::width_for(C), "control map");
+  (void)Bytes::add(e.control_maps, huge_page_bytes);  // block_bytes cannot overflow
+  e.control_maps = block_bytes(e.control_maps);       // one block (ControlMap)
   e.reachability = ReachableMap::bytes_for(K, P);
   // current + next stage, the stage-0 copy in the result, the kept stages (and with the
   // boundary lines the next stage's table with the lines folded in, for the vector kernels)
