@@ -144,37 +144,18 @@ struct Diagnostics {
 class ControlMap {
  public:
   ControlMap() = default;
-  /// A map of `stages` x `points` indices into a grid of `controls` controls.
-  /// One block of memory, zeroed (large maps on huge pages, as StageTables).
+  /// A map of `stages` x `points` indices into a grid of `controls` controls, all 0, in one
+  /// block of memory (large maps on huge pages, as StageTables).
   ControlMap(std::size_t stages, std::size_t points, std::size_t controls)
-      : points_(points),
-        width_(width_for(controls)),
-        size_(stages * points * width_),
-        bytes_(detail::allocate_block<unsigned char>(size_)) {
-    if (size_) std::memset(bytes_.get(), 0, size_);
+      : points_(points), width_(width_for(controls)), bytes_(stages * points * width_) {
+    if (bytes_.size()) std::memset(bytes_.get(), 0, bytes_.size());
   }
-  /// A deep copy: a block of its own.
-  ControlMap(const ControlMap& o)
-      : points_(o.points_),
-        width_(o.width_),
-        size_(o.size_),
-        bytes_(detail::allocate_block<unsigned char>(size_)) {
-    if (size_) std::memcpy(bytes_.get(), o.bytes_.get(), size_);
-  }
-  /// A deep copy: a block of its own.
-  ControlMap& operator=(const ControlMap& o) {
-    if (this != &o) *this = ControlMap(o);
-    return *this;
-  }
-  ControlMap(ControlMap&&) noexcept = default;             ///< takes the block
-  ControlMap& operator=(ControlMap&&) noexcept = default;  ///< takes the block
-  ~ControlMap() = default;
   /// Bytes per index for a grid of `controls` controls.
   static std::size_t width_for(std::size_t controls) noexcept {
     return controls <= 256 ? 1 : (controls <= 65536 ? 2 : 4);
   }
-  std::size_t width() const noexcept { return width_; }  ///< bytes per index
-  std::size_t bytes() const noexcept { return size_; }   ///< bytes of the whole map
+  std::size_t width() const noexcept { return width_; }         ///< bytes per index
+  std::size_t bytes() const noexcept { return bytes_.size(); }  ///< bytes of the whole map
   /// Stores control index `c` for (stage, point).
   void set(std::size_t stage, std::size_t point, std::uint32_t c) noexcept {
     unsigned char* p = bytes_.get() + (stage * points_ + point) * width_;
@@ -204,8 +185,7 @@ class ControlMap {
  private:
   std::size_t points_ = 0;
   std::size_t width_ = 1;
-  std::size_t size_ = 0;  // bytes
-  detail::BlockOf<unsigned char> bytes_{nullptr, detail::BlockDelete{}};
+  detail::BlockArray<unsigned char> bytes_;
 };
 
 /// Which grid points reach the target, per stage: one bit per (stage, point) in one flat array
@@ -258,23 +238,7 @@ class StageTables {
       : slots_(stages + 1),
         points_(points),
         first_(std::min(first, stages + 1)),
-        data_(detail::allocate_block((slots_ - first_) * points_)) {}
-  /// A deep copy: a block of its own.
-  StageTables(const StageTables& o)
-      : slots_(o.slots_),
-        points_(o.points_),
-        first_(o.first_),
-        data_(detail::allocate_block(o.values())) {
-    std::copy(o.data_.get(), o.data_.get() + o.values(), data_.get());
-  }
-  /// A deep copy: a block of its own.
-  StageTables& operator=(const StageTables& o) {
-    if (this != &o) *this = StageTables(o);
-    return *this;
-  }
-  StageTables(StageTables&&) noexcept = default;             ///< takes the block
-  StageTables& operator=(StageTables&&) noexcept = default;  ///< takes the block
-  ~StageTables() = default;
+        data_((slots_ - first_) * points_) {}
 
   /// Number of stage slots (stages + 1), 0 when no table was kept.
   std::size_t size() const noexcept { return slots_; }
@@ -283,26 +247,26 @@ class StageTables {
   std::size_t first() const noexcept { return first_; }
   /// Stage k's table (empty when it was not kept or k >= size()).
   std::span<const double> operator[](std::size_t k) const noexcept {
-    if (k < first_ || k >= slots_) return {};
+    if (k < first_ || k >= slots_ || data_.size() == 0) return {};
     return {data_.get() + (k - first_) * points_, points_};
   }
   /// Stage k's table, writable.
   std::span<double> operator[](std::size_t k) noexcept {
-    if (k < first_ || k >= slots_) return {};
+    if (k < first_ || k >= slots_ || data_.size() == 0) return {};
     return {data_.get() + (k - first_) * points_, points_};
   }
   /// Bytes of the tables (what the memory estimate counts).
-  std::size_t bytes() const noexcept { return detail::block_bytes(values() * sizeof(double)); }
+  std::size_t bytes() const noexcept { return detail::block_bytes(data_.size() * sizeof(double)); }
   /// The same stages kept and equal values.
   bool operator==(const StageTables& o) const noexcept {
     return slots_ == o.slots_ && points_ == o.points_ && first_ == o.first_ &&
-           std::equal(data_.get(), data_.get() + values(), o.data_.get());
+           data_.size() == o.data_.size() &&
+           std::equal(data_.get(), data_.get() + data_.size(), o.data_.get());
   }
 
  private:
-  std::size_t values() const noexcept { return (slots_ - first_) * points_; }
   std::size_t slots_ = 0, points_ = 0, first_ = 0;
-  detail::Block data_{nullptr, detail::BlockDelete{}};
+  detail::BlockArray<double> data_;
 };
 
 /// Boundary-line method: the two lines of one stage.

@@ -9,8 +9,10 @@
 /// "Session 8"). Both calls are hints: where they fail the memory is ordinary memory.
 
 #include <cstddef>
+#include <cstring>
 #include <memory>
 #include <new>
+#include <utility>
 
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -66,5 +68,42 @@ BlockOf<T> allocate_block(std::size_t count) {
 #endif
   return BlockOf<T>(static_cast<T*>(p), BlockDelete{bytes});
 }
+
+/// An owned block of `count` T (trivially copyable) that copies deeply: the storage of
+/// StageTables and ControlMap. A moved-from array is empty.
+template <class T>
+class BlockArray {
+ public:
+  BlockArray() = default;
+  /// `count` elements, uninitialised.
+  explicit BlockArray(std::size_t count) : count_(count), data_(allocate_block<T>(count)) {}
+  /// A deep copy: a block of its own.
+  BlockArray(const BlockArray& o) : BlockArray(o.count_) {
+    if (count_) std::memcpy(data_.get(), o.data_.get(), count_ * sizeof(T));
+  }
+  /// A deep copy: a block of its own.
+  BlockArray& operator=(const BlockArray& o) {
+    if (this != &o) *this = BlockArray(o);
+    return *this;
+  }
+  /// Takes the block; `o` is left empty.
+  BlockArray(BlockArray&& o) noexcept
+      : count_(std::exchange(o.count_, 0)), data_(std::move(o.data_)) {}
+  /// Takes the block; `o` is left empty.
+  BlockArray& operator=(BlockArray&& o) noexcept {
+    count_ = std::exchange(o.count_, 0);
+    data_ = std::move(o.data_);
+    return *this;
+  }
+  ~BlockArray() = default;
+
+  T* get() noexcept { return data_.get(); }              ///< the first element
+  const T* get() const noexcept { return data_.get(); }  ///< the first element
+  std::size_t size() const noexcept { return count_; }   ///< number of elements
+
+ private:
+  std::size_t count_ = 0;
+  BlockOf<T> data_{nullptr, BlockDelete{}};
+};
 
 }  // namespace dpems::detail
