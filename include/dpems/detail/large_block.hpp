@@ -1,12 +1,13 @@
 #pragma once
 /// \file detail/large_block.hpp
-/// Memory for large tables written once per stage (the kept cost-to-go tables). A block of 4 MiB
-/// or more is aligned to 2 MiB and, on Linux, asked to be backed by huge pages
-/// (`madvise(MADV_HUGEPAGE)`) and populated in one call (`MADV_POPULATE_WRITE`): the first touch
-/// of fresh memory otherwise takes one page fault per 4 KiB, and on a virtual machine those
-/// faults cost as much as the DP itself on small grids (measured on this project's CI machine
-/// kind: 13 MB of tables, 26 ms of faults on 4 KiB pages, 1 ms so; docs/performance.md,
-/// "Session 8"). Both calls are hints: where they fail the memory is ordinary memory.
+/// Memory for the large tables of a backward result, written stage by stage (the kept cost-to-go
+/// and level tables, the control map). A block of 4 MiB or more is aligned to 2 MiB and, on
+/// Linux, asked to be backed by huge pages (`madvise(MADV_HUGEPAGE)`) and populated in one call
+/// (`MADV_POPULATE_WRITE`): the first touch of fresh memory otherwise takes one page fault per
+/// 4 KiB, and on a virtual machine those faults cost as much as the DP itself on small grids
+/// (measured on this project's CI machine kind: 13 MB of tables, 26 ms of faults on 4 KiB
+/// pages, 1 ms so; docs/performance.md, "Session 8"). Both calls are hints: where they fail the
+/// memory is ordinary memory.
 
 #include <cstddef>
 #include <cstring>
@@ -47,10 +48,9 @@ struct BlockDelete {
 /// A block of T (a trivially copyable type).
 template <class T>
 using BlockOf = std::unique_ptr<T[], BlockDelete>;
-using Block = BlockOf<double>;
 
 /// A block of `count` T, uninitialised; throws std::bad_alloc when there is no memory.
-template <class T = double>
+template <class T>
 BlockOf<T> allocate_block(std::size_t count) {
   if (count == 0) return BlockOf<T>(nullptr, BlockDelete{0});
   const std::size_t bytes = count * sizeof(T);
