@@ -64,6 +64,12 @@ struct Bytes {
 inline std::size_t heap(std::size_t n, std::size_t each, const char* what) {
   return Bytes::mul(n, each, what);
 }
+/// Bytes a large block of n elements of `each` bytes occupies (detail/large_block.hpp).
+inline std::size_t block(std::size_t n, std::size_t each, const char* what) {
+  const std::size_t bytes = Bytes::mul(n, each, what);
+  (void)Bytes::add(bytes, huge_page_bytes);  // so that the rounding cannot overflow
+  return block_bytes(bytes);
+}
 
 template <class M>
 MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
@@ -72,21 +78,17 @@ MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
   const bool level = opt.final_state == FinalStateMethod::level_set;
   const std::size_t table = heap(P, sizeof(double) * (level ? 2 : 1), "cost table");
   MemoryEstimate e;
-  e.control_maps = heap(Bytes::mul(K, P, "control map"), ControlMap::width_for(C), "control map");
-  (void)Bytes::add(e.control_maps, huge_page_bytes);  // block_bytes cannot overflow
-  e.control_maps = block_bytes(e.control_maps);       // one block (ControlMap)
+  e.control_maps = block(Bytes::mul(K, P, "control map"), ControlMap::width_for(C), "control map");
   e.reachability = ReachableMap::bytes_for(K, P);
   // current + next stage, the stage-0 copy in the result, the kept stages (and with the
   // boundary lines the next stage's table with the lines folded in, for the vector kernels)
   const std::size_t tables = opt.final_state == FinalStateMethod::boundary_line ? 4 : 3;
   // the kept stages: one block each for the cost and the level tables (StageTables), rounded
   // up to whole huge pages when large (detail/large_block.hpp)
-  const std::size_t kept = Bytes::mul(Bytes::mul(kept_stages(opt, K), P, "kept cost-to-go tables"),
-                                      sizeof(double), "kept cost-to-go tables");
-  (void)Bytes::add(kept, huge_page_bytes);  // block_bytes below cannot overflow
-  e.cost_tables =
-      Bytes::add(Bytes::mul(tables, table, "cost table"),
-                 Bytes::mul(block_bytes(kept), level ? 2 : 1, "kept cost-to-go tables"));
+  const std::size_t kept = block(Bytes::mul(kept_stages(opt, K), P, "kept cost-to-go tables"),
+                                 sizeof(double), "kept cost-to-go tables");
+  e.cost_tables = Bytes::add(Bytes::mul(tables, table, "cost table"),
+                             Bytes::mul(kept, level ? 2 : 1, "kept cost-to-go tables"));
   // per stage: reachable share, lo, hi (in the backward result and the solution's copy), the
   // boundary lines and their diagnostics; the trajectory: states, controls, stage costs, signals
   std::size_t per_stage = sizeof(double) * 6;
