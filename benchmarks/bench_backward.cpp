@@ -4,8 +4,11 @@
 
 #include <benchmark/benchmark.h>
 
+#include <array>
 #include <cmath>
+#include <numbers>
 #include <string>
+#include <vector>
 
 #include "baseline.hpp"
 #include "bench_common.hpp"
@@ -151,6 +154,25 @@ void BM_KernelC(benchmark::State& state) {
   time_kernel(state, study_c(state), dpems::Options{}, state.range(3));
 }
 
+// The same problem on non-uniform axes of the same ranges and sizes (spacing varying 4:1
+// along each axis): the kernels look the cells up (AxisLookup); range(3) the kernel.
+void BM_KernelCN(benchmark::State& state) {
+  auto p = study_c(state);
+  std::array<dpems::Axis, 2> axes;
+  for (std::size_t d = 0; d < 2; ++d) {
+    const dpems::Axis& a = p.states.axis(d);
+    std::vector<double> pts(a.size());
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      const double u = static_cast<double>(i) / static_cast<double>(a.size() - 1);
+      pts[i] = a.lo() + (a.hi() - a.lo()) *
+                            (u + 0.6 * std::sin(2 * std::numbers::pi * u) / (2 * std::numbers::pi));
+    }
+    axes[d] = dpems::Axis::breakpoints(pts);
+  }
+  p.states = dpems::Grid<2>(axes);
+  time_kernel(state, p, dpems::Options{}, state.range(3));
+}
+
 // The same problem with the reference model written as a vector step
 // (bench_reference_vector.hpp); range(3) the kernel as BM_KernelC.
 void BM_KernelCV(benchmark::State& state) {
@@ -218,6 +240,11 @@ BENCHMARK(BM_StudyC)
     ->UseRealTime();
 // Kernels: AVX-512, AVX2, portable on one problem (range "kernel": 0, 1, 2).
 BENCHMARK(BM_KernelC)
+    ->ArgNames({"soc", "temp", "u", "kernel"})
+    ->ArgsProduct({{201}, {101}, {81}, {0, 1, 2}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_KernelCN)
     ->ArgNames({"soc", "temp", "u", "kernel"})
     ->ArgsProduct({{201}, {101}, {81}, {0, 1, 2}})
     ->Unit(benchmark::kMillisecond)

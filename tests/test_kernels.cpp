@@ -7,13 +7,36 @@
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <cstdlib>
+#include <numbers>
 #include <phev_study/studies.hpp>
 #include <random>
+#include <vector>
 
 using dpems::Axis;
 
 namespace {
+/// An axis of n points over [lo, hi] whose spacing varies 4:1 (0.4 to 1.6 times the uniform
+/// one, smoothly): a non-uniform grid axis.
+Axis warped_axis(double lo, double hi, std::size_t n) {
+  std::vector<double> p(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const double u = static_cast<double>(i) / static_cast<double>(n - 1);
+    p[i] = lo + (hi - lo) * (u + 0.6 * std::sin(2 * std::numbers::pi * u) / (2 * std::numbers::pi));
+  }
+  return Axis::breakpoints(p);
+}
+
+/// Grid g with every axis warped (same ranges and sizes).
+template <std::size_t N>
+dpems::Grid<N> warped(const dpems::Grid<N>& g) {
+  std::array<Axis, N> a;
+  for (std::size_t d = 0; d < N; ++d)
+    a[d] = warped_axis(g.axis(d).lo(), g.axis(d).hi(), g.extent(d));
+  return dpems::Grid<N>(a);
+}
+
 [[maybe_unused]] bool avx512_expected() {
   const char* e = std::getenv("DPEMS_EXPECT_AVX512");
   return e && std::string(e) == "1";
@@ -85,22 +108,22 @@ dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::
   }
   const dpems::detail::FastGrid<N> fg(g);
   dpems::State<N> nlo, nhi;
-  dpems::detail::SimdAxes<N> ax{};
+  const auto lookups = dpems::detail::axis_lookups(g);
+  dpems::detail::SimdAxes<N> ax = dpems::detail::simd_axes_of(g, clamp, lookups);
+  bool uniform = true;
   for (std::size_t d = 0; d < N; ++d) {
     const Axis& a = g.axis(d);
     // next-stage bounds cut off a little of each axis
     nlo[d] = a.lo() + 0.05 * (a.hi() - a.lo());
     nhi[d] = a.hi() - 0.05 * (a.hi() - a.lo());
-    ax.lo[d] = fg.lo[d];
-    ax.inv_step[d] = fg.inv_step[d];
-    ax.max_cell[d] = fg.max_cell[d];
-    ax.clamp_lo[d] = clamp ? a.lo() : -std::numeric_limits<double>::infinity();
-    ax.clamp_hi[d] = clamp ? a.hi() : std::numeric_limits<double>::infinity();
     ax.next_lo[d] = nlo[d];
     ax.next_hi[d] = nhi[d];
+    // a non-uniform axis takes the kernels' look-up
+    REQUIRE((ax.points[d] == nullptr) == a.is_uniform());
+    uniform = uniform && a.is_uniform();
   }
-  for (std::size_t d = 0; d < N; ++d) ax.stride[d] = static_cast<std::int64_t>(g.stride(d));
-  ax.table_size = static_cast<std::int64_t>(P);
+  const auto portable =
+      uniform ? dpems::detail::pass2<N, Level, true> : dpems::detail::pass2<N, Level, false>;
 
   // a: portable pass, one control at a time; b: AVX-512, one control per call; m: AVX-512,
   // all controls in one batch (minima in registers across controls)
@@ -130,6 +153,13 @@ dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::
           nx[t] = ad.lo() + (static_cast<double>(t % (ad.size() - 4) + 3) + 0.2 + 0.6 * U(rng)) *
                                 span / static_cast<double>(ad.size() - 1);
       }
+      // some next states exactly on a breakpoint (the look-up's edge on non-uniform axes)
+      if (U(rng) < 0.05)
+        for (std::size_t d = 0; d < N; ++d) {
+          const Axis& ad = g.axis(d);
+          nx[d * L + t] = ad[std::min(
+              ad.size() - 1, static_cast<std::size_t>(U(rng) * static_cast<double>(ad.size())))];
+        }
       cost[t] = U(rng);
       feas[t] = U(rng) < 0.85 ? 1.0 : 0.0;
       const double r = U(rng);
@@ -138,9 +168,8 @@ dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::
     }
     const double cd = static_cast<double>(c);
     controls[c] = cd;
-    dpems::detail::pass2<N, Level, true>(fg, nlo, nhi, clamp, nx, cost, feas, len, jn.data(),
-                                         ln.data(), 1e-3, cd, a.bJ, a.aJ, a.bJt, a.aJt, a.bL, a.aL,
-                                         a.jL, a.okv, a.nfv);
+    portable(fg, nlo, nhi, clamp, nx, cost, feas, len, jn.data(), ln.data(), 1e-3, cd, a.bJ, a.aJ,
+             a.bJt, a.aJt, a.bL, a.aL, a.jL, a.okv, a.nfv);
     dpems::detail::SimdPathCounts counts;
     vector_pass2<I, N, Level>(clamp, ax, nx, &controls[c], 1, len, jn.data(), ln.data(), b, b.okv,
                               b.nfv, counts);
@@ -176,7 +205,8 @@ dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::
 #if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
 namespace {
 /// The vector pass 2 of instruction set I against the portable one on grids of one to four
-/// states, every segment length, spread and clamp; checks that every corner path ran.
+/// states, uniform and not, every segment length, spread and clamp; checks that every corner
+/// path ran.
 template <Isa I>
 void compare_on_all_grids(std::mt19937& rng) {
   dpems::detail::SimdPathCounts total;
@@ -185,24 +215,37 @@ void compare_on_all_grids(std::mt19937& rng) {
     total.gather += p.gather;
     total.consecutive += p.consecutive;
   };
-  const dpems::Grid<1> g1(Axis::uniform(0.3, 0.8, 301));
-  const dpems::Grid<2> g2(Axis::uniform(0.3, 0.8, 301), Axis::uniform(20, 60, 41));
-  const dpems::Grid<3> g3(Axis::uniform(0.3, 0.8, 101), Axis::uniform(20, 60, 11),
-                          Axis::uniform(-1, 1, 5));
-  const dpems::Grid<4> g4(Axis::uniform(0.3, 0.8, 61), Axis::uniform(20, 60, 7),
-                          Axis::uniform(-1, 1, 5), Axis::uniform(0, 2, 4));
+  // uniform axes (U) and non-uniform ones (W: spacing varying 4:1 along the axis; G:
+  // geometric, 1.02 per step, a look-up table of about 4*10^4 bins)
+  const auto U = [](double lo, double hi, std::size_t n) { return Axis::uniform(lo, hi, n); };
+  const auto W = warped_axis;
+  const auto G = [](double lo, double hi, std::size_t n) {
+    std::vector<double> p(n);
+    const double total = (std::pow(1.02, static_cast<double>(n - 1)) - 1) / 0.02;
+    double step = (hi - lo) / total, at = lo;
+    for (std::size_t i = 0; i < n; ++i, at += step, step *= 1.02) p[i] = at;
+    p[n - 1] = hi;
+    return Axis::breakpoints(p);
+  };
+  const dpems::Grid<1> g1(U(0.3, 0.8, 301)), n1(G(0.3, 0.8, 301));
+  const dpems::Grid<2> g2(U(0.3, 0.8, 301), U(20, 60, 41)), n2(W(0.3, 0.8, 301), G(20, 60, 41));
+  const dpems::Grid<3> g3(U(0.3, 0.8, 101), U(20, 60, 11), U(-1, 1, 5)),
+      n3(U(0.3, 0.8, 101), W(20, 60, 11), W(-1, 1, 5));
+  const dpems::Grid<4> g4(U(0.3, 0.8, 61), U(20, 60, 7), U(-1, 1, 5), U(0, 2, 4)),
+      n4(W(0.3, 0.8, 61), W(20, 60, 7), U(-1, 1, 5), W(0, 2, 4));
   for (std::size_t len : {std::size_t{256}, std::size_t{61}, std::size_t{3}})
     for (double spread : {0.0, 0.5, 40.0})
-      for (bool clamp : {false, true}) {
-        add(compare<I, 1, false>(g1, clamp, len, spread, rng));
-        add(compare<I, 1, true>(g1, clamp, len, spread, rng));
-        add(compare<I, 2, false>(g2, clamp, len, spread, rng));
-        add(compare<I, 2, true>(g2, clamp, len, spread, rng));
-        add(compare<I, 3, false>(g3, clamp, len, spread, rng));
-        add(compare<I, 3, true>(g3, clamp, len, spread, rng));
-        add(compare<I, 4, false>(g4, clamp, len, spread, rng));
-        add(compare<I, 4, true>(g4, clamp, len, spread, rng));
-      }
+      for (bool clamp : {false, true})
+        for (bool uniform : {true, false}) {
+          add(compare<I, 1, false>(uniform ? g1 : n1, clamp, len, spread, rng));
+          add(compare<I, 1, true>(uniform ? g1 : n1, clamp, len, spread, rng));
+          add(compare<I, 2, false>(uniform ? g2 : n2, clamp, len, spread, rng));
+          add(compare<I, 2, true>(uniform ? g2 : n2, clamp, len, spread, rng));
+          add(compare<I, 3, false>(uniform ? g3 : n3, clamp, len, spread, rng));
+          add(compare<I, 3, true>(uniform ? g3 : n3, clamp, len, spread, rng));
+          add(compare<I, 4, false>(uniform ? g4 : n4, clamp, len, spread, rng));
+          add(compare<I, 4, true>(uniform ? g4 : n4, clamp, len, spread, rng));
+        }
   // every path ran: consecutive cells (plain loads), other windows (permutes), gathers
   CHECK(total.consecutive > 100);
   CHECK(total.window - total.consecutive > 100);
@@ -376,6 +419,22 @@ TEST_CASE("the fused, split-free and portable kernels agree on the HEV studies",
     kernels_agree(
         dpems::hev::detail::soc_problem(dpems::hev::SocModel<1>{hev}, short_cycle, s, hev),
         "avx512-fused", b);
+  }
+  // non-uniform axes: the kernels look their cells up (AxisLookup)
+  SECTION("study C on non-uniform axes") {
+    auto p =
+        dpems::hev::detail::soc_temp_problem(dpems::hev::SocTempModel<1>{hev}, short_cycle, s, hev);
+    p.states = warped(p.states);
+    REQUIRE_FALSE(p.states.axis(0).is_uniform());
+    REQUIRE_FALSE(p.states.axis(1).is_uniform());
+    kernels_agree(p, "avx512-fused");
+  }
+  SECTION("study A on a non-uniform axis, boundary line, clamped") {
+    auto p = dpems::hev::detail::soc_problem(dpems::hev::SocModel<1>{hev}, short_cycle, s, hev);
+    p.states = warped(p.states);
+    dpems::Options b = o;
+    b.final_state = dpems::FinalStateMethod::boundary_line;
+    kernels_agree(p, "avx512-fused", b);
   }
   SECTION("study C, penalty, clamped") {
     kernels_agree(

@@ -132,15 +132,24 @@ TEST_CASE("Diagnostics name the model form and the kernel, an impossible kernel 
   CHECK(a.diagnostics.model_form == dpems::ModelForm::point_split);
   const auto b = dpems::backward(p, {.use_split = false});
   CHECK(b.diagnostics.model_form == dpems::ModelForm::plain);
-  // no vector kernel reads a non-uniform axis: asked for, each is refused with the reason
+  // the vector kernels look up the cells of a non-uniform axis, unless its range is more than
+  // 2^20 times its smallest spacing (the look-up's table): asked for, each is refused with the
+  // reason, and the automatic choice runs the portable loops
   auto n = p;
-  n.states = dpems::Grid<1>(Axis::breakpoints({0, 0.1, 0.3, 0.6, 0.7, 1.0}));
+  n.states = dpems::Grid<1>(Axis::breakpoints({0, 1e-7, 0.3, 0.6, 0.7, 1.0}));
   for (const dpems::Kernel k : {dpems::Kernel::avx512, dpems::Kernel::avx2})
-    CHECK_THROWS_WITH(dpems::backward(n, {.kernel = k}),
-                      Catch::Contains("Options::kernel") && Catch::Contains("non-uniform"));
+    CHECK_THROWS_WITH(dpems::backward(n, {.kernel = k}), Catch::Contains("Options::kernel") &&
+                                                             Catch::Contains("non-uniform") &&
+                                                             Catch::Contains("smallest spacing"));
   CHECK(dpems::backward(n, {}).diagnostics.kernel == dpems::KernelUsed::portable);
 #if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
+  auto m = p;
+  m.states = dpems::Grid<1>(Axis::breakpoints({0, 0.1, 0.3, 0.6, 0.7, 1.0}));
+  if (dpems::detail::avx2_available())
+    CHECK(dpems::backward(m, {.kernel = dpems::Kernel::avx2}).diagnostics.kernel ==
+          dpems::KernelUsed::avx2_fused);
   if (dpems::detail::avx512_available()) {
+    CHECK(dpems::backward(m, {}).diagnostics.kernel == dpems::KernelUsed::avx512_fused);
     const auto c = dpems::backward(p, {.kernel = dpems::Kernel::avx512});
     CHECK(c.diagnostics.kernel == dpems::KernelUsed::avx512_fused);
     // the boundary line runs on the vector kernels too

@@ -586,23 +586,9 @@ class BackwardPass {
   std::vector<PointStore<PD, L>> pd_cache_;
   std::unique_ptr<ThreadPool> pool_;
   std::vector<std::unique_ptr<Work>> work_;
-  SimdAxes<N> simd_axes_ = make_simd_axes();
-  SimdAxes<N> make_simd_axes() const {
-    SimdAxes<N> a{};
-    const bool clamp = opt_.out_of_grid == OutOfGrid::clamp;
-    for (std::size_t d = 0; d < N; ++d) {
-      a.lo[d] = fg_.lo[d];
-      a.inv_step[d] = fg_.inv_step[d];
-      a.max_cell[d] = fg_.max_cell[d];
-      a.clamp_lo[d] = clamp ? g_.axis(d).lo() : -std::numeric_limits<double>::infinity();
-      a.clamp_hi[d] = clamp ? g_.axis(d).hi() : std::numeric_limits<double>::infinity();
-      a.stride[d] = static_cast<std::int64_t>(g_.stride(d));
-      a.line_lo[d] = -std::numeric_limits<double>::infinity();
-      a.line_hi[d] = std::numeric_limits<double>::infinity();
-    }
-    a.table_size = static_cast<std::int64_t>(P());
-    return a;
-  }
+  /// The vector kernels' look-ups of the non-uniform axes, and their loop constants.
+  const std::array<AxisLookup, N> lookups_ = axis_lookups(g_);
+  const SimdAxes<N> simd_axes_ = simd_axes_of(g_, opt_.out_of_grid == OutOfGrid::clamp, lookups_);
 };
 
 }  // namespace dpems::detail

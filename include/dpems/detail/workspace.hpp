@@ -81,16 +81,18 @@ inline unsigned threads_for(const Options& opt, std::size_t points, std::size_t 
 
 /// Why no vector kernel can run this problem, whatever the CPU (nullptr: one can).
 template <std::size_t N>
-const char* simd_obstacle(const Grid<N>& g) noexcept {
+const char* simd_obstacle(const Grid<N>& g) {
   for (std::size_t d = 0; d < N; ++d)
-    if (!g.axis(d).is_uniform()) return "a non-uniform state axis";
+    if (!g.axis(d).is_uniform() && !AxisLookup::of(g.axis(d)).active())
+      return "a non-uniform state axis whose range is more than 2^20 times its smallest spacing "
+             "(the vector kernels' cell look-up would exceed 4 MiB)";
   if (g.size() >= (std::size_t{1} << 31)) return "a grid of 2^31 points or more";
   return nullptr;
 }
 
 /// Why the AVX-512 kernel cannot run this problem (nullptr: it can).
 template <std::size_t N>
-const char* avx512_obstacle(const Grid<N>& g) noexcept {
+const char* avx512_obstacle(const Grid<N>& g) {
 #if defined(DPEMS_HAVE_AVX512_PASS2)
   if (N > 4) return "more than four states";
   if (const char* why = simd_obstacle(g)) return why;
@@ -104,7 +106,7 @@ const char* avx512_obstacle(const Grid<N>& g) noexcept {
 
 /// Why the AVX2 kernel cannot run this problem (nullptr: it can).
 template <std::size_t N>
-const char* avx2_obstacle(const Grid<N>& g) noexcept {
+const char* avx2_obstacle(const Grid<N>& g) {
 #if defined(DPEMS_HAVE_AVX2_PASS2)
   if (N > 4) return "more than four states";
   if (const char* why = simd_obstacle(g)) return why;

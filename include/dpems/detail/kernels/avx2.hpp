@@ -1,8 +1,9 @@
 #pragma once
 /// \file detail/kernels/avx2.hpp
 /// Pass 2 of the backward kernel written with AVX2 and FMA intrinsics, four points at a time,
-/// for one to four states on uniform axes: bounds check, multilinear interpolation of the next
-/// cost-to-go (and level set), running minima. The kernel of CPUs without AVX-512 (Zen 2/3, most
+/// for one to four states: bounds check, multilinear interpolation of the next cost-to-go (and
+/// level set), running minima. Uniform axes compute their cells; non-uniform ones look them up
+/// (AxisLookup). The kernel of CPUs without AVX-512 (Zen 2/3, most
 /// laptops), and of three and four states everywhere.
 ///
 /// When the four points' corners lie at four consecutive offsets of the table (neighbouring
@@ -55,13 +56,19 @@ template <std::size_t N>
 struct Avx2Consts {
   __m256d lo[N], inv_step[N], max_cell[N], cell_hi[N], clamp_lo[N], clamp_hi[N];
   __m256d next_lo[N], next_hi[N], line_lo[N], line_hi[N];
-  __m128i stride[N];                     ///< 32-bit strides (tables of < 2^31 points)
-  __m128i row_offset[avx2_rows<N>];      ///< table offset of each corner row (bit d-1: axis d)
-  std::int64_t row_start[avx2_rows<N>];  ///< the same as scalars
-  std::int64_t span = 0;                 ///< the largest row offset
+  __m256d hi[N], bin_inv[N], bin_max[N];  ///< non-uniform axes (avx2_lookup)
+  __m128i last_cell[N];                   ///< non-uniform axes: the last cell
+  __m128i stride[N];                      ///< 32-bit strides (tables of < 2^31 points)
+  __m128i row_offset[avx2_rows<N>];       ///< table offset of each corner row (bit d-1: axis d)
+  std::int64_t row_start[avx2_rows<N>];   ///< the same as scalars
+  std::int64_t span = 0;                  ///< the largest row offset
   DPEMS_AVX2_TARGET explicit Avx2Consts(const SimdAxes<N>& ax) noexcept {
     for (std::size_t d = 0; d < N; ++d) {
       lo[d] = _mm256_set1_pd(ax.lo[d]);
+      hi[d] = _mm256_set1_pd(ax.hi[d]);
+      bin_inv[d] = _mm256_set1_pd(ax.bin_inv[d]);
+      bin_max[d] = _mm256_set1_pd(ax.bin_max[d]);
+      last_cell[d] = _mm_set1_epi32(static_cast<int>(ax.max_cell[d]));
       inv_step[d] = _mm256_set1_pd(ax.inv_step[d]);
       max_cell[d] = _mm256_set1_pd(ax.max_cell[d]);
       cell_hi[d] = _mm256_set1_pd(ax.max_cell[d] + 1.0);
@@ -272,6 +279,38 @@ avx2_admit(const Avx2Consts<N>& kc, const double* __restrict slot, std::size_t t
   return ok;
 }
 
+/// The cell and weight of axis d (non-uniform) at four points, as `avx512_lookup` computes
+/// them for eight (with gathers: reading the tables as windows gained nothing here).
+template <std::size_t N>
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_lookup(const SimdAxes<N>& ax,
+                                                       const Avx2Consts<N>& kc, std::size_t d,
+                                                       __m256d ok, __m256d v, __m128i& cell,
+                                                       __m256d& w) noexcept {
+  const __m256d x =
+      _mm256_blendv_pd(kc.lo[d], _mm256_min_pd(kc.hi[d], _mm256_max_pd(kc.lo[d], v)), ok);
+  const __m128i bin = _mm256_cvttpd_epi32(
+      _mm256_min_pd(kc.bin_max[d], _mm256_mul_pd(_mm256_sub_pd(x, kc.lo[d]), kc.bin_inv[d])));
+  // (masked gathers with every lane set: GCC 12 reports the unmasked ones' undefined source
+  // as uninitialized, its bug 105593)
+  const __m128i all = _mm_set1_epi32(-1);
+  const __m256d zero = _mm256_setzero_pd(), every = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+  const __m128i i0 = _mm_mask_i32gather_epi32(_mm_setzero_si128(), ax.bin_cell[d], bin, all, 4);
+  // x in cell i0, or in i0 + 1 where it reaches breakpoint i0 + 1 (not the last one): the
+  // next breakpoint, then the cell's other end
+  const __m256d next =
+      _mm256_mask_i32gather_pd(zero, ax.points[d], _mm_add_epi32(i0, _mm_set1_epi32(1)), every, 8);
+  const __m256d inner =
+      _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm_cmplt_epi32(i0, kc.last_cell[d])));
+  const __m256d up = _mm256_and_pd(inner, _mm256_cmp_pd(x, next, _CMP_GE_OQ));
+  const __m128i up1 = _mm256_cvttpd_epi32(_mm256_and_pd(up, _mm256_set1_pd(1.0)));  // 1 / 0
+  const __m256d other = _mm256_mask_i32gather_pd(
+      zero, ax.points[d], _mm_add_epi32(i0, _mm_add_epi32(up1, up1)), every, 8);
+  const __m256d p0 = _mm256_blendv_pd(other, next, up);
+  const __m256d p1 = _mm256_blendv_pd(next, other, up);
+  cell = _mm_add_epi32(i0, up1);
+  w = _mm256_div_pd(_mm256_sub_pd(x, p0), _mm256_sub_pd(p1, p0));
+}
+
 /// One control for one block of 4 points (lanes `live`): admission (avx2_admit), cells,
 /// corners, blend, and the update of the running minima `m`, as `avx512_block` does for 8.
 template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
@@ -290,6 +329,10 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
   __m128i cell[N];
   __m256d w[N];
   for (std::size_t d = 0; d < N; ++d) {
+    if (ax.points[d] != nullptr) {
+      avx2_lookup(ax, kc, d, ok, v[d], cell[d], w[d]);
+      continue;
+    }
     const __m256d tt = _mm256_min_pd(
         kc.cell_hi[d],
         _mm256_max_pd(zero, _mm256_mul_pd(_mm256_sub_pd(v[d], kc.lo[d]), kc.inv_step[d])));

@@ -1,8 +1,9 @@
 #pragma once
 /// \file detail/kernels/avx512.hpp
-/// Pass 2 of the backward kernel written with AVX-512 intrinsics, for one to four states on
-/// uniform axes: bounds check, multilinear interpolation of the next cost-to-go (and level
-/// set), running minima, eight points at a time.
+/// Pass 2 of the backward kernel written with AVX-512 intrinsics, for one to four states:
+/// bounds check, multilinear interpolation of the next cost-to-go (and level set), running
+/// minima, eight points at a time. Uniform axes compute their cells; non-uniform ones look
+/// them up (AxisLookup).
 ///
 /// The corners of neighbouring points are neighbouring cells (physical dynamics move every
 /// point of a row by about the same amount), so instead of gathering each corner the kernel
@@ -186,9 +187,15 @@ template <std::size_t N>
 struct Avx512Consts {
   __m512d lo[N], inv_step[N], max_cell[N], cell_hi[N], clamp_lo[N], clamp_hi[N];
   __m512d next_lo[N], next_hi[N], line_lo[N], line_hi[N];
+  __m512d hi[N], bin_inv[N], bin_max[N];  ///< non-uniform axes (avx512_lookup)
+  __m512i last_cell[N];                   ///< non-uniform axes: the last cell
   DPEMS_AVX512_TARGET explicit Avx512Consts(const SimdAxes<N>& ax) noexcept {
     for (std::size_t d = 0; d < N; ++d) {
       lo[d] = _mm512_set1_pd(ax.lo[d]);
+      hi[d] = _mm512_set1_pd(ax.hi[d]);
+      bin_inv[d] = _mm512_set1_pd(ax.bin_inv[d]);
+      bin_max[d] = _mm512_set1_pd(ax.bin_max[d]);
+      last_cell[d] = _mm512_set1_epi64(static_cast<std::int64_t>(ax.max_cell[d]));
       inv_step[d] = _mm512_set1_pd(ax.inv_step[d]);
       max_cell[d] = _mm512_set1_pd(ax.max_cell[d]);
       cell_hi[d] = _mm512_set1_pd(ax.max_cell[d] + 1.0);
@@ -210,6 +217,59 @@ struct Avx512Consts {
   std::int64_t row_start[avx512_rows<N>];  ///< table offset of each corner row
   std::int64_t span = 0;                   ///< the largest row offset
 };
+
+/// The cell and weight of axis d (non-uniform, AxisLookup) at the eight points `v` whose lanes
+/// `ok` are reachable (the others take the first reachable one's point): v clamped to the axis,
+/// its bin's cell, one more where v reaches the next breakpoint (unless that is the last), and
+/// the portable pass's weight. Neighbouring points lie in neighbouring bins and cells, so the
+/// tables are read as the corners are (avx512_block): two loads and a permute when the eight
+/// bins lie within 32 of the first point's, two loads and permutes when the cells lie within
+/// 14; gathers otherwise.
+template <std::size_t N>
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_lookup(const SimdAxes<N>& ax,
+                                                           const Avx512Consts<N>& kc, std::size_t d,
+                                                           __mmask8 ok, __m512d v, __m512i& cell,
+                                                           __m512d& w) noexcept {
+  const __m512i first = _mm512_set1_epi64(__builtin_ctz(static_cast<unsigned>(ok)));
+  const __m512d xc = _mm512_min_pd(kc.hi[d], _mm512_max_pd(kc.lo[d], v));
+  const __m512d x = _mm512_mask_mov_pd(_mm512_permutexvar_pd(first, xc), ok, xc);
+  const __m512i bin = _mm512_cvttpd_epi64(
+      _mm512_min_pd(kc.bin_max[d], _mm512_mul_pd(_mm512_sub_pd(x, kc.lo[d]), kc.bin_inv[d])));
+  const __m512i one = _mm512_set1_epi64(1), two = _mm512_set1_epi64(2);
+  const __m512i b0 = _mm512_permutexvar_epi64(first, bin);
+  const __m512i rb = _mm512_sub_epi64(bin, b0);  // below the first: huge as unsigned
+  __m512i i0;
+  if (_mm512_cmpgt_epu64_mask(rb, _mm512_set1_epi64(31)) == 0) {
+    const std::int32_t* tb = ax.bin_cell[d] + _mm_cvtsi128_si64(_mm512_castsi512_si128(b0));
+    const __m512i idx = _mm512_castsi256_si512(_mm512_cvtepi64_epi32(rb));
+    i0 = _mm512_cvtepi32_epi64(_mm512_castsi512_si256(
+        _mm512_permutex2var_epi32(_mm512_loadu_si512(tb), idx, _mm512_loadu_si512(tb + 16))));
+  } else {
+    i0 = _mm512_cvtepi32_epi64(_mm512_i64gather_epi32(bin, ax.bin_cell[d], 4));
+  }
+  // x in cell i0, or in i0 + 1 where it reaches breakpoint i0 + 1 (not the last one); the
+  // breakpoints: the next one, and the cell's other end
+  const __mmask8 inner = _mm512_cmplt_epi64_mask(i0, kc.last_cell[d]);
+  const __m512i c0 = _mm512_permutexvar_epi64(first, i0);
+  const __m512i rc = _mm512_sub_epi64(i0, c0);
+  __m512d next, other;
+  __mmask8 up;
+  if (_mm512_cmpgt_epu64_mask(rc, _mm512_set1_epi64(13)) == 0) {
+    const double* pp = ax.points[d] + _mm_cvtsi128_si64(_mm512_castsi512_si128(c0));
+    const __m512d lo8 = _mm512_loadu_pd(pp), hi8 = _mm512_loadu_pd(pp + 8);
+    next = _mm512_permutex2var_pd(lo8, _mm512_add_epi64(rc, one), hi8);
+    up = _mm512_mask_cmp_pd_mask(inner, x, next, _CMP_GE_OQ);
+    other = _mm512_permutex2var_pd(lo8, _mm512_mask_add_epi64(rc, up, rc, two), hi8);
+  } else {
+    next = _mm512_i64gather_pd(_mm512_add_epi64(i0, one), ax.points[d], 8);
+    up = _mm512_mask_cmp_pd_mask(inner, x, next, _CMP_GE_OQ);
+    other = _mm512_i64gather_pd(_mm512_mask_add_epi64(i0, up, i0, two), ax.points[d], 8);
+  }
+  const __m512d p0 = _mm512_mask_mov_pd(other, up, next);
+  const __m512d p1 = _mm512_mask_mov_pd(next, up, other);
+  cell = _mm512_mask_add_epi64(i0, up, i0, one);
+  w = _mm512_div_pd(_mm512_sub_pd(x, p0), _mm512_sub_pd(p1, p0));
+}
 
 /// The admission of one control's results for one block of 8 points (lanes `live`): loads the
 /// next states into `v` (clamped to the grid and onto the lines as `Clamp` asks) and the stage
@@ -280,6 +340,10 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
   __m512i cell[N];
   __m512d w[N];
   for (std::size_t d = 0; d < N; ++d) {
+    if (ax.points[d] != nullptr) {
+      avx512_lookup(ax, kc, d, ok, v[d], cell[d], w[d]);
+      continue;
+    }
     // tt clamped to [0, max_cell + 1] first: then tt - cell is already in [0, 1] (the same
     // cell and weight as the portable pass, which clamps the weight instead)
     const __m512d tt = _mm512_min_pd(

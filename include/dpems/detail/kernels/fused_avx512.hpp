@@ -12,14 +12,13 @@
 namespace dpems::detail {
 
 #if defined(DPEMS_HAVE_AVX512_PASS2)
-/// Passes 1 and 2 fused per block of 8 points on AVX-512 (one to four states on uniform
-/// grids), for point-split models and vector steps: for each block, the model for every
-/// control of the batch (`block.run<8>`: PointSplitBlock, a loop of 8 points the compiler
-/// vectorises, or VectorStepBlock, one call of the model's template with `simd::batch<8>`), its
-/// results in a small local array, then pass 2 of the block over the batch with the running
-/// minima in registers. The model's code is inlined here and so compiled for AVX-512 in any
-/// build, and its square roots (the divider unit) run beside pass 2's compares and blends
-/// instead of before them.
+/// Passes 1 and 2 fused per block of 8 points on AVX-512 (one to four states), for point-split
+/// models and vector steps: for each block, the model for every control of the batch
+/// (`block.run<8>`: PointSplitBlock, a loop of 8 points the compiler vectorises, or
+/// VectorStepBlock, one call of the model's template with `simd::batch<8>`), its results in a small
+/// local array, then pass 2 of the block over the batch with the running minima in registers. The
+/// model's code is inlined here and so compiled for AVX-512 in any build, and its square roots (the
+/// divider unit) run beside pass 2's compares and blends instead of before them.
 ///
 /// The block reads L entries of its axis-0 values and flags (those past `len` are read, and
 /// masked); `controls[b]` is the index of the batch's control b. Non-finite model results are

@@ -3,11 +3,16 @@
 /// What the vector kernels (AVX2, AVX-512) share: their loop constants, the running minima they
 /// update and what they count. No intrinsics here: the engine fills these on any build.
 
+#include <algorithm>
+#include <array>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
+#include <vector>
 
 #include "dpems/concepts.hpp"
 #include "dpems/detail/forms.hpp"
+#include "dpems/grid.hpp"
 #if defined(__GNUC__) || defined(__clang__)
 #include "dpems/simd.hpp"
 #endif
@@ -33,16 +38,126 @@ inline constexpr std::size_t control_batch = 8;
 /// before the bounds check (OutOfGrid::clamp), onto the boundary lines after it.
 inline constexpr unsigned clamp_grid = 1, clamp_lines = 2;
 
-/// Loop constants of a vector pass 2 (uniform axes).
+/// The vector kernels' cell look-up on a non-uniform axis: a uniform table of bins over
+/// [lo, hi] whose entry b counts the interior breakpoints in bins below b (`bin_cell`). The
+/// bins are at most the smallest spacing wide, and narrower where rounding would put two
+/// interior breakpoints into one bin (checked with the kernels' own arithmetic when the table
+/// is made), so a bin holds at most one: the cell of
+/// x in bin b is `bin_cell[b]`, or one more when x reaches the next breakpoint. A load and a
+/// compare per lane instead of a binary search; then the weight as the portable pass computes
+/// it, (x - p[i]) / (p[i + 1] - p[i]): exactly the portable pass's cell and weight. Both tables
+/// end in `pad` copies of their last entry, so that a kernel reads whole vectors from any
+/// entry.
+struct AxisLookup {
+  /// Most bins of one axis (4 MiB of table): an axis whose range is more than 2^20 times its
+  /// smallest spacing runs the portable kernel.
+  static constexpr std::size_t max_bins = std::size_t{1} << 20;
+  /// Entries after the last of each table.
+  static constexpr std::size_t pad = 32;
+
+  std::vector<double> points;          ///< the breakpoints, padded (empty: no look-up)
+  std::vector<std::int32_t> bin_cell;  ///< per bin: interior breakpoints in the bins below
+  double lo = 0, hi = 0;               ///< the axis's range
+  double bin_inv = 0;                  ///< bins per unit of the axis
+  double bin_max = 0;                  ///< the last bin
+
+  /// Whether this axis has a look-up (is non-uniform and not too unevenly spaced).
+  bool active() const noexcept { return !points.empty(); }
+
+  /// The bin of x in [lo, hi] as the kernels compute it (x - lo, times bin_inv, at most
+  /// bin_max, truncated).
+  std::int64_t bin(double x) const noexcept {
+    return static_cast<std::int64_t>(std::min((x - lo) * bin_inv, bin_max));
+  }
+
+  /// The look-up of a non-uniform axis; inactive for a uniform one, or when its spacing
+  /// varies too much (more than max_bins bins).
+  static AxisLookup of(const Axis& a) {
+    AxisLookup t;
+    const std::size_t n = a.size();
+    if (a.is_uniform() || n < 3 || n > (std::size_t{1} << 30)) return t;
+    const std::vector<double>& p = a.points();
+    double smallest = p[1] - p[0];
+    for (std::size_t i = 2; i < n; ++i) smallest = std::min(smallest, p[i] - p[i - 1]);
+    t.lo = p.front();
+    t.hi = p.back();
+    const double wanted = (t.hi - t.lo) / smallest;  // bins of the smallest spacing
+    for (double bins = std::max(wanted, static_cast<double>(n));
+         bins <= static_cast<double>(max_bins); bins *= 2) {
+      const auto nb = static_cast<std::size_t>(bins) + 1;
+      t.bin_inv = static_cast<double>(nb) / (t.hi - t.lo);
+      t.bin_max = static_cast<double>(nb - 1);
+      // at most one interior breakpoint per bin, in the kernels' arithmetic (rounding can put
+      // two into one bin where bins are as wide as the smallest spacing: then twice as many)
+      bool one_each = true;
+      for (std::size_t i = 2; i + 1 < n && one_each; ++i) one_each = t.bin(p[i]) > t.bin(p[i - 1]);
+      if (!one_each) continue;
+      t.bin_cell.assign(nb + pad, 0);
+      std::size_t i = 1;  // the next interior breakpoint
+      for (std::size_t b = 0; b < nb + pad; ++b) {
+        while (i + 1 < n && t.bin(p[i]) < static_cast<std::int64_t>(b)) ++i;
+        t.bin_cell[b] = static_cast<std::int32_t>(i - 1);
+      }
+      t.points = p;
+      t.points.resize(n + pad, p.back());
+      return t;
+    }
+    t.bin_cell.clear();
+    return t;
+  }
+};
+
+/// Loop constants of a vector pass 2.
 template <std::size_t N>
 struct SimdAxes {
   double lo[N], inv_step[N], max_cell[N];  ///< uniform cell look-up
+  double hi[N];                            ///< the axes' upper ends
+  const double* points[N];                 ///< non-uniform axes: breakpoints (else nullptr)
+  const std::int32_t* bin_cell[N];         ///< non-uniform axes: AxisLookup::bin_cell
+  double bin_inv[N], bin_max[N];           ///< non-uniform axes: AxisLookup's
   double clamp_lo[N], clamp_hi[N];         ///< -inf / +inf unless out-of-grid clamps
   double next_lo[N], next_hi[N];           ///< the next stage's bounds (with slack)
   double line_lo[N], line_hi[N];           ///< boundary lines: the clamp after the bounds check
   std::int64_t stride[N];                  ///< table entries between neighbours along each axis
   std::int64_t table_size = 0;             ///< points of the grid
 };
+
+/// The look-ups of a grid's non-uniform axes (AxisLookup::of per axis).
+template <std::size_t N>
+std::array<AxisLookup, N> axis_lookups(const Grid<N>& g) {
+  std::array<AxisLookup, N> t;
+  for (std::size_t d = 0; d < N; ++d) t[d] = AxisLookup::of(g.axis(d));
+  return t;
+}
+
+/// The loop constants of grid g for the vector kernels, the non-uniform axes looked up in
+/// `lookups` (which must outlive them); the grid clamps when `clamp` (OutOfGrid::clamp), no
+/// next-stage bounds and no boundary lines yet (the caller's, per stage).
+template <std::size_t N>
+SimdAxes<N> simd_axes_of(const Grid<N>& g, bool clamp, const std::array<AxisLookup, N>& lookups) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  SimdAxes<N> a{};
+  for (std::size_t d = 0; d < N; ++d) {
+    const Axis& ax = g.axis(d);
+    a.lo[d] = ax.lo();
+    a.hi[d] = ax.hi();
+    a.inv_step[d] = ax.inv_step();
+    a.max_cell[d] = static_cast<double>(ax.size() - 2);
+    a.points[d] = lookups[d].active() ? lookups[d].points.data() : nullptr;
+    a.bin_cell[d] = lookups[d].bin_cell.data();
+    a.bin_inv[d] = lookups[d].bin_inv;
+    a.bin_max[d] = lookups[d].bin_max;
+    a.clamp_lo[d] = clamp ? ax.lo() : -inf;
+    a.clamp_hi[d] = clamp ? ax.hi() : inf;
+    a.next_lo[d] = -inf;
+    a.next_hi[d] = inf;
+    a.line_lo[d] = -inf;
+    a.line_hi[d] = inf;
+    a.stride[d] = static_cast<std::int64_t>(g.stride(d));
+  }
+  a.table_size = static_cast<std::int64_t>(g.size());
+  return a;
+}
 
 /// Running minima of one segment (see the engine's Scratch): best cost strictly inside the
 /// level set (bJ), within the tolerance (bJt), smallest level (bL, its cost jL); argmins as
