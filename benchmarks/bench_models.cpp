@@ -21,6 +21,7 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <string>
 #include <utility>
@@ -341,6 +342,91 @@ std::vector<double> hand_three_state(const SeriesThreeState& m, const std::vecto
 }
 
 // ---------------------------------------------------------------------------------------------
+// The hand-written loops of the plain and split forms: the loop a user writes in ten minutes
+// around the model's own functions when the model is written in that form. Plain: `step` for
+// every (stage, point, control); split: `prepare` once per (stage, control) (a vetoed control
+// skipped), then `step_prepared` per arc. The same penalty, target and grid rules as the loops
+// above, an N-linear interpolation over the 2^N corners of the cell. They compute what the
+// model's form asks for and no more (nothing hoisted that the form does not hoist): the
+// like-for-like baseline of the engine running that form.
+template <class M, bool Split>
+struct PrepOf {
+  using type = char;  // plain: nothing prepared
+};
+template <class M>
+struct PrepOf<M, true> {
+  using type = typename M::Prepared;
+};
+
+template <bool Split, std::size_t N, class M>
+std::vector<double> hand_form(const M& m, const dpems::Problem<M>& p, const std::array<Ax, N>& ax) {
+  const std::size_t K = p.exogenous.size(), n_u = p.controls.size();
+  std::array<std::size_t, N> stride{};
+  std::size_t P = 1;
+  for (std::size_t d = 0; d < N; ++d) {
+    stride[d] = P;
+    P *= ax[d].n;
+  }
+  std::vector<double> J(P), Jn(P);
+  std::vector<dpems::State<N>> xs(P);
+  for (std::size_t q = 0; q < P; ++q) {
+    bool in = true;
+    for (std::size_t d = 0; d < N; ++d) {
+      xs[q][d] = ax[d].at((q / stride[d]) % ax[d].n);
+      in = in && ax[d].in_target(xs[q][d]);
+    }
+    J[q] = in ? 0.0 : kInfeasibleCost;
+  }
+  std::vector<dpems::Control<M::control_dim>> us(n_u);
+  for (std::size_t c = 0; c < n_u; ++c) us[c] = p.controls.control(c);
+  using Prep = typename PrepOf<M, Split>::type;
+  std::vector<Prep> prep(n_u);
+  for (std::size_t k = K; k-- > 0;) {
+    const dpems::Stage st{k, K, kDt};
+    if constexpr (Split)
+      for (std::size_t c = 0; c < n_u; ++c) prep[c] = m.prepare(us[c], p.exogenous[k], st);
+    for (std::size_t q = 0; q < P; ++q) {
+      double best = kInfeasibleCost;
+      for (std::size_t c = 0; c < n_u; ++c) {
+        dpems::StepResult<N> r;
+        if constexpr (Split) {
+          if (!prep[c].feasible) continue;
+          r = m.step_prepared(xs[q], prep[c], st);
+        } else {
+          r = m.step(xs[q], us[c], p.exogenous[k], st);
+        }
+        if (!r.feasible) continue;
+        bool in = true;
+        for (std::size_t d = 0; d < N; ++d) in = in && ax[d].in_grid(r.next[d]);
+        if (!in) continue;
+        std::array<std::size_t, N> j;
+        std::array<double, N> wt;
+        std::size_t base = 0;
+        for (std::size_t d = 0; d < N; ++d) {
+          ax[d].locate(r.next[d], j[d], wt[d]);
+          base += j[d] * stride[d];
+        }
+        double v = 0;
+        for (std::size_t corner = 0; corner < (std::size_t{1} << N); ++corner) {
+          double f = 1;
+          std::size_t off = base;
+          for (std::size_t d = 0; d < N; ++d) {
+            const bool up = (corner >> d) & 1U;
+            f *= up ? wt[d] : 1 - wt[d];
+            off += up ? stride[d] : 0;
+          }
+          v += f * J[off];
+        }
+        best = std::min(best, r.cost + v);
+      }
+      Jn[q] = best;
+    }
+    J.swap(Jn);
+  }
+  return J;
+}
+
+// ---------------------------------------------------------------------------------------------
 // Timing and counters
 
 void report(benchmark::State& state, const dpems::Diagnostics& d, std::size_t nominal_per_it,
@@ -471,6 +557,39 @@ void BM_ThreeStateHand(benchmark::State& state) {
             [&] { return hand_three_state(p.model, p.exogenous); });
 }
 
+// The hand-written loops of the plain (range(0) = 0) and split (1) forms, checked as the
+// others: hand_form around the case's model written in that form.
+template <class M, std::size_t N, class MakeProblem>
+void hand_by_form(benchmark::State& state, MakeProblem make, std::size_t q0,
+                  const std::array<Ax, N>& ax) {
+  if (state.range(0) == 0) {
+    const auto p = make(Plain<M>{});
+    hand_case(state, p, q0, [&] { return hand_form<false, N>(p.model, p, ax); });
+  } else {
+    const auto p = make(Split<M>{});
+    hand_case(state, p, q0, [&] { return hand_form<true, N>(p.model, p, ax); });
+  }
+  state.SetLabel(state.range(0) == 0 ? "hand-written loop, plain step"
+                                     : "hand-written loop, split step");
+}
+void BM_SeriesSocHandForm(benchmark::State& state) {
+  hand_by_form<SeriesSoc, 1>(state, [](const auto& m) { return series_soc_problem(m); }, kSoc1X0,
+                             {kSoc1});
+}
+void BM_SeriesSocTempHandForm(benchmark::State& state) {
+  hand_by_form<SeriesSocTemp, 2>(state, [](const auto& m) { return series_soc_temp_problem(m); },
+                                 kSoc2X0 + kSoc2.n * kTemp2X0, {kSoc2, kTemp2});
+}
+void BM_RangeExtenderHandForm(benchmark::State& state) {
+  hand_by_form<RangeExtender, 1>(state, [](const auto& m) { return range_extender_problem(m); },
+                                 kSoc3X0, {kSoc3});
+}
+void BM_ThreeStateHandForm(benchmark::State& state) {
+  hand_by_form<SeriesThreeState, 3>(state, [](const auto& m) { return three_state_problem(m); },
+                                    kSoc4X0 + kSoc4.n * (kTemp4X0 + kTemp4.n * kCool4X0),
+                                    {kSoc4, kTemp4, kCool4});
+}
+
 // form: 0 plain, 1 split, 2 point-split, 3 vector plain, 4 vector split; kernel: 0 automatic,
 // 1 portable, 2 AVX2 (options()). Real time for
 // the rates (as bench_backward.cpp); the CPU column is the process's (every thread), which on a
@@ -496,18 +615,31 @@ void forms(benchmark::internal::Benchmark* b) {
 // 1. Series hybrid, SOC (801) x P_g (81).
 BENCHMARK(BM_SeriesSoc)->Apply(forms);
 BENCHMARK(BM_SeriesSocHand)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+// The hand-written loops of the plain and split forms (range "form": 0, 1), each case.
+void hand_forms(benchmark::internal::Benchmark* b) {
+  b->ArgNames({"form"})
+      ->Arg(0)
+      ->Arg(1)
+      ->Unit(benchmark::kMillisecond)
+      ->MeasureProcessCPUTime()
+      ->UseRealTime();
+}
+BENCHMARK(BM_SeriesSocHandForm)->Apply(hand_forms);
 // 2. Series hybrid, SOC x battery temperature (201 x 61) x P_g (81).
 BENCHMARK(BM_SeriesSocTemp)->Apply(forms);
 BENCHMARK(BM_SeriesSocTempHand)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime()
     ->UseRealTime();
+BENCHMARK(BM_SeriesSocTempHandForm)->Apply(hand_forms);
 // 3. Range extender, SOC (1001) x (on/off x P_g) (2 x 31).
 BENCHMARK(BM_RangeExtender)->Apply(forms);
 BENCHMARK(BM_RangeExtenderHand)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime()
     ->UseRealTime();
+BENCHMARK(BM_RangeExtenderHandForm)->Apply(hand_forms);
 // 4. Three states, SOC x battery temperature x coolant (61 x 21 x 11) x P_g (41).
 BENCHMARK(BM_ThreeState)->Apply(forms);
 BENCHMARK(BM_ThreeStateHand)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+BENCHMARK(BM_ThreeStateHandForm)->Apply(hand_forms);

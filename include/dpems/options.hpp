@@ -51,9 +51,10 @@ enum class ForwardMode {
 enum class Kernel {
   /// The fastest the CPU and the grid allow, for every final-state method: the AVX-512 kernel
   /// where the CPU has AVX-512 F and DQ; else the AVX2 kernel where the CPU has AVX2 and FMA;
-  /// both for grids of one to four uniform axes, and both fused
-  /// with the model pass for point-split models); the portable loops otherwise (non-uniform
-  /// axes, five or more states, other CPUs). Default.
+  /// both for grids of one to four axes (a non-uniform axis finds its cells by a table
+  /// look-up), and both fused with the model pass for point-split models and vector steps; the
+  /// portable loops otherwise (five or more states, other CPUs, an axis whose range is more
+  /// than 2^20 times its smallest spacing). Default.
   automatic,
   /// The portable loops on every CPU: results that do not depend on the machine's vector
   /// instructions (the kernels agree to rounding: fused multiply-adds), e.g. for comparisons.

@@ -65,11 +65,11 @@ struct MemoryEstimate {
 /// The inner loop that ran the backward pass.
 enum class KernelUsed {
   portable,  ///< the portable loops (any CPU, any grid, every final-state method)
-  avx512,    ///< AVX-512 pass 2 (one to four uniform axes), the model pass separate
+  avx512,    ///< AVX-512 pass 2 (one to four axes), the model pass separate
   /// AVX-512 with the model's pass fused in: a point-split model, or a vector step (a step
   /// written as a template over its number type, run 8 points per call; docs/concepts.md)
   avx512_fused,
-  avx2,        ///< AVX2 pass 2 (one to four uniform axes), the model pass separate
+  avx2,        ///< AVX2 pass 2 (one to four axes), the model pass separate
   avx2_fused,  ///< AVX2 with the model's pass fused in (as avx512_fused; 4 points per call)
 };
 

@@ -301,16 +301,13 @@ class BackwardPass {
     if constexpr (F == ModelForm::point_split) {
       pass1_point(p_.model, x0, seg.x, *seg.pd, prepared_[c], v.st, seg.len, nx, cost, feas, s.inb);
     } else {
-      State<N> x = seg.x;
-      for (std::size_t t = 0; t < seg.len; ++t) {
-        x[0] = x0[t];
-        const Prep& prep = F == ModelForm::plain ? none_ : prepared_[c];
-        const StepResult<N> res =
-            step_in_form<F>(p_.model, x, cvals_[c], *v.w, v.st, prep, none_pd_);
-        for (std::size_t d = 0; d < N; ++d) nx[d * L + t] = res.next[d];
-        cost[t] = res.cost;
-        feas[t] = (res.feasible & (s.inb[t] != 0.0)) ? 1.0 : 0.0;
-      }
+      const Prep& prep = F == ModelForm::plain ? none_ : prepared_[c];
+      if constexpr (F == ModelForm::plain)
+        pass1_plain(p_.model, x0, seg.x, cvals_[c], *v.w, prep, v.st, seg.len, nx, cost, feas,
+                    s.inb);
+      else
+        pass1_split(p_.model, x0, seg.x, cvals_[c], *v.w, prep, v.st, seg.len, nx, cost, feas,
+                    s.inb);
     }
   }
 

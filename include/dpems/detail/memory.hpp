@@ -98,10 +98,14 @@ MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
   if constexpr (HasSignals<M>) signals = M::signal_names.size();
   per_stage += (N + Mc + 1 + signals) * sizeof(double);
   e.per_stage = heap(K + 1, per_stage, "per-stage record");
-  // the grid's axes (the problem's and the result's copy), prepared controls and controls,
+  // the grid's axes (the problem's and the result's copy, the look-ups of non-uniform ones),
+  // prepared controls and controls,
   // per-thread scratch, kept point data
   std::size_t axes = 0;
-  for (std::size_t d = 0; d < N; ++d) axes += 2 * heap(p.states.axis(d).size(), 8, "axis");
+  for (std::size_t d = 0; d < N; ++d) {
+    axes += 2 * heap(p.states.axis(d).size(), 8, "axis");
+    axes += AxisLookup::bytes_for(p.states.axis(d));  // the vector kernels' cell look-up
+  }
   const std::size_t per_control = sizeof(Control<Mc>) + 1 + sizeof(PreparedT<M>);
   const std::size_t threads = threads_for(opt, P, C);
   using Work = Scratch<N, PointDataT<M>, PreparedT<M>>;

@@ -43,6 +43,57 @@ template <class M, class D, class P>
   }
 }
 
+/// Pass 1 of the backward kernel for plain and split models (form F): the model at every point
+/// of a segment for one control, as pass1_point, and never inlined for the same reason. Inside
+/// the engine's large segment function GCC left the user-style models' functions out of line
+/// (a call per arc: 42 % of a plain-form run was the call of a motor model that depends on the
+/// stage alone).
+template <ModelForm F, class M, class P>
+void pass1_step_loop(const M& m, const double* __restrict x0, State<M::state_dim> x,
+                     const Control<M::control_dim>& u, const typename M::Exogenous& w,
+                     const P& prep, const Stage& st, std::size_t len, double* __restrict nx,
+                     double* __restrict cost, double* __restrict feas,
+                     const double* __restrict inb) {
+  constexpr std::size_t N = M::state_dim;
+  constexpr std::size_t L = segment_length;
+  for (std::size_t t = 0; t < len; ++t) {
+    State<N> xt = x;
+    xt[0] = x0[t];
+    StepResult<N> res;
+    if constexpr (F == ModelForm::split)
+      res = m.step_prepared(xt, prep, st);
+    else
+      res = m.step(xt, u, w, st);
+    for (std::size_t d = 0; d < N; ++d) nx[d * L + t] = res.next[d];
+    cost[t] = res.cost;
+    feas[t] = (res.feasible & (inb[t] != 0.0)) ? 1.0 : 0.0;
+  }
+  (void)prep, (void)u, (void)w;
+}
+
+/// pass1_step_loop for the plain form, with everything it calls inlined (`flatten`): then the
+/// compiler also hoists the parts of `step` that depend on the control and stage alone out of
+/// the loop over the points (plain-form runs of the user-style models took 0.87-0.97x the
+/// time; the split form, whose prepared part is already hoisted, lost 4-9 % with it).
+template <class M, class P>
+[[gnu::noinline, gnu::flatten]] void pass1_plain(
+    const M& m, const double* __restrict x0, State<M::state_dim> x, const Control<M::control_dim> u,
+    const typename M::Exogenous& w, const P& prep, const Stage st, std::size_t len,
+    double* __restrict nx, double* __restrict cost, double* __restrict feas,
+    const double* __restrict inb) {
+  pass1_step_loop<ModelForm::plain>(m, x0, x, u, w, prep, st, len, nx, cost, feas, inb);
+}
+
+/// pass1_step_loop for the split form.
+template <class M, class P>
+[[gnu::noinline]] void pass1_split(const M& m, const double* __restrict x0, State<M::state_dim> x,
+                                   const Control<M::control_dim> u, const typename M::Exogenous& w,
+                                   const P& prep, const Stage st, std::size_t len,
+                                   double* __restrict nx, double* __restrict cost,
+                                   double* __restrict feas, const double* __restrict inb) {
+  pass1_step_loop<ModelForm::split>(m, x0, x, u, w, prep, st, len, nx, cost, feas, inb);
+}
+
 /// Per-axis constants of a grid for the hot loop: O(1) cell lookup on uniform axes without
 /// touching the breakpoint vectors.
 template <std::size_t N>

@@ -70,39 +70,54 @@ struct AxisLookup {
     return static_cast<std::int64_t>(std::min((x - lo) * bin_inv, bin_max));
   }
 
+  /// The bins of axis a's look-up (0: none, a uniform axis or one whose spacing varies too
+  /// much); sets lo, hi, bin_inv and bin_max to them.
+  std::size_t bins_for(const Axis& a) {
+    const std::size_t n = a.size();
+    if (a.is_uniform() || n < 3 || n > (std::size_t{1} << 30)) return 0;
+    const std::vector<double>& p = a.points();
+    double smallest = p[1] - p[0];
+    for (std::size_t i = 2; i < n; ++i) smallest = std::min(smallest, p[i] - p[i - 1]);
+    lo = p.front();
+    hi = p.back();
+    const double wanted = (hi - lo) / smallest;  // bins of the smallest spacing
+    for (double bins = std::max(wanted, static_cast<double>(n));
+         bins <= static_cast<double>(max_bins); bins *= 2) {
+      const auto nb = static_cast<std::size_t>(bins) + 1;
+      bin_inv = static_cast<double>(nb) / (hi - lo);
+      bin_max = static_cast<double>(nb - 1);
+      // at most one interior breakpoint per bin, in the kernels' arithmetic (rounding can put
+      // two into one bin where bins are as wide as the smallest spacing: then twice as many)
+      bool one_each = true;
+      for (std::size_t i = 2; i + 1 < n && one_each; ++i) one_each = bin(p[i]) > bin(p[i - 1]);
+      if (one_each) return nb;
+    }
+    return 0;
+  }
+
+  /// The bytes of axis a's look-up (0 for none).
+  static std::size_t bytes_for(const Axis& a) {
+    AxisLookup t;
+    const std::size_t nb = t.bins_for(a);
+    return nb == 0 ? 0 : (nb + pad) * sizeof(std::int32_t) + (a.size() + pad) * sizeof(double);
+  }
+
   /// The look-up of a non-uniform axis; inactive for a uniform one, or when its spacing
   /// varies too much (more than max_bins bins).
   static AxisLookup of(const Axis& a) {
     AxisLookup t;
-    const std::size_t n = a.size();
-    if (a.is_uniform() || n < 3 || n > (std::size_t{1} << 30)) return t;
+    const std::size_t nb = t.bins_for(a);
+    if (nb == 0) return t;
     const std::vector<double>& p = a.points();
-    double smallest = p[1] - p[0];
-    for (std::size_t i = 2; i < n; ++i) smallest = std::min(smallest, p[i] - p[i - 1]);
-    t.lo = p.front();
-    t.hi = p.back();
-    const double wanted = (t.hi - t.lo) / smallest;  // bins of the smallest spacing
-    for (double bins = std::max(wanted, static_cast<double>(n));
-         bins <= static_cast<double>(max_bins); bins *= 2) {
-      const auto nb = static_cast<std::size_t>(bins) + 1;
-      t.bin_inv = static_cast<double>(nb) / (t.hi - t.lo);
-      t.bin_max = static_cast<double>(nb - 1);
-      // at most one interior breakpoint per bin, in the kernels' arithmetic (rounding can put
-      // two into one bin where bins are as wide as the smallest spacing: then twice as many)
-      bool one_each = true;
-      for (std::size_t i = 2; i + 1 < n && one_each; ++i) one_each = t.bin(p[i]) > t.bin(p[i - 1]);
-      if (!one_each) continue;
-      t.bin_cell.assign(nb + pad, 0);
-      std::size_t i = 1;  // the next interior breakpoint
-      for (std::size_t b = 0; b < nb + pad; ++b) {
-        while (i + 1 < n && t.bin(p[i]) < static_cast<std::int64_t>(b)) ++i;
-        t.bin_cell[b] = static_cast<std::int32_t>(i - 1);
-      }
-      t.points = p;
-      t.points.resize(n + pad, p.back());
-      return t;
+    const std::size_t n = p.size();
+    t.bin_cell.assign(nb + pad, 0);
+    std::size_t i = 1;  // the next interior breakpoint
+    for (std::size_t b = 0; b < nb + pad; ++b) {
+      while (i + 1 < n && t.bin(p[i]) < static_cast<std::int64_t>(b)) ++i;
+      t.bin_cell[b] = static_cast<std::int32_t>(i - 1);
     }
-    t.bin_cell.clear();
+    t.points = p;
+    t.points.resize(n + pad, p.back());
     return t;
   }
 };
