@@ -85,7 +85,8 @@ const char* simd_obstacle(const Grid<N>& g) {
   for (std::size_t d = 0; d < N; ++d)
     if (!g.axis(d).is_uniform() && AxisLookup::bytes_for(g.axis(d)) == 0)
       return "a non-uniform state axis whose range is more than 2^20 times its smallest spacing "
-             "(the vector kernels' cell look-up would exceed 4 MiB)";
+             "(the vector kernels' cell look-up would exceed 4 MiB; space the axis so that "
+             "no spacing is below (hi - lo) / 2^20 for them)";
   if (g.size() >= (std::size_t{1} << 31)) return "a grid of 2^31 points or more";
   return nullptr;
 }
