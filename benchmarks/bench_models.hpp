@@ -423,6 +423,25 @@ DPEMS_SIMD_INLINE ds::Result<1, T> soc_step_t(const BatteryTables& tab, const Ba
   return {.next = {soc - a.is * (s.dt_s * soc_per_As)}, .cost = T(p.fuel_kg), .feasible = a.ok};
 }
 
+/// The two-state battery for T points at once (models 2 and 4): the arc of bus power pb (W) with
+/// the resistance's temperature factor (ds::exp) at SOC x[0] and temperature x[1], and the next
+/// SOC and temperature after dt_s.
+template <class T>
+struct ThermalArcT {
+  ArcT<T> a;
+  T soc, temp;  ///< next SOC and temperature
+};
+template <class T, std::size_t N>
+DPEMS_SIMD_INLINE ThermalArcT<T> thermal_arc_t(const BatteryTables& tab, const Battery& b,
+                                               double soc_per_As, double temp_per_J,
+                                               const ds::State<N, T>& x, double pb, double dt_s) {
+  const T r = tab.r0.clamped(x[0]) * ds::exp(b.r_temp_coeff * (25.0 - x[1]));
+  const ArcT<T> a = battery_arc_t(tab.ocv.clamped(x[0]), r, pb, b);
+  const T cool = b.hA_W_K * (x[1] - b.ambient_C);
+  return {a, x[0] - a.is * (dt_s * soc_per_As),
+          x[1] + (dt_s * temp_per_J) * (r * a.i * a.i - cool)};
+}
+
 /// The plain vector step of a split model D (`prepare`, then D's templated `step_prepared`):
 /// a base of the V models below, so that their `use_split = false` form is a vector step too.
 template <class D, std::size_t N, std::size_t Nc>
@@ -455,13 +474,8 @@ struct SeriesSocTempV : SeriesParts, StepFromSplit<SeriesSocTempV, 2, 1> {
   template <class T>
   DPEMS_SIMD_INLINE ds::Result<2, T> step_prepared(const ds::State<2, T>& x, const Prepared& p,
                                                    const dpems::Stage& s) const {
-    const T r = tab.r0.clamped(x[0]) * ds::exp(bat.r_temp_coeff * (25.0 - x[1]));
-    const ArcT<T> a = battery_arc_t(tab.ocv.clamped(x[0]), r, p.pb_W, bat);
-    const T cool = bat.hA_W_K * (x[1] - bat.ambient_C);
-    return {.next = {x[0] - a.is * (s.dt_s * soc_per_As),
-                     x[1] + (s.dt_s * temp_per_J) * (r * a.i * a.i - cool)},
-            .cost = T(p.fuel_kg),
-            .feasible = a.ok};
+    const ThermalArcT<T> t = thermal_arc_t(tab, bat, soc_per_As, temp_per_J, x, p.pb_W, s.dt_s);
+    return {.next = {t.soc, t.temp}, .cost = T(p.fuel_kg), .feasible = t.a.ok};
   }
 };
 
@@ -483,15 +497,13 @@ struct ThreeStateV : ThreeStateParts, StepFromSplit<ThreeStateV, 3, 1> {
   template <class T>
   DPEMS_SIMD_INLINE ds::Result<3, T> step_prepared(const ds::State<3, T>& x, const Prepared& p,
                                                    const dpems::Stage& s) const {
-    const T r = tab.r0.clamped(x[0]) * ds::exp(bat.r_temp_coeff * (25.0 - x[1]));
-    const ArcT<T> a = battery_arc_t(tab.ocv.clamped(x[0]), r, p.pb_W, bat);
-    const T cool = bat.hA_W_K * (x[1] - bat.ambient_C), cold = coolant.cold_factor(x[2]);
-    return {.next = {x[0] - a.is * (s.dt_s * soc_per_As),
-                     x[1] + (s.dt_s * temp_per_J) * (r * a.i * a.i - cool),
+    const ThermalArcT<T> t = thermal_arc_t(tab, bat, soc_per_As, temp_per_J, x, p.pb_W, s.dt_s);
+    const T cold = coolant.cold_factor(x[2]);
+    return {.next = {t.soc, t.temp,
                      x[2] + (s.dt_s * coolant_per_J) *
                                 (cold * p.heat_fuel_W - p.heat_pg_W - coolant.loss_W(x[2]))},
             .cost = p.fuel_warm_kg * cold,
-            .feasible = a.ok};
+            .feasible = t.a.ok};
   }
 };
 
