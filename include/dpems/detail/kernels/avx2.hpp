@@ -68,7 +68,8 @@ struct Avx2Consts {
       hi[d] = _mm256_set1_pd(ax.hi[d]);
       bin_inv[d] = _mm256_set1_pd(ax.bin_inv[d]);
       bin_max[d] = _mm256_set1_pd(ax.bin_max[d]);
-      last_cell[d] = _mm_set1_epi32(static_cast<int>(ax.max_cell[d]));
+      // (only a looked-up axis has one: max_cell of a one-point axis is out of int range)
+      last_cell[d] = _mm_set1_epi32(ax.points[d] ? static_cast<int>(ax.max_cell[d]) : 0);
       inv_step[d] = _mm256_set1_pd(ax.inv_step[d]);
       max_cell[d] = _mm256_set1_pd(ax.max_cell[d]);
       cell_hi[d] = _mm256_set1_pd(ax.max_cell[d] + 1.0);

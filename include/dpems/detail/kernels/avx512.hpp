@@ -195,7 +195,9 @@ struct Avx512Consts {
       hi[d] = _mm512_set1_pd(ax.hi[d]);
       bin_inv[d] = _mm512_set1_pd(ax.bin_inv[d]);
       bin_max[d] = _mm512_set1_pd(ax.bin_max[d]);
-      last_cell[d] = _mm512_set1_epi64(static_cast<std::int64_t>(ax.max_cell[d]));
+      // (only a looked-up axis has one: max_cell of a one-point axis is out of range)
+      last_cell[d] =
+          _mm512_set1_epi64(ax.points[d] ? static_cast<std::int64_t>(ax.max_cell[d]) : 0);
       inv_step[d] = _mm512_set1_pd(ax.inv_step[d]);
       max_cell[d] = _mm512_set1_pd(ax.max_cell[d]);
       cell_hi[d] = _mm512_set1_pd(ax.max_cell[d] + 1.0);
