@@ -578,7 +578,6 @@ class BackwardPass {
   std::vector<double> Jfold_;  ///< boundary lines: Jn_ with the lines folded in
   std::vector<Prep> prepared_;
   const Prep none_{};
-  const PD none_pd_{};
   std::vector<unsigned char> veto_;
   std::vector<PointStore<PD, L>> pd_cache_;
   std::unique_ptr<ThreadPool> pool_;

@@ -59,16 +59,11 @@ void pass1_step_loop(const M& m, const double* __restrict x0, State<M::state_dim
   for (std::size_t t = 0; t < len; ++t) {
     State<N> xt = x;
     xt[0] = x0[t];
-    StepResult<N> res;
-    if constexpr (F == ModelForm::split)
-      res = m.step_prepared(xt, prep, st);
-    else
-      res = m.step(xt, u, w, st);
+    const StepResult<N> res = step_in_form<F>(m, xt, u, w, st, prep, PointDataT<M>{});
     for (std::size_t d = 0; d < N; ++d) nx[d * L + t] = res.next[d];
     cost[t] = res.cost;
     feas[t] = (res.feasible & (inb[t] != 0.0)) ? 1.0 : 0.0;
   }
-  (void)prep, (void)u, (void)w;
 }
 
 /// pass1_step_loop for the plain form, with everything it calls inlined (`flatten`): then the
