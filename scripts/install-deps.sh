@@ -16,6 +16,11 @@ packages=(
   slurm-wlm munge                       # a one-node Slurm cluster: the job-array sweep test
   clang-tidy valgrind libclang-rt-14-dev # the test suite's analysers and libFuzzer runtime
 )
+# another CPU: the test suite cross-built for 64-bit ARM and run under qemu-user
+# (scripts/check-arm64.sh; Debian's cross compiler exists for amd64 hosts)
+if [ "$(dpkg --print-architecture)" = amd64 ]; then
+  packages+=(g++-aarch64-linux-gnu qemu-user)
+fi
 
 missing=()
 for p in "${packages[@]}"; do

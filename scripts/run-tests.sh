@@ -10,7 +10,10 @@
 #   3. clang 14 with AddressSanitizer + UndefinedBehaviorSanitizer (-fno-sanitize-recover=all),
 #      at -O1 -g1, the same warnings: every test;
 #   4. g++ with ThreadSanitizer: the multi-threaded tests;
-#   5. valgrind memcheck on two examples, clang-tidy on the headers, and libFuzzer on every file
+#   5. another CPU: the test suite cross-built for 64-bit ARM (AArch64) with g++ 12 and run
+#      under qemu-user, where the x86 kernels are not built (scripts/check-arm64.sh; amd64
+#      hosts);
+#   6. valgrind memcheck on two examples, clang-tidy on the headers, and libFuzzer on every file
 #      parser and on phev_study's argument parser for FUZZ_SECONDS (default 20) seconds each,
 #      as many at once as there are cores.
 # Stages 2 and 3 build the suite once with clang, sanitized (which covers clang's warnings too),
@@ -94,6 +97,14 @@ cmake -S "$root" -B "$tsan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C
 cmake --build "$tsan" -j "$jobs" --target test_invariants test_errors test_pipeline
 TSAN_OPTIONS="halt_on_error=1" ctest --test-dir "$tsan" --output-on-failure -R "threads|NaN"
 stage_done tsan
+
+echo "=== arm64: the test suite cross-built for AArch64, run under qemu-user"
+if [ "$(dpkg --print-architecture)" = amd64 ]; then
+  "$root/scripts/check-arm64.sh" "$root/build/ci-arm64"
+else
+  echo "arm64: skipped (the cross compiler is installed on amd64 hosts only)"
+fi
+stage_done arm64
 
 echo "=== valgrind memcheck"
 for ex in quick_start example_one_state; do

@@ -657,7 +657,7 @@ void vector_steps_agree(dpems::FinalStateMethod method) {
   o.kernel = dpems::Kernel::portable;
   const auto c = dpems::backward(p, o);
   REQUIRE(c.diagnostics.model_lanes == 1);
-  const bool level = method == dpems::FinalStateMethod::level_set;
+  [[maybe_unused]] const bool level = method == dpems::FinalStateMethod::level_set;
   int ran = 0;
 #if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
   for (const auto kernel : {dpems::Kernel::avx512, dpems::Kernel::avx2}) {

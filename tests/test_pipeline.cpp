@@ -137,10 +137,16 @@ TEST_CASE("Diagnostics name the model form and the kernel, an impossible kernel 
   // reason, and the automatic choice runs the portable loops
   auto n = p;
   n.states = dpems::Grid<1>(Axis::breakpoints({0, 1e-7, 0.3, 0.6, 0.7, 1.0}));
-  for (const dpems::Kernel k : {dpems::Kernel::avx512, dpems::Kernel::avx2})
+  for (const dpems::Kernel k : {dpems::Kernel::avx512, dpems::Kernel::avx2}) {
+#if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
     CHECK_THROWS_WITH(dpems::backward(n, {.kernel = k}), Catch::Contains("Options::kernel") &&
                                                              Catch::Contains("non-uniform") &&
                                                              Catch::Contains("smallest spacing"));
+#else  // not x86-64 (AArch64, ...): the vector kernels are not built, and say so
+    CHECK_THROWS_WITH(dpems::backward(n, {.kernel = k}),
+                      Catch::Contains("Options::kernel") && Catch::Contains("a build without the"));
+#endif
+  }
   CHECK(dpems::backward(n, {}).diagnostics.kernel == dpems::KernelUsed::portable);
 #if defined(DPEMS_HAVE_AVX512_PASS2) && defined(DPEMS_HAVE_AVX2_PASS2)
   auto m = p;

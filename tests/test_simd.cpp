@@ -126,6 +126,13 @@ DPEMS_SIMD_INLINE void evaluate(const Tables& t, const Inputs& in, Outputs& mode
                                          Outputs& b) {
   evaluate<2>(t, in, m, a, b);
 }
+/// W lanes compiled for the baseline (on x86-64 SSE2, on AArch64 NEON): the batch lowers to
+/// several vectors of the target's width.
+template <std::size_t W>
+[[gnu::noinline]] void evaluate_baseline_wide(const Tables& t, const Inputs& in, Outputs& m,
+                                              Outputs& a, Outputs& b) {
+  evaluate<W>(t, in, m, a, b);
+}
 
 #if defined(__x86_64__)
 [[gnu::target("avx2,fma"), gnu::noinline]] void evaluate_avx2(const Tables& t, const Inputs& in,
@@ -335,6 +342,17 @@ TEST_CASE("a model written once over T: baseline, AVX2 and AVX-512 batches", "[s
   CHECK(model.batch[5] == 1e9);        // NaN SOC: disc is NaN, the select takes 1e9
   CHECK(std::isnan(table2.batch[9]));  // NaN power
 
+  SECTION("4 and 8 lanes at the baseline") {
+    Outputs m, a, b;
+    evaluate_baseline_wide<4>(t, in, m, a, b);
+    check_outputs(m, model);
+    check_outputs(a, table1);
+    check_outputs(b, table2);
+    evaluate_baseline_wide<8>(t, in, m, a, b);
+    check_outputs(m, model);
+    check_outputs(a, table1);
+    check_outputs(b, table2);
+  }
 #if defined(__x86_64__)
   SECTION("AVX2 (target attribute, chosen at run time)") {
     if (!(__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))) {
