@@ -41,6 +41,11 @@ endforeach()
 # dpems::simd's batch equals the scalar code lane by lane exactly when neither is contracted into
 # fused multiply-adds (GCC contracts by default in GNU mode, inside AVX2/AVX-512 functions too)
 target_compile_options(test_simd PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
+# The same for "the split HEV model equals its monolithic evaluation": both forms run the same
+# formulas, bit for bit only where the compiler may not fuse them differently in each (GCC
+# contracts by inlining context: with -march=native the forms differed by 1 ulp in 286 of 20 k
+# cost-to-go values once a change elsewhere moved the inlining)
+target_compile_options(test_hev_studies PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
 # MATLAB files: only the tests that read or write them link libmatio
 target_link_libraries(test_vehicle_files PRIVATE dpems_matio)
 

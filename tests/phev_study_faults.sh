@@ -12,7 +12,9 @@ work="$4/$case_name"
 rm -rf "$work" && mkdir -p "$work" && work="$(readlink -f "$work")"
 cd "$work" || exit 1
 # a small, fast run: studies A and B, with plots when gnuplot is installed
-small=(--study B --soc-points 11 --control-points 5 --quiet)
+# (a final SOC band at least one cell of the 11-point grid wide: no "narrower than one grid cell"
+# warning, so that a warning-free stderr means what the shell case checks)
+small=(--study B --soc-points 11 --soc-final 0.52,0.58 --control-points 5 --quiet)
 have_gnuplot=0
 command -v gnuplot >/dev/null 2>&1 && have_gnuplot=1
 
@@ -347,6 +349,10 @@ validate-first)
   # --infeasible-cost far below the cycle's fuel: a warning
   run any "$exe" "${small[@]}" --no-plots --infeasible-cost 1e-6 --out "$work/out2"
   expect_msg "warning: --infeasible-cost 1e-06 is below the cycle's plausible fuel cost"
+  # a final SOC target narrower than one cell of the grid: a warning with the band solved for
+  run 0 "$exe" --study A --soc-points 26 --control-points 5 --no-plots --quiet --out "$work/out4"
+  expect_msg "warning: the final SOC target \[0.55, 0.56\] is narrower than one grid cell \(0.012\): the DP solves for \[0.549, 0.561\]"
+  expect_msg "Hint: use --soc-points 31 or more"
   # --json: stdout is the JSON alone, the table goes to stderr
   run 0 "$exe" --study A --soc-points 11 --control-points 5 --no-plots --json --out "$work/out3"
   python3 -c 'import json,sys; json.load(open(sys.argv[1]))' "$work/stdout" ||

@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -90,6 +91,13 @@ TEST_CASE("engine maps at and between table points, fuel flow", "[hev]") {
   CHECK_FALSE(e.feasible(130, 112));
   CHECK_FALSE(e.feasible(10, 90));  // below idle
   CHECK(e.feasible(0, 50));
+  // delivering nothing is always possible, whatever T_max extrapolates to
+  Engine weak = e;
+  weak.max_torque_Nm = Table1D({60.0, 100.0}, {-5.0, 50.0}, "T_max");
+  CHECK(weak.feasible(0, 0));
+  CHECK(weak.feasible(-3, 50));
+  CHECK_FALSE(weak.feasible(1, 50));  // below idle
+  CHECK_FALSE(weak.feasible(std::nan(""), 150));
 }
 
 TEST_CASE("motor map, limits and electric power", "[hev]") {
@@ -181,6 +189,21 @@ TEST_CASE("drive cycles: discretisation, statistics, errors", "[cycle]") {
     if (trace.stages[k].speed_mps <= 0) CHECK(g[k] == 1);
   }
   CHECK(same > 600);
+  // a rule made from the ratios: gear g shifts up at 300 rad/s of the engine in it
+  const ShiftRule eight = ShiftRule::from_ratios({20, 14, 10.5, 8, 6.4, 5.2, 4.3, 3.6}, 0.36);
+  REQUIRE(eight.max_gear == 8);
+  REQUIRE(eight.upshift_mps.size() == 7);
+  CHECK(eight.upshift_mps[0] == Approx(300 * 0.36 / 20));
+  CHECK(eight.upshift_mps[6] == Approx(300 * 0.36 / 4.3));
+  DriveCycle fast = trace;
+  for (auto& w : fast.stages) w.speed_mps *= 2;  // up to 140 km/h: every gear is used
+  const auto g8 = eight.gears(fast);
+  CHECK(*std::max_element(g8.begin(), g8.end()) == 8);
+  // ratios out of order make speeds that do not increase: refused when the rule is applied
+  CHECK_THROWS_WITH(ShiftRule::from_ratios({9.6, 17, 6.3}, 0.3).gears(trace),
+                    Catch::Contains("ShiftRule: upshift speed of gear 2: expected speeds > 0 that "
+                                    "increase") &&
+                        Catch::Contains("ratios that decrease from gear 1 up"));
   CHECK_THROWS_WITH(from_speed_trace({0, 1, 1}, {0, 1, 2}, "t"),
                     Contains("strictly increasing times") && Contains("sample 2"));
   CHECK_THROWS_WITH(from_speed_trace({0, 1, 3}, {0, 1, 2}, "t"), Contains("constant time step"));

@@ -131,8 +131,10 @@ TEST_CASE("studies B and C: the paper's qualitative result", "[study]") {
 
 TEST_CASE("the split HEV model equals its monolithic evaluation", "[study]") {
   // step() is defined through prepare + step_prepared; this checks the engine does not change
-  // results when it uses the split: bit for bit with the portable kernel (the same instructions
-  // evaluate the model both ways). The AVX-512 kernel compiles the split model's pass into
+  // results when it uses the split: bit for bit with the portable kernel (the same operations
+  // evaluate the model both ways; this file is compiled with -ffp-contract=off, as GCC fuses
+  // multiply-adds by inlining context and then the forms agree to rounding, 4e-16 relative in
+  // a native build). The AVX-512 kernel compiles the split model's pass into
   // itself (other roundings: fused multiply-adds), so there the two agree to rounding
   // (test_kernels.cpp: "the fused, split-free and portable kernels agree").
   const Fixture& f = fx();
@@ -249,6 +251,55 @@ TEST_CASE("every study's settings are checked before a solve (issue 13)", "[stud
   CHECK_THROWS_WITH(check_study_a(f.hev, cyc, f.st),
                     Catch::Contains("stage 5: expected a gear in 0..6"));
   CHECK_THROWS_WITH(run_study_a(f.hev, cyc, f.st), Catch::Contains("stage 5: expected a gear"));
+}
+
+TEST_CASE("maps extrapolated into unphysical values on the cycle or the grid are refused",
+          "[study]") {
+  const auto& f = fx();
+  // an engine map that starts above idle with a steep first segment: the efficiency
+  // extrapolated down to idle would be negative (negative fuel)
+  ParallelHev hev = f.hev;
+  const Engine& e = f.hev.engine;
+  hev.engine.efficiency = Table1D({150.0, 160.0, 500.0}, {0.05, 0.40, 0.40}, "eta");
+  CHECK_THROWS_WITH(check_study_a(hev, f.cycle, f.st),
+                    Catch::Contains("engine map eta_internal: expected an efficiency in (0, 1] at "
+                                    "every engine speed of the cycle") &&
+                        Catch::Contains("extrapolated beyond the map's speeds [150, 500]") &&
+                        Catch::Contains("Hint: add map rows"));
+  CHECK_THROWS_WITH(check_study_c(hev, f.cycle, f.st), Catch::Contains("engine map eta_internal"));
+  StudySettings gc = f.st;
+  gc.gear_control = true;
+  CHECK_THROWS_WITH(check_study_a(hev, f.cycle, gc), Catch::Contains("engine map eta_internal"));
+  // the same map starting at idle is fine
+  hev.engine.efficiency = Table1D({100.0, 160.0, 500.0}, {0.30, 0.40, 0.40}, "eta");
+  CHECK_NOTHROW(check_study_a(hev, f.cycle, f.st));
+  // a resistance table that ends inside the SOC grid and extrapolates below 0 at its end
+  hev = f.hev;
+  hev.battery.r_discharge_ohm = Table1D({0.4, 0.5}, {0.4, 0.2}, "r");
+  StudySettings st = f.st;
+  st.soc_hi = 0.7;
+  CHECK_THROWS_WITH(check_study_a(hev, f.cycle, st),
+                    Catch::Contains("battery table r_dis_ohm: expected a positive value at every "
+                                    "SOC of the grid [0.4, 0.7], got -0.2 at SOC 0.7") &&
+                        Catch::Contains("beyond the table's SOC range [0.4, 0.5]"));
+  st.soc_hi = 0.59;  // 0.4 - 2 (0.59 - 0.5) > 0
+  CHECK_NOTHROW(check_study_a(hev, f.cycle, st));
+  CHECK_THROWS_WITH(check_study_c(hev, f.cycle, f.st), Catch::Contains("battery table r_dis_ohm"));
+  // a full-load torque extrapolated below 0 at standstill does not forbid standing or driving
+  // electrically (the engine delivers nothing there)
+  hev = f.hev;
+  std::vector<double> w = e.max_torque_Nm.axis().points(), t = e.max_torque_Nm.values();
+  // the map's line extended down to idle, then a steep segment below idle
+  const double idle = e.idle_speed_rad_s;
+  REQUIRE(w.front() > idle);
+  w.insert(w.begin(), {0.5 * idle, idle});
+  t.insert(t.begin(), {0.1 * e.max_torque_Nm(idle), e.max_torque_Nm(idle)});
+  hev.engine.max_torque_Nm = Table1D(w, t, "T_max");
+  REQUIRE(hev.engine.max_torque_Nm(0) < 0);
+  // the same T_max from idle up (to rounding), and below idle the engine delivers nothing
+  const StudyResult a = run_study_a(hev, f.cycle, f.st);
+  CHECK(a.status == dpems::Status::optimal);
+  CHECK(a.fuel_kg == Approx(study_a().fuel_kg).epsilon(1e-9));
 }
 
 TEST_CASE("the fuel cost bound is above every study's fuel", "[study][issue13]") {

@@ -71,6 +71,41 @@ TEST_CASE("the reference vehicle file gives the built-in reference vehicle exact
     }
 }
 
+TEST_CASE("the shift rule: the file's own, or made from the ratios, wrong counts refused") {
+  const VehicleFile ref = load_vehicle_file(ref_file);
+  const ShiftRule d{};
+  CHECK(ref.shift_rule.upshift_mps == d.upshift_mps);  // the built-in reference rule, exactly
+  CHECK(ref.shift_rule.downshift_factor == d.downshift_factor);
+  CHECK(ref.shift_rule.max_gear == d.max_gear);
+  const std::string rule =
+      "\"shift_rule\": {\"upshift_mps\": [5.0, 9.72, 13.9, 18.9, 25.0], \"downshift_factor\": "
+      "0.8},";
+  std::string t = slurp(ref_file);
+  REQUIRE(t.find(rule) != std::string::npos);
+  // an 8-speed without a rule: one upshift speed per gear change, from its ratios
+  t.replace(t.find(rule), rule.size(), "");
+  const std::string six = "[17.0, 9.6, 6.3, 4.6, 3.7, 3.5]";
+  t.replace(t.find(six), six.size(), "[20, 14, 10.5, 8, 6.4, 5.2, 4.3, 3.6]");
+  const VehicleFile eight = parse_vehicle_file(t, ref_file);
+  CHECK(eight.shift_rule.max_gear == 8);
+  CHECK(eight.shift_rule.upshift_mps ==
+        ShiftRule::from_ratios(eight.parallel.transmission.ratios, 0.3).upshift_mps);
+  // the reference's six-speed rule with eight gears is a clear error
+  CHECK_THAT(message_of("[17.0, 9.6, 6.3, 4.6, 3.7, 3.5]", "[20, 14, 10.5, 8, 6.4, 5.2, 4.3, 3.6]"),
+             Catch::Contains("/transmission/shift_rule/upshift_mps: expected 7 upshift speeds "
+                             "(one per upshift of the 8 gears), got 5") &&
+                 Catch::Contains("remove shift_rule to derive it from the ratios"));
+  CHECK_THAT(message_of("[5.0, 9.72, 13.9, 18.9, 25.0]", "[5.0, 9.72, 9.0, 18.9, 25.0]"),
+             Catch::Contains("/transmission/shift_rule/upshift_mps/2: expected speeds > 0 that "
+                             "increase"));
+  CHECK_THAT(message_of("\"downshift_factor\": 0.8}", "\"upshift_engine_rad_s\": 300}"),
+             Catch::Contains("/transmission/shift_rule: expected either upshift_mps or "
+                             "upshift_engine_rad_s, got both"));
+  t = slurp(ref_file);
+  t.replace(t.find(rule), rule.size(), "\"shift_rule\": {\"upshift_engine_rad_s\": 250},");
+  CHECK(parse_vehicle_file(t, ref_file).shift_rule.upshift_mps[0] == Approx(250 * 0.3 / 17.0));
+}
+
 TEST_CASE("a heavier vehicle file has a larger rolling resistance") {
   std::string t = slurp(ref_file);
   t.replace(t.find("\"mass_kg\": 1800"), 15, "\"mass_kg\": 2000");
@@ -122,6 +157,27 @@ TEST_CASE("vehicle file errors name the file and the JSON path") {
   CHECK_THAT(message_of("\"max_torque\": \"../parallel_hev/motor_max_torque.csv\"",
                         "\"max_torque\": {\"file\": \"m.mat\"}"),
              Catch::Contains("/motor/max_torque/file: expected a reader for MATLAB files"));
+}
+
+TEST_CASE("a key given twice in one object is an error, with its JSON pointer") {
+  CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": 1800, \"mass_kg\": 1200"),
+             Catch::Contains(ref_file + ": /vehicle: expected each key once in an object, got "
+                                        "\"mass_kg\" twice"));
+  CHECK_THAT(message_of("{\n  \"format\"", "{\n  \"name\": \"a\", \"name\": \"b\", \"format\""),
+             Catch::Contains(": /: expected each key once") && Catch::Contains("\"name\" twice"));
+  // inside arrays the pointer counts the elements; the same key in two objects is fine
+  using J = nlohmann::json;
+  const std::string ok = R"({"a": [{"x": 1}, {"x": 2}], "b": {"x": 3}})";
+  CHECK(dpems::hev::detail::parse_json_unique_keys<J>(ok, "f.json")["a"][1]["x"] == 2);
+  CHECK_THROWS_WITH(
+      dpems::hev::detail::parse_json_unique_keys<J>(R"({"a": [7, [1], {"x": 1, "x": 2}]})",
+                                                    "f.json"),
+      Catch::Contains("f.json: /a/2: expected each key once in an object, got \"x\" twice"));
+  CHECK_THROWS_WITH(dpems::hev::detail::parse_json_unique_keys<nlohmann::ordered_json>(
+                        R"({"a": {"b": {"c": 1, "c": 1}}})", "g.json"),
+                    Catch::Contains("g.json: /a/b: expected each key once"));
+  CHECK_THROWS_AS(dpems::hev::detail::parse_json_unique_keys<J>("{\"a\": }", "f.json"),
+                  J::parse_error);
 }
 
 TEST_CASE("inline maps equal the CSV files they copy") {
@@ -338,6 +394,14 @@ TEST_CASE("series hybrid: the operating line is the least-fuel point of a scan")
         REQUIRE(fs >= f * (1 - 2e-3));
       }
   }
+  // an engine map that starts above idle with a steep first segment: the efficiency it
+  // extrapolates down to idle is negative, and the line is refused instead of burning < 0
+  Engine steep = e;
+  steep.efficiency = Table1D({150.0, 160.0, 503.0}, {0.05, 0.40, 0.40}, "eta");
+  CHECK_THROWS_WITH(GenSet::operating_line(steep, gen, 11, 50, 1000.0, "my genset"),
+                    Catch::Contains("my genset: expected an engine efficiency in (0, 1] at every "
+                                    "speed of the operating range") &&
+                        Catch::Contains("beyond the engine map's speeds [150, 503]"));
 }
 
 TEST_CASE("series hybrid: split and point-split forms equal the plain step bit for bit") {

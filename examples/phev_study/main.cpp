@@ -74,22 +74,30 @@ std::string fixed(double v, int digits) {
   return b;
 }
 
-void print_table(std::FILE* f, const std::vector<dpems::hev::StudyResult>& rs) {
+/// The paper's setup: the built-in reference vehicle on JN-1015 with its gears (only there are
+/// the paper's figures a comparison).
+bool paper_setup(const Args& a, const dpems::hev::DriveCycle& cyc) {
+  return a.vehicle.empty() && cyc.name == "jn1015_with_gears.csv";
+}
+
+void print_table(std::FILE* f, const std::vector<dpems::hev::StudyResult>& rs, bool paper) {
   std::fprintf(f, "\n%-10s %-9s %13s %7s %9s %8s %7s %8s %7s %7s %8s\n", "study", "status",
                "fuel L/100km", "paper", "fuel kg", "SOC_N", "peak C", "paper", "final C", "paper",
                "wall s");
   for (const auto& r : rs) {
-    const char* pf = r.study == "A" ? "4.3" : (r.study == "C" ? "5.1" : "");
-    const char* pp = r.study == "B" ? "57.2" : "";
-    const char* pn = r.study == "C" ? "25.45" : "";
+    const char* pf = !paper ? "-" : r.study == "A" ? "4.3" : (r.study == "C" ? "5.1" : "");
+    const char* pp = !paper ? "-" : r.study == "B" ? "57.2" : "";
+    const char* pn = !paper ? "-" : r.study == "C" ? "25.45" : "";
     std::fprintf(f, "%-10s %-9s %13s %7s %9s %8s %7s %8s %7s %7s %8.2f\n", r.study.c_str(),
                  r.status == dpems::Status::optimal ? "ok" : dpems::to_string(r.status),
                  fixed(r.fuel_l_per_100km, 3).c_str(), pf, fixed(r.fuel_kg, 4).c_str(),
                  fixed(r.final_soc, 4).c_str(), fixed(r.peak_temp_C, 2).c_str(), pp,
                  fixed(r.final_temp_C, 2).c_str(), pn, r.wall_s);
   }
-  std::fprintf(f, "\nfuel density %.3f kg/L (assumed); paper figures from its Section V.\n",
-               rs.empty() ? 0.745 : rs[0].fuel_density_kg_per_l);
+  std::fprintf(f, "\nfuel density %.3f kg/L (assumed); %s\n",
+               rs.empty() ? 0.745 : rs[0].fuel_density_kg_per_l,
+               paper ? "paper figures from its Section V."
+                     : "no paper figures: they are for the reference vehicle on JN-1015.");
 }
 
 // gnuplot script for the paper's Figs. 5-10; writes <name>.png/.svg.part, renamed afterwards.
@@ -214,10 +222,14 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
       {"temp0_c", num(a.st.temp0_C)},
       {"soc_final", {num(a.st.soc_final_lo), num(a.st.soc_final_hi)}},
       {"temp_final_c", {num(a.st.temp_final_lo_C), num(a.st.temp_final_hi_C)}}};
-  j["paper"] = {{"A_fuel_l_per_100km", 4.3},
-                {"B_peak_temp_c", 57.2},
-                {"C_fuel_l_per_100km", 5.1},
-                {"C_final_temp_c", 25.45}};
+  // the paper's figures compare only with its own setup
+  if (paper_setup(a, cyc))
+    j["paper"] = {{"A_fuel_l_per_100km", 4.3},
+                  {"B_peak_temp_c", 57.2},
+                  {"C_fuel_l_per_100km", 5.1},
+                  {"C_final_temp_c", 25.45}};
+  else
+    j["paper"] = nullptr;
   json studies = json::array();
   for (const auto& r : rs) {
     const auto& d = r.diagnostics;
@@ -380,7 +392,7 @@ int run(int argc, char** argv) {
   if (!a.quiet) {
     std::fprintf(table, "dpems %s — %s on %s (%zu stages, %.1f m)\n", dpems::version,
                  vehicle_name.c_str(), cyc.name.c_str(), cyc.size(), cyc.distance_m());
-    print_table(table, rs);
+    print_table(table, rs, paper_setup(a, cyc));
     std::fprintf(table, "results in %s/ (study_*.csv, summary.json)\n",
                  out.path().string().c_str());
   }

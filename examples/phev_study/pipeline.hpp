@@ -3,6 +3,8 @@
 // (main.cpp) and each case of a sweep (sweep.hpp): the vehicle file's settings applied, the
 // cycle loaded, every study's settings checked before the first solve, the studies solved.
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <functional>
 #include <memory>
@@ -60,6 +62,32 @@ inline dpems::hev::DriveCycle load_study_cycle(const Args& a) {
   return dpems::hev::load_cycle(a.cycle);
 }
 
+/// A final-state target narrower than one grid cell is widened to the cell around its centre
+/// (docs/theory.md, "Targets"): says so, with the band the DP solves for and the grid size
+/// that resolves the target as given.
+inline void warn_narrow_target(const char* what, const char* option, double lo, double hi,
+                               std::size_t points, double target_lo, double target_hi) {
+  if (points < 2 || !(hi > lo)) return;  // refused by the settings' checks
+  const dpems::Grid<1> g(dpems::Axis::uniform(lo, hi, points));
+  const dpems::Box<1> band = dpems::detail::target_band(dpems::Box<1>{{target_lo}, {target_hi}}, g);
+  const double width = std::min(target_hi, hi) - std::max(target_lo, lo);
+  if (!(band.hi[0] - band.lo[0] > width)) return;
+  std::string hint = "a point target is met to within half a cell: more " + std::string(option) +
+                     " narrow the band";
+  if (width > 0)
+    hint = "use " + std::string(option) + " " +
+           std::to_string(static_cast<std::size_t>(std::ceil((hi - lo) / width)) + 1) +
+           " or more for the target as given";
+  std::fprintf(stderr,
+               "phev_study: warning: the final %s target [%s, %s] is narrower than one grid cell "
+               "(%s): the DP solves for [%s, %s], and the trajectory may end anywhere in it. "
+               "Hint: %s\n",
+               what, dpems::detail::num(target_lo).c_str(), dpems::detail::num(target_hi).c_str(),
+               dpems::detail::num((hi - lo) / static_cast<double>(points - 1)).c_str(),
+               dpems::detail::num(band.lo[0]).c_str(), dpems::detail::num(band.hi[0]).c_str(),
+               hint.c_str());
+}
+
 /// Gears of the cycle (the shift rule when it has none and the DP does not pick them) and every
 /// requested study checked without solving; throws InvalidInput. `warn`: print the warning of
 /// an infeasible cost below the cycle's plausible fuel cost.
@@ -72,7 +100,10 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
     if (a.want_a()) dpems::hev::check_series_a(vf->series, cyc, a.st);
     if (a.want_c()) dpems::hev::check_series_c(vf->series, cyc, a.st);
   }
-  if (!series && !cyc.has_gears && !a.st.gear_control) dpems::hev::ShiftRule{}.apply(cyc);
+  // the vehicle file's shift rule (its own, or made from its ratios); the built-in reference
+  // vehicle's is the default
+  if (!series && !cyc.has_gears && !a.st.gear_control)
+    (vf ? vf->shift_rule : dpems::hev::ShiftRule{}).apply(cyc);
   auto settings_c = [&](bool coupled) {
     auto st = a.st;
     st.coupled_battery = coupled;
@@ -82,6 +113,11 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
   if (!series && a.want_c_reference()) dpems::hev::check_study_c(hev, cyc, settings_c(false));
   if (!series && a.want_c_coupled()) dpems::hev::check_study_c(hev, cyc, settings_c(true));
   if (!warn) return;
+  warn_narrow_target("SOC", "--soc-points", a.st.soc_lo, a.st.soc_hi, a.st.soc_points,
+                     a.st.soc_final_lo, a.st.soc_final_hi);
+  if (a.want_c())
+    warn_narrow_target("temperature", "--temp-points", a.st.temp_lo_C, a.st.temp_hi_C,
+                       a.st.temp_points, a.st.temp_final_lo_C, a.st.temp_final_hi_C);
   const double bound =
       series ? vf->series.genset.fuel_kg_s(vf->series.genset.max_power_W()) * cyc.duration_s()
              : dpems::hev::fuel_cost_bound_kg(hev, cyc);

@@ -220,6 +220,64 @@ Problem<Model> soc_temp_problem(const Model& m, const DriveCycle& cyc, const Stu
       .target = {{st.soc_final_lo, st.temp_final_lo_C}, {st.soc_final_hi, st.temp_final_hi_C}}};
 }
 
+/// The maps are extrapolated linearly outside their breakpoints (Table1D): checks that the
+/// battery's V_oc and resistances stay positive over the SOC grid [soc_lo, soc_hi] (a piecewise
+/// linear function is smallest at a breakpoint or an end, so those are where it is checked).
+inline void check_battery_range(const BatteryElectric& b, double soc_lo, double soc_hi) {
+  const std::pair<const char*, const Table1D*> tables[] = {{"voc_V", &b.open_circuit_V},
+                                                           {"r_dis_ohm", &b.r_discharge_ohm},
+                                                           {"r_chg_ohm", &b.r_charge_ohm}};
+  for (const auto& [name, tb] : tables) {
+    std::vector<double> at = {soc_lo, soc_hi};
+    for (double s : tb->axis().points())
+      if (s > soc_lo && s < soc_hi) at.push_back(s);
+    for (double s : at) {
+      const double v = (*tb)(s);
+      if (v > 0) continue;
+      const bool out = s < tb->axis().lo() || s > tb->axis().hi();
+      dpems::detail::fail_input(
+          std::string("battery table ") + name,
+          "a positive value at every SOC of the grid [" + dpems::detail::num(soc_lo) + ", " +
+              dpems::detail::num(soc_hi) + "]",
+          dpems::detail::num(v) + " at SOC " + dpems::detail::num(s) +
+              (out ? " (extrapolated beyond the table's SOC range [" +
+                         dpems::detail::num(tb->axis().lo()) + ", " +
+                         dpems::detail::num(tb->axis().hi()) + "])"
+                   : ""),
+          "extend the battery table over the SOC grid, or narrow the grid (--soc-lo, --soc-hi)");
+    }
+  }
+}
+
+/// The engine efficiency is extrapolated linearly outside the map's speeds: checks that it is
+/// in (0, 1] at every crank speed of the cycle where the engine can deliver torque (at or above
+/// idle, T_max > 0), in the cycle's gears or, with gear control, in every gear. A map that
+/// starts above idle with a steep first segment would otherwise give negative fuel.
+inline void check_engine_on_cycle(const DriveCycle& cyc, bool gear_control,
+                                  const ParallelHev& hev) {
+  const Engine& e = hev.engine;
+  for (std::size_t k = 0; k < cyc.size(); ++k) {
+    const CycleStage& w = cyc.stages[k];
+    const int g0 = gear_control ? 1 : w.gear, g1 = gear_control ? hev.transmission.gears() : w.gear;
+    for (int g = g0; g <= g1; ++g) {
+      const double wc = hev.transmission.ratio(g) * hev.vehicle.wheel_speed_rad_s(w.speed_mps);
+      if (!(wc >= e.idle_speed_rad_s) || !(e.max_torque_Nm(wc) > 0)) continue;
+      const double eta = e.efficiency(wc);
+      if (eta > 0 && eta <= 1) continue;
+      const Axis& ax = e.efficiency.axis();
+      dpems::detail::fail_input(
+          "engine map eta_internal",
+          "an efficiency in (0, 1] at every engine speed of the cycle (idle " +
+              dpems::detail::num(e.idle_speed_rad_s) + " rad/s and above)",
+          dpems::detail::num(eta) + " at " + dpems::detail::num(wc) + " rad/s (stage " +
+              std::to_string(k) + ", gear " + std::to_string(g) +
+              "), extrapolated beyond the map's speeds [" + dpems::detail::num(ax.lo()) + ", " +
+              dpems::detail::num(ax.hi()) + "]",
+          "add map rows that cover the engine speeds from idle to the cycle's highest");
+    }
+  }
+}
+
 inline void check_cycle(const DriveCycle& cyc, bool gear_control, const ParallelHev& hev) {
   if (cyc.size() == 0)
     dpems::detail::fail_input("drive cycle", "at least one stage", "an empty cycle", "");
@@ -227,16 +285,18 @@ inline void check_cycle(const DriveCycle& cyc, bool gear_control, const Parallel
     dpems::detail::fail_input("drive cycle " + cyc.name, "a gear per stage",
                               "a cycle without gears",
                               "apply a ShiftRule, or let the DP pick the gear (gear_control)");
-  if (gear_control) return;  // the DP picks the gear; the cycle's gears are not used
-  const int top = hev.transmission.gears();
-  for (std::size_t k = 0; k < cyc.size(); ++k)
-    if (cyc.stages[k].gear < 0 || cyc.stages[k].gear > top)
-      dpems::detail::fail_input(
-          "drive cycle " + cyc.name + " stage " + std::to_string(k),
-          "a gear in 0.." + std::to_string(top) + " (the transmission's gears)",
-          std::to_string(cyc.stages[k].gear),
-          "use the vehicle's gears (0 = clutch open), or let the DP pick the gear "
-          "(--gear-control)");
+  if (!gear_control) {  // with gear control the DP picks the gear: the cycle's are not used
+    const int top = hev.transmission.gears();
+    for (std::size_t k = 0; k < cyc.size(); ++k)
+      if (cyc.stages[k].gear < 0 || cyc.stages[k].gear > top)
+        dpems::detail::fail_input(
+            "drive cycle " + cyc.name + " stage " + std::to_string(k),
+            "a gear in 0.." + std::to_string(top) + " (the transmission's gears)",
+            std::to_string(cyc.stages[k].gear),
+            "use the vehicle's gears (0 = clutch open), or let the DP pick the gear "
+            "(--gear-control)");
+  }
+  check_engine_on_cycle(cyc, gear_control, hev);
 }
 
 /// Everything `solve(p, x0, opt)` checks before its first backward stage, without solving: the
@@ -291,6 +351,7 @@ inline BatteryElectricByTemp coupled_pack(const StudySettings& st) {
 inline void check_study_a(const ParallelHev& hev, const DriveCycle& cyc, const StudySettings& st) {
   st.validate();
   detail::check_cycle(cyc, st.gear_control, hev);
+  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
   const Options opt = detail::options_a(st);
   auto check = [&](auto model) {
     detail::preflight(detail::soc_problem(model, cyc, st, hev), {st.soc0}, opt, "A");
@@ -305,6 +366,7 @@ inline void check_study_a(const ParallelHev& hev, const DriveCycle& cyc, const S
 inline void check_study_c(const ParallelHev& hev, const DriveCycle& cyc, const StudySettings& st) {
   st.validate();
   detail::check_cycle(cyc, st.gear_control, hev);
+  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
   const Options opt = detail::options_c(st);
   const std::string name = st.coupled_battery ? "C-coupled" : "C";
   auto check = [&](auto model) {
@@ -339,6 +401,7 @@ inline StudyResult run_study_a(const ParallelHev& hev, const DriveCycle& cyc,
                                const StudySettings& st) {
   st.validate();
   detail::check_cycle(cyc, st.gear_control, hev);
+  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = "A";
@@ -399,6 +462,7 @@ inline StudyResult run_study_c(const ParallelHev& hev, const DriveCycle& cyc,
                                const StudySettings& st) {
   st.validate();
   detail::check_cycle(cyc, st.gear_control, hev);
+  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = st.coupled_battery ? "C-coupled" : "C";
@@ -467,6 +531,7 @@ Problem<Model> series_problem(const Model& m, const DriveCycle& cyc, const Study
 inline void check_series_a(const SeriesHev& hev, const DriveCycle& cyc, const StudySettings& st) {
   st.validate();
   detail::check_series_cycle(cyc);
+  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
   detail::preflight(detail::series_problem(SeriesSocModel{hev}, cyc, st), {st.soc0},
                     detail::options_a(st), "A");
 }
@@ -474,6 +539,7 @@ inline void check_series_a(const SeriesHev& hev, const DriveCycle& cyc, const St
 inline void check_series_c(const SeriesHev& hev, const DriveCycle& cyc, const StudySettings& st) {
   st.validate();
   detail::check_series_cycle(cyc);
+  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
   detail::preflight(detail::series_problem(SeriesSocTempModel{hev}, cyc, st), {st.soc0, st.temp0_C},
                     detail::options_c(st), "C");
 }
@@ -484,6 +550,7 @@ inline StudyResult run_series_a(const SeriesHev& hev, const DriveCycle& cyc,
                                 const StudySettings& st) {
   st.validate();
   detail::check_series_cycle(cyc);
+  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = "A";
@@ -531,6 +598,7 @@ inline StudyResult run_series_c(const SeriesHev& hev, const DriveCycle& cyc,
                                 const StudySettings& st) {
   st.validate();
   detail::check_series_cycle(cyc);
+  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = "C";

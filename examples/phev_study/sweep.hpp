@@ -285,7 +285,7 @@ inline Sweep read_sweep(const std::string& path) {
   const std::string text = dpems::hev::read_text_file(path, std::size_t{16} << 20);
   ojson j;
   try {
-    j = ojson::parse(text);
+    j = dpems::hev::detail::parse_json_unique_keys<ojson>(text, path);
   } catch (const ojson::parse_error& e) {
     fail(path, "a JSON document", e.what(), "check the syntax near the byte offset shown");
   }
@@ -304,7 +304,8 @@ inline Sweep read_sweep(const std::string& path) {
   if (!j.contains("vehicle")) fail(path + ": /vehicle", "the base vehicle file", "nothing", "");
   sw.vehicle_path = resolve(dir, text_of(j["vehicle"], path + ": /vehicle", "a file path"));
   try {
-    sw.vehicle = json::parse(dpems::hev::read_text_file(sw.vehicle_path, std::size_t{16} << 20));
+    sw.vehicle = dpems::hev::detail::parse_json_unique_keys<json>(
+        dpems::hev::read_text_file(sw.vehicle_path, std::size_t{16} << 20), sw.vehicle_path);
   } catch (const json::parse_error& e) {
     fail(sw.vehicle_path, "a JSON vehicle file", e.what(), "check its syntax");
   }

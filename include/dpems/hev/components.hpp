@@ -90,9 +90,12 @@ struct Engine {
     if (!(T_Nm > 0) || !(w_rad_s > 0)) return 0.0;
     return T_Nm * w_rad_s / (efficiency(w_rad_s) * lower_heating_value_J_per_kg);
   }
-  /// True when the engine can deliver T at w: T <= T_max(w), and w >= idle when T > 0.
+  /// True when the engine can deliver T at w: always when T <= 0 (it delivers nothing), else
+  /// when w >= idle and T <= T_max(w). (A T_max extrapolated below 0 under the map's first
+  /// speed does not forbid standstill or electric driving.)
   bool feasible(double T_Nm, double w_rad_s) const noexcept {
-    if (T_Nm > 0 && w_rad_s < idle_speed_rad_s) return false;
+    if (T_Nm <= 0) return true;
+    if (w_rad_s < idle_speed_rad_s) return false;
     return T_Nm <= max_torque_Nm(w_rad_s);
   }
 

@@ -208,18 +208,49 @@ inline DriveCycle load_cycle(const std::string& path) { return cycle_from_table(
 /// gear schedule of the reference (1->2 at 18 km/h, 2->3 at 35 km/h, 3->4 at 50 km/h,
 /// 4->5 at 68 km/h, 5->6 at 90 km/h).
 struct ShiftRule {
-  /// Upshift speed of gear g to g+1 at index g-1 (m/s).
+  /// Upshift speed of gear g to g+1 at index g-1 (m/s). The default is the reference 6-speed's.
   std::vector<double> upshift_mps{5.0, 9.72, 13.9, 18.9, 25.0};
   /// Downshift below this share of the upshift speed.
   double downshift_factor = 0.8;
   /// Highest gear.
   int max_gear = 6;
 
+  /// The engine speed at which a rule made by `from_ratios` shifts up: 300 rad/s (2865 rpm),
+  /// about where the reference rule does (283-311 rad/s in the reference 6-speed).
+  static constexpr double default_upshift_engine_rad_s = 300.0;
+  /// A rule for any transmission: `ratios` are the total wheel-to-crankshaft ratios of gears
+  /// 1, 2, ... (decreasing), and gear g shifts up when the engine turns at
+  /// `upshift_engine_rad_s` in it: at v = upshift_engine_rad_s r_w / ratio_g.
+  static ShiftRule from_ratios(const std::vector<double>& ratios, double wheel_radius_m,
+                               double upshift_engine_rad_s = default_upshift_engine_rad_s) {
+    ShiftRule s;
+    s.max_gear = static_cast<int>(ratios.size());
+    s.upshift_mps.clear();
+    for (std::size_t g = 0; g + 1 < ratios.size(); ++g)
+      s.upshift_mps.push_back(upshift_engine_rad_s * wheel_radius_m / ratios[g]);
+    return s;
+  }
+
   /// Gear for each stage of the cycle, following the speeds in order.
   std::vector<int> gears(const DriveCycle& c) const {
+    if (max_gear < 1)
+      dpems::detail::fail_input("ShiftRule", "at least one gear", std::to_string(max_gear), "");
     if (static_cast<int>(upshift_mps.size()) < max_gear - 1)
       dpems::detail::fail_input("ShiftRule", std::to_string(max_gear - 1) + " upshift speeds",
                                 std::to_string(upshift_mps.size()), "one threshold per upshift");
+    for (int g = 0; g + 1 < max_gear; ++g) {
+      const double v = upshift_mps[static_cast<std::size_t>(g)];
+      const double before = g > 0 ? upshift_mps[static_cast<std::size_t>(g - 1)] : 0.0;
+      if (!(v > before) || !std::isfinite(v))
+        dpems::detail::fail_input(
+            "ShiftRule: upshift speed of gear " + std::to_string(g + 1),
+            "speeds > 0 that increase from gear 1 up",
+            dpems::detail::num(v) + " m/s after " + dpems::detail::num(before) + " m/s",
+            "a rule made from the gear ratios needs ratios that decrease from gear 1 up");
+    }
+    if (!(downshift_factor > 0 && downshift_factor <= 1))
+      dpems::detail::fail_input("ShiftRule: downshift_factor", "a share in (0, 1]",
+                                dpems::detail::num(downshift_factor), "");
     std::vector<int> g(c.size(), 1);
     int cur = 1;
     for (std::size_t k = 0; k < c.size(); ++k) {

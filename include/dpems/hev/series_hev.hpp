@@ -97,6 +97,21 @@ struct GenSet {
     std::vector<double> ws(speed_steps);
     for (std::size_t i = 0; i < speed_steps; ++i)
       ws[i] = w_lo + (w_hi - w_lo) * static_cast<double>(i) / static_cast<double>(speed_steps - 1);
+    // the efficiency is extrapolated outside the engine map's speeds: it must stay physical
+    // over the scan (a steep first segment above idle would give negative fuel)
+    for (double w : ws) {
+      const double eta = e.efficiency(w);
+      if (eta > 0 && eta <= 1) continue;
+      dpems::detail::fail_input(
+          name,
+          "an engine efficiency in (0, 1] at every speed of the operating range " +
+              dpems::detail::num(w_lo) + ".." + dpems::detail::num(w_hi) + " rad/s",
+          dpems::detail::num(eta) + " at " + dpems::detail::num(w) +
+              " rad/s, extrapolated beyond the engine map's speeds [" +
+              dpems::detail::num(e.efficiency.x_min()) + ", " +
+              dpems::detail::num(e.efficiency.x_max()) + "]",
+          "add engine map rows that cover the speeds from idle to the map's top speed");
+    }
     // brake torque limit at w: engine full load minus drag, generator limit and map edge
     const auto t_max = [&](double w) {
       return std::min({e.max_torque_Nm(w) - e.drag_Nm.clamped(w), gen.max_torque_Nm(w),

@@ -11,6 +11,7 @@
 /// "dpems: car.json: /battery/capacity_Ah: expected a number in (0, 10000] Ah, got -6."; keys
 /// the schema does not know are errors, so that a typo is never ignored.
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
@@ -74,11 +75,61 @@ struct VehicleFile {
   /// when the file has one.
   std::optional<BatteryElectricByTemp> temperature_dependent_pack;
   VehicleSettings settings;  ///< grids, initial state and targets
+  /// A parallel vehicle's gears on cycles without them: `transmission/shift_rule`, or, without
+  /// it, `ShiftRule::from_ratios` of the transmission (one upshift speed per gear change).
+  ShiftRule shift_rule;
   bool is_series() const noexcept { return architecture == "series"; }  ///< a series hybrid
 };
 
 namespace detail {
 using json = nlohmann::json;
+
+/// Parses JSON `text` (a file `path` names in messages) as `Json` (nlohmann::json or
+/// ordered_json), refusing a key that appears twice in one object: the parser would keep the
+/// last silently. Syntax errors throw Json::parse_error, a repeated key InvalidInput with its
+/// JSON pointer.
+template <class Json>
+Json parse_json_unique_keys(std::string_view text, const std::string& path) {
+  struct Frame {
+    bool object = false;
+    std::vector<std::string> keys;  ///< the object's keys so far (objects are small)
+    std::string token;              ///< this container's key or index in its parent
+    std::size_t count = 0;          ///< an array's elements so far
+  };
+  std::vector<Frame> frames;
+  auto pointer = [&frames] {
+    std::string p;
+    for (std::size_t i = 1; i < frames.size(); ++i) p += "/" + frames[i].token;
+    return p;
+  };
+  auto parent_token = [&frames]() -> std::string {
+    if (frames.empty()) return "";
+    const Frame& f = frames.back();
+    return f.object ? (f.keys.empty() ? "" : f.keys.back()) : std::to_string(f.count);
+  };
+  typename Json::parser_callback_t cb = [&](int, typename Json::parse_event_t ev,
+                                            Json& parsed) -> bool {
+    using E = typename Json::parse_event_t;
+    if (ev == E::object_start || ev == E::array_start) {
+      frames.push_back({ev == E::object_start, {}, parent_token(), 0});
+    } else if (ev == E::key) {
+      const std::string k = parsed.template get<std::string>();
+      Frame& f = frames.back();
+      if (std::find(f.keys.begin(), f.keys.end(), k) != f.keys.end())
+        dpems::detail::fail_input(path + ": " + (pointer().empty() ? "/" : pointer()),
+                                  "each key once in an object", "\"" + k + "\" twice",
+                                  "remove one of them (JSON parsers keep the last one silently)");
+      f.keys.push_back(k);
+    } else if (ev == E::object_end || ev == E::array_end) {
+      frames.pop_back();
+      if (!frames.empty() && !frames.back().object) ++frames.back().count;
+    } else if (ev == E::value && !frames.empty() && !frames.back().object) {
+      ++frames.back().count;
+    }
+    return true;
+  };
+  return Json::parse(text.begin(), text.end(), cb, true, /*ignore_comments=*/false);
+}
 
 inline std::string type_name(const json& j) {
   switch (j.type()) {
@@ -587,6 +638,42 @@ inline GenSet read_genset(const Node& n) {
 }
 }  // namespace detail
 
+/// The gears of cycles without them: `shift_rule` of the transmission node `t`, either
+/// `upshift_mps` (one speed per upshift, increasing) or `upshift_engine_rad_s` (the rule made
+/// from the ratios at that engine speed), and an optional `downshift_factor`; without it,
+/// `ShiftRule::from_ratios` at its default engine speed.
+inline ShiftRule read_shift_rule(const detail::Node& t, const std::vector<double>& ratios,
+                                 double wheel_radius_m) {
+  const std::size_t gears = ratios.size();
+  if (!t.has("shift_rule")) return ShiftRule::from_ratios(ratios, wheel_radius_m);
+  const detail::Node n = t.at("shift_rule");
+  n.object({"upshift_mps", "upshift_engine_rad_s", "downshift_factor"});
+  if (n.has("upshift_mps") == n.has("upshift_engine_rad_s"))
+    n.fail("either upshift_mps or upshift_engine_rad_s", n.has("upshift_mps") ? "both" : "neither",
+           "");
+  ShiftRule r;
+  if (n.has("upshift_engine_rad_s")) {
+    r = ShiftRule::from_ratios(ratios, wheel_radius_m,
+                               n.at("upshift_engine_rad_s").number(0, 2000, "rad/s", true));
+  } else {
+    const detail::Node u = n.at("upshift_mps");
+    r.upshift_mps = u.numbers(0, 0, 150, "m/s");
+    r.max_gear = static_cast<int>(gears);
+    if (r.upshift_mps.size() != gears - 1)
+      u.fail(std::to_string(gears - 1) + " upshift speeds (one per upshift of the " +
+                 std::to_string(gears) + " gears)",
+             std::to_string(r.upshift_mps.size()),
+             "give one per gear change, or remove shift_rule to derive it from the ratios");
+    for (std::size_t g = 0; g < r.upshift_mps.size(); ++g)
+      if (!(r.upshift_mps[g] > (g ? r.upshift_mps[g - 1] : 0.0)))
+        u[g].fail("speeds > 0 that increase from gear 1 up", dpems::detail::num(r.upshift_mps[g]),
+                  "");
+  }
+  if (n.has("downshift_factor"))
+    r.downshift_factor = n.at("downshift_factor").number(0, 1, "", true, "a share, e.g. 0.8");
+  return r;
+}
+
 /// Parses a vehicle description from JSON text; `path` names it in messages and is the base of
 /// relative map paths. `mat` reads maps from MATLAB files (may be empty).
 inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& path,
@@ -599,7 +686,7 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
   c.reader = &mat;
   json j;
   try {
-    j = json::parse(text.begin(), text.end(), nullptr, true, /*ignore_comments=*/false);
+    j = parse_json_unique_keys<json>(text, path);
   } catch (const json::parse_error& e) {
     std::string m = e.what();
     const auto p = m.find("parse error");
@@ -636,7 +723,7 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     ParallelHev& h = v.parallel;
     h.vehicle = read_vehicle(root.at("vehicle"));
     const Node t = root.at("transmission");
-    t.object({"ratios", "efficiency", "final_drive_ratio"});
+    t.object({"ratios", "efficiency", "final_drive_ratio", "shift_rule"});
     h.transmission.ratios = t.at("ratios").numbers(1, 0, 1000, "");
     for (std::size_t i = 0; i < h.transmission.ratios.size(); ++i)
       if (!(h.transmission.ratios[i] > 0))
@@ -648,6 +735,7 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     }
     h.transmission.efficiency =
         t.at("efficiency").number(0, 1, "", true, "a ratio, not a percentage");
+    v.shift_rule = read_shift_rule(t, h.transmission.ratios, h.vehicle.wheel_radius_m);
     h.engine = read_engine(root.at("engine"), true);
     h.motor = read_motor(root.at("motor"));
     h.battery = read_battery(root.at("battery"));
