@@ -37,6 +37,9 @@ set_flags() {  # the compile flags, as the array `flags`
          "-DDPEMS_DATA_DIR=\"$root/data\"" "-DDPEMS_SOURCE_DIR=\"$root\"")
 }
 jobs="$(nproc)"
+# run-tests.sh exports this on an AVX-512 host so that the x86 stages fail if the AVX-512 kernel
+# did not run; on AArch64 no x86 kernel exists
+unset DPEMS_EXPECT_AVX512
 
 # test name, then the Catch2 test filter ('' = every case)
 tests=(

@@ -364,6 +364,16 @@ TEST_CASE("map axes name the file: unsorted or NaN breakpoints", "[table][issue1
                             "10,0.4,3.5,0.002,0.002\n10,0.8,3.7,0.002,0.002\n",
                     "cell.csv")),
       Contains("cell.csv voc_V first-axis breakpoints: expected strictly increasing"));
+  // an unsorted axis column of a 1-D map is named as that column, not the first value column
+  CHECK_THROWS_WITH(Engine::from_table(parse_csv("w_rad_s,T_drag_Nm,eta_internal,T_max_Nm\n"
+                                                 "100,20,0.3,100\n200,20,0.4,150\n"
+                                                 "150,20,0.4,140\n",
+                                                 "engine.csv")),
+                    Contains("dpems: engine.csv w_rad_s: expected strictly increasing"));
+  CHECK_THROWS_WITH(
+      BatteryElectric::from_table(parse_csv(
+          "soc,voc_V,r_dis_ohm,r_chg_ohm\n0.2,200,0.3,0.3\n0.1,210,0.3,0.3\n", "pack.csv")),
+      Contains("dpems: pack.csv soc: expected strictly increasing"));
 }
 
 TEST_CASE("the temperature-dependent cell table is validated (R > 0, V > 0)", "[hev][issue13]") {

@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <string>
 
 #include <phev_study/studies.hpp>
 
@@ -300,6 +301,40 @@ TEST_CASE("maps extrapolated into unphysical values on the cycle or the grid are
   const StudyResult a = run_study_a(hev, f.cycle, f.st);
   CHECK(a.status == dpems::Status::optimal);
   CHECK(a.fuel_kg == Approx(study_a().fuel_kg).epsilon(1e-9));
+}
+
+TEST_CASE("a study without an optimum names the stage the vehicle cannot follow, and why",
+          "[study]") {
+  const auto& f = fx();
+  // a motor of 5 N m cannot launch the car below idle, where the engine gives nothing
+  ParallelHev weak = f.hev;
+  weak.motor.max_torque_Nm = Table1D({0.0, 1000.0}, {5.0, 5.0}, "T_max");
+  const StudyResult a = run_study_a(weak, f.cycle, f.st);
+  CHECK(a.status != dpems::Status::optimal);
+  CHECK_THAT(a.message, Catch::Contains("; the cause: stage ") &&
+                            Catch::Contains("no torque split follows the cycle; it needs ") &&
+                            Catch::Contains("the motor gives at most 5 N m there") &&
+                            Catch::Contains("the engine 0 N m (from idle 100 rad/s)"));
+  const StudyResult c = run_study_c(weak, f.cycle, f.st);
+  CHECK_THAT(c.message, Catch::Contains("no torque split follows the cycle"));
+  // a pack limited to 1 A cannot power the launch either
+  ParallelHev tiny = f.hev;
+  tiny.battery.max_discharge_A = 1;
+  tiny.battery.max_charge_A = 1;
+  const StudyResult b = run_study_a(tiny, f.cycle, f.st);
+  CHECK(b.status != dpems::Status::optimal);
+  CHECK_THAT(b.message, Catch::Contains("the battery cannot follow the cycle; the feasible torque "
+                                        "splits need ") &&
+                            Catch::Contains("within its current limits (1 A discharging, 1 A "
+                                            "charging) over the SOC grid [0.4, 0.7]"));
+  // the stage named is one no split can follow, and every stage before it can be followed
+  const std::size_t k = std::stoul(a.message.substr(a.message.find("the cause: stage ") + 17));
+  CHECK_FALSE(detail::stage_infeasibility(weak, f.cycle, k, false, 0.4, 0.7).empty());
+  for (std::size_t j = 0; j < k; ++j)
+    REQUIRE(detail::stage_infeasibility(weak, f.cycle, j, false, 0.4, 0.7).empty());
+  // the reference vehicle follows every stage
+  CHECK(detail::cycle_infeasibility(f.hev, f.cycle, false, 0.4, 0.7).empty());
+  CHECK(detail::cycle_infeasibility(f.hev, f.cycle, true, 0.4, 0.7).empty());
 }
 
 TEST_CASE("the fuel cost bound is above every study's fuel", "[study][issue13]") {

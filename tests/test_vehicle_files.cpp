@@ -149,6 +149,17 @@ TEST_CASE("vehicle file errors name the file and the JSON path") {
              Catch::Contains("/targets/soc: expected lo <= hi"));
   CHECK_THAT(message_of("{\n  \"format\"", "{\n  \"format\" ,"),
              Catch::Contains("expected a JSON document"));
+  CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": 1.8"),
+             Catch::Contains("/vehicle/mass_kg: expected a number in [50, 100000] kg, got 1.8") &&
+                 Catch::Contains("not tonnes"));
+  // the pack's own table multiplied by a cell count: tens of kV
+  CHECK_THAT(message_of("\"cells_in_series\": 1,", "\"cells_in_series\": 96,"),
+             Catch::Contains("/battery/tables: expected a pack open-circuit voltage of at most "
+                             "2000 V") &&
+                 Catch::Contains("give the table per cell with cells_in_series, or per pack"));
+  CHECK_THROWS_WITH(parse_vehicle_file("[1, 2]", "list.json"),
+                    Catch::Contains("list.json: /: expected a JSON object (the vehicle's keys), "
+                                    "got an array"));
   CHECK_THAT(message_of("../parallel_hev/battery_pack.csv", "../cycles/jn1015.csv"),
              Catch::Contains("jn1015.csv: expected a column named 'soc'"));
   CHECK_THAT(message_of("\"max_torque\": \"../parallel_hev/motor_max_torque.csv\"",
@@ -440,6 +451,24 @@ TEST_CASE("series hybrid: split and point-split forms equal the plain step bit f
             REQUIRE(r1.cost == r2.cost);
           }
         }
+}
+
+TEST_CASE("series hybrid: a traction motor too weak for the cycle is named with its limit") {
+  VehicleFile v = load_vehicle_file(series_file);
+  v.series.motor.max_torque_Nm = Table1D({0.0, 2000.0}, {5.0, 5.0}, "T_max");
+  const DriveCycle c = load_cycle(data + "/cycles/jn1015_with_gears.csv");
+  StudySettings st;
+  st.soc_points = 21;
+  st.control_points = 5;
+  const StudyResult r = run_series_a(v.series, c, st);
+  CHECK(r.status != Status::optimal);
+  CHECK_THAT(r.message, Catch::Contains("; the cause: stage ") &&
+                            Catch::Contains("the traction motor cannot follow the cycle") &&
+                            Catch::Contains("gives at most 5 N m there"));
+  // the bundled series vehicle follows every stage
+  const VehicleFile ok = load_vehicle_file(series_file);
+  for (std::size_t k = 0; k < c.size(); ++k)
+    REQUIRE(dpems::hev::detail::series_stage_infeasibility(ok.series, c, k).empty());
 }
 
 TEST_CASE("series hybrid: energy balance along the optimum") {

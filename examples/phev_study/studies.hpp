@@ -278,6 +278,97 @@ inline void check_engine_on_cycle(const DriveCycle& cyc, bool gear_control,
   }
 }
 
+/// Why no torque split follows stage k of the cycle, or "" when one does (a scan of 401 splits
+/// u in [-1, 1], in the stage's gear or, with gear control, in every gear, and of 41 SOC values
+/// over [soc_lo, soc_hi]): the demand at the crankshaft against what the engine and the motor
+/// can give there, or the motor's electric power against what the battery delivers within its
+/// current limits. Causes that depend on the path (the SOC or temperature reached) are not
+/// diagnosed here.
+inline std::string stage_infeasibility(const ParallelHev& hev, const DriveCycle& cyc, std::size_t k,
+                                       bool gear_control, double soc_lo, double soc_hi) {
+  const CycleStage& w = cyc.stages[k];
+  const int g0 = gear_control ? 1 : w.gear, g1 = gear_control ? hev.transmission.gears() : w.gear;
+  std::vector<double> powers;  // the motor's electric power of every feasible split
+  for (int g = g0; g <= g1; ++g)
+    for (int i = 0; i <= 400; ++i) {
+      const Powertrain p = hev.powertrain(-1.0 + i / 200.0, g, w);
+      if (p.feasible) powers.push_back(p.motor_power_W);
+    }
+  const std::string where = "stage " + std::to_string(k) +
+                            " (v = " + dpems::detail::num(w.speed_mps * 3.6) +
+                            " km/h, a = " + dpems::detail::num(w.accel_mps2) + " m/s^2, gear ";
+  if (!powers.empty()) {
+    double best_dis = -1e300, best_chg = 1e300;  // the battery's reach over the SOC grid
+    for (int j = 0; j <= 40; ++j) {
+      const double soc = soc_lo + (soc_hi - soc_lo) * j / 40.0;
+      for (double P : powers)
+        if (hev.battery_point(soc, P).feasible) return "";
+      const BatteryElectric& b = hev.battery;
+      const double V = b.open_circuit_V(soc), Rd = b.r_discharge_ohm(soc);
+      const double Rc = b.r_charge_ohm(soc);
+      const double Id = std::min(b.max_discharge_A, V / (2 * Rd));
+      const double Ic = b.max_charge_A / b.charge_efficiency;
+      best_dis = std::max(best_dis, V * Id - Rd * Id * Id);
+      best_chg = std::min(best_chg, -(V * Ic + Rc * Ic * Ic));
+    }
+    const auto [lo, hi] = std::minmax_element(powers.begin(), powers.end());
+    return where + (gear_control ? "any" : std::to_string(w.gear)) +
+           "): the battery cannot follow the cycle; the feasible torque splits need " +
+           dpems::detail::num(*lo / 1e3) + ".." + dpems::detail::num(*hi / 1e3) +
+           " kW at the motor, the pack delivers " + dpems::detail::num(best_chg / 1e3) + ".." +
+           dpems::detail::num(best_dis / 1e3) + " kW within its current limits (" +
+           dpems::detail::num(hev.battery.max_discharge_A) + " A discharging, " +
+           dpems::detail::num(hev.battery.max_charge_A) + " A charging) over the SOC grid [" +
+           dpems::detail::num(soc_lo) + ", " + dpems::detail::num(soc_hi) +
+           "]. Hint: check the battery's current limits, cells and capacity units";
+  }
+  const int g = gear_control ? g1 : w.gear;  // the top gear: the lowest crank speed
+  const Powertrain p = hev.powertrain(0.0, g, w);
+  const double wc = p.crank_speed_rad_s, T = p.total_torque_Nm;
+  std::string why = where + std::to_string(g) + (gear_control ? " and every lower one" : "") +
+                    "): no torque split follows the cycle; ";
+  if (w.speed_mps > 0 && hev.transmission.ratio(g) == 0.0 && p.wheel_torque_Nm > 0)
+    return why + "the vehicle moves and needs traction in gear 0 (clutch open)";
+  const Axis& mx = hev.motor.efficiency.x_axis();
+  const double motor_T =
+      wc >= mx.lo() && wc <= mx.hi()
+          ? std::min(hev.motor.max_torque_Nm(wc), hev.motor.efficiency.y_axis().hi())
+          : 0.0;
+  const double engine_T = wc >= hev.engine.idle_speed_rad_s ? hev.engine.max_torque_Nm(wc) : 0.0;
+  why += "it needs " + dpems::detail::num(T) + " N m at the crankshaft at " +
+         dpems::detail::num(wc) + " rad/s; the motor gives at most " + dpems::detail::num(motor_T) +
+         " N m there (its map covers " + dpems::detail::num(mx.lo()) + ".." +
+         dpems::detail::num(mx.hi()) + " rad/s), the engine " + dpems::detail::num(engine_T) +
+         " N m (from idle " + dpems::detail::num(hev.engine.idle_speed_rad_s) + " rad/s)";
+  if (T > 0 && wc > mx.hi())
+    why +=
+        ". Hint: the crank speed is beyond the motor map: check the gear ratios, the wheel "
+        "radius and the cycle's speed unit (m/s)";
+  else if (T > 0)
+    why += ". Hint: check the cycle's accelerations and the vehicle's mass and torque limits";
+  return why;
+}
+
+/// The first stage the powertrain and battery cannot follow (its stage_infeasibility), or "".
+inline std::string cycle_infeasibility(const ParallelHev& hev, const DriveCycle& cyc,
+                                       bool gear_control, double soc_lo, double soc_hi) {
+  for (std::size_t k = 0; k < cyc.size(); ++k) {
+    std::string why = stage_infeasibility(hev, cyc, k, gear_control, soc_lo, soc_hi);
+    if (!why.empty()) return why;
+  }
+  return "";
+}
+
+/// A study that found no optimum: its message gains the first stage the powertrain cannot
+/// follow at all, if there is one (otherwise the battery, its limits or the target are the
+/// cause, and the engine's message stands alone).
+inline void explain_failure(StudyResult& r, const ParallelHev& hev, const DriveCycle& cyc,
+                            const StudySettings& st) {
+  if (r.status == Status::optimal) return;
+  const std::string why = cycle_infeasibility(hev, cyc, st.gear_control, st.soc_lo, st.soc_hi);
+  if (!why.empty()) r.message += "; the cause: " + why;
+}
+
 inline void check_cycle(const DriveCycle& cyc, bool gear_control, const ParallelHev& hev) {
   if (cyc.size() == 0)
     dpems::detail::fail_input("drive cycle", "at least one stage", "an empty cycle", "");
@@ -413,6 +504,7 @@ inline StudyResult run_study_a(const ParallelHev& hev, const DriveCycle& cyc,
     const auto p = detail::soc_problem(model, cyc, st, hev);
     const auto s = solve(p, {st.soc0}, opt);
     detail::fill(r, s, cyc, false, st.gear_control);
+    detail::explain_failure(r, hev, cyc, st);
     r.soc_points = st.soc_points;
     r.control_points = p.controls.size();
     r.stages = p.stages();
@@ -475,6 +567,7 @@ inline StudyResult run_study_c(const ParallelHev& hev, const DriveCycle& cyc,
     const auto p = detail::soc_temp_problem(model, cyc, st, hev);
     const auto s = solve(p, {st.soc0, st.temp0_C}, opt);
     detail::fill(r, s, cyc, true, st.gear_control);
+    detail::explain_failure(r, hev, cyc, st);
     r.soc_points = st.soc_points;
     r.temp_points = st.temp_points;
     r.control_points = p.controls.size();
@@ -525,6 +618,41 @@ Problem<Model> series_problem(const Model& m, const DriveCycle& cyc, const Study
         .dt_s = {cyc.dt_s},
         .target = {{st.soc_final_lo, st.temp_final_lo_C}, {st.soc_final_hi, st.temp_final_hi_C}}};
 }
+/// Why the traction motor cannot follow stage k of the cycle, or "" when it can (a cause that
+/// does not depend on the battery: the torque limit or the map's speed range).
+inline std::string series_stage_infeasibility(const SeriesHev& hev, const DriveCycle& cyc,
+                                              std::size_t k) {
+  const CycleStage& w = cyc.stages[k];
+  const SeriesHev::Traction t = hev.traction(w);
+  if (t.feasible) return "";
+  const double wm = t.motor_speed_rad_s;
+  const Axis& mx = hev.motor.efficiency.x_axis();
+  const double limit = std::min(hev.motor.max_torque_Nm(wm), hev.motor.efficiency.y_axis().hi());
+  std::string why =
+      "stage " + std::to_string(k) + " (v = " + dpems::detail::num(w.speed_mps * 3.6) +
+      " km/h, a = " + dpems::detail::num(w.accel_mps2) +
+      " m/s^2): the traction motor cannot follow the cycle; it needs " +
+      dpems::detail::num(t.motor_torque_Nm) + " N m at " + dpems::detail::num(wm) +
+      " rad/s, and gives at most " + dpems::detail::num(limit) + " N m there (its map covers " +
+      dpems::detail::num(mx.lo()) + ".." + dpems::detail::num(mx.hi()) + " rad/s)";
+  return why + (wm > mx.hi() ? ". Hint: the motor speed is beyond its map: check the final "
+                               "drive, the wheel radius and the cycle's speed unit (m/s)"
+                             : ". Hint: check the motor's torque limit and the vehicle's mass");
+}
+
+/// A series study that found no optimum: its message gains the first stage the traction motor
+/// cannot follow, if there is one.
+inline void explain_series_failure(StudyResult& r, const SeriesHev& hev, const DriveCycle& cyc) {
+  if (r.status == Status::optimal) return;
+  for (std::size_t k = 0; k < cyc.size(); ++k) {
+    const std::string why = series_stage_infeasibility(hev, cyc, k);
+    if (!why.empty()) {
+      r.message += "; the cause: " + why;
+      return;
+    }
+  }
+}
+
 }  // namespace detail
 
 /// Checks study A (series) without solving.
@@ -560,6 +688,7 @@ inline StudyResult run_series_a(const SeriesHev& hev, const DriveCycle& cyc,
   const auto p = detail::series_problem(SeriesSocModel{hev}, cyc, st);
   const auto s = solve(p, {st.soc0}, opt);
   detail::fill(r, s, cyc, false, false);
+  detail::explain_series_failure(r, hev, cyc);
   r.soc_points = st.soc_points;
   r.control_points = p.controls.size();
   r.stages = p.stages();
@@ -586,6 +715,7 @@ inline StudyResult run_series_b(const SeriesHev& hev, const DriveCycle& cyc,
   for (const auto& c : a.controls) u.push_back({c[0]});
   const auto s = simulate(p, {st.soc0, st.temp0_C}, u);
   detail::fill(r, s, cyc, true, false);
+  detail::explain_series_failure(r, hev, cyc);
   r.soc_points = a.soc_points;
   r.control_points = a.control_points;
   r.stages = cyc.size();
@@ -609,6 +739,7 @@ inline StudyResult run_series_c(const SeriesHev& hev, const DriveCycle& cyc,
   const auto p = detail::series_problem(SeriesSocTempModel{hev}, cyc, st);
   const auto s = solve(p, {st.soc0, st.temp0_C}, opt);
   detail::fill(r, s, cyc, true, false);
+  detail::explain_series_failure(r, hev, cyc);
   r.soc_points = st.soc_points;
   r.temp_points = st.temp_points;
   r.control_points = p.controls.size();

@@ -317,7 +317,9 @@ inline Sweep read_sweep(const std::string& path) {
         text_of(j["cycles"][i], path + ": /cycles/" + std::to_string(i), "a cycle file path");
     if (ends_with(c, ".mat") || ends_with(c, ".MAT"))
       fail(path + ": /cycles/" + std::to_string(i), "a CSV cycle", "'" + c + "'",
-           "a sweep reads CSV cycles (data/cycles); convert the .mat cycle with phev_study");
+           "a sweep reads CSV cycles (data/cycles): write the .mat cycle as a CSV speed trace, "
+           "header time_s,speed_mps (docs/hev.md), e.g. in MATLAB writetable(table(t, v, "
+           "'VariableNames', {'time_s', 'speed_mps'}), 'cycle.csv')");
     sw.cycles.push_back(c);
     sw.cycle_paths.push_back(resolve(dir, c));
   }

@@ -105,6 +105,7 @@ struct Engine {
   static Engine from_table(const CsvTable& t) {
     const std::string& path = t.source;
     const auto w = t.values("w_rad_s");
+    (void)detail::named_axis(w, path + " w_rad_s");  // the axis column named in its errors
     Engine e;
     e.drag_Nm = Table1D(w, t.values("T_drag_Nm"), path + " T_drag_Nm");
     e.efficiency = Table1D(w, t.values("eta_internal"), path + " eta_internal");
@@ -196,6 +197,7 @@ struct BatteryElectric {
   static BatteryElectric from_table(const CsvTable& t) {
     const std::string& path = t.source;
     const auto soc = t.values("soc");
+    (void)detail::named_axis(soc, path + " soc");  // the axis column named in its errors
     BatteryElectric b;
     b.open_circuit_V = Table1D(soc, t.values("voc_V"), path + " voc_V");
     b.r_discharge_ohm = Table1D(soc, t.values("r_dis_ohm"), path + " r_dis_ohm");

@@ -232,7 +232,8 @@ inline std::string read_text_file(const std::string& path, std::size_t max_bytes
                        : S_ISSOCK(st.st_mode) ? "a socket"
                                               : "not a regular file";
     dpems::detail::fail_input(path, "a regular file", kind,
-                              "pass the path of a CSV file; pipes and devices are not read");
+                              "pass the path of the file itself; folders, pipes and devices "
+                              "are not read");
   }
   const auto limit_text = [&] {
     return std::to_string(max_bytes) + " bytes (" + std::to_string(max_bytes >> 20) + " MiB)";
@@ -240,7 +241,8 @@ inline std::string read_text_file(const std::string& path, std::size_t max_bytes
   if (static_cast<std::size_t>(st.st_size) > max_bytes)
     dpems::detail::fail_input(path, "a file of at most " + limit_text(),
                               std::to_string(st.st_size) + " bytes",
-                              "pass the CSV file itself; dpems' data files are a few kB");
+                              "is this the right file? dpems' map, cycle and vehicle files are "
+                              "a few kB to a few MB");
   std::string text;
   text.resize(static_cast<std::size_t>(st.st_size));
   std::size_t have = 0;

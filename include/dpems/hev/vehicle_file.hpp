@@ -467,7 +467,8 @@ inline CsvTable efficiency_map_table(const Node& n) {
 inline Vehicle read_vehicle(const Node& n) {
   n.object({"mass_kg", "wheel_radius_m", "rolling_coefficient", "gravity_mps2", "aerodynamics"});
   Vehicle v;
-  v.mass_kg = n.at("mass_kg").number(0, 1e5, "kg", true);
+  // from 50 kg: a road vehicle's mass in kg (2.3 is a mass in tonnes)
+  v.mass_kg = n.at("mass_kg").number(50, 1e5, "kg", false, "the mass is in kg, not tonnes");
   v.wheel_radius_m = n.at("wheel_radius_m").number(0, 5, "m", true);
   v.rolling_coefficient =
       n.at("rolling_coefficient").number(0, 0.1, "", false, "c_r is a ratio (about 0.008-0.015)");
@@ -531,6 +532,16 @@ inline BatteryElectric read_battery(const Node& n) {
     if (!(v > 0))
       n.at("tables").fail("open-circuit voltages > 0 V", dpems::detail::num(v),
                           "voltages are in V");
+  // a traction pack has at most a few hundred cells of at most ~5 V: above 2 kV the table is in
+  // mV, or a pack's table was multiplied by cells_in_series again
+  for (double v : b.open_circuit_V.values())
+    if (!(v <= 2000))
+      n.at("tables").fail(
+          "a pack open-circuit voltage of at most 2000 V (voc_V x cells_in_series)",
+          dpems::detail::num(v) + " V",
+          s != 1.0 ? "give the table per cell with cells_in_series, or per pack without it; "
+                     "voltages are in V, not mV"
+                   : "voltages are in V, not mV");
   b.capacity_As =
       n.at("capacity_Ah").number(0, 1e4, "Ah", true, "the capacity is in Ah") * p * 3600.0;
   b.charge_efficiency =
@@ -694,6 +705,10 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
         path, "a JSON document", m.substr(p == std::string::npos ? 0 : p),
         "check the syntax near the byte offset shown (a missing comma or quote)");
   }
+  if (!j.is_object())
+    dpems::detail::fail_input(path + ": /", "a JSON object (the vehicle's keys)", type_name(j),
+                              "a vehicle file is one object: {\"format\": ..., \"architecture\": "
+                              "...}; start from data/vehicles/reference-parallel-hev.json");
   const Node root(j, "", c);
   VehicleFile v;
   v.path = path;
