@@ -113,6 +113,28 @@ user-files)
   run 2 "$exe" "${small[@]}" --out "$out" --force
   expect_msg "study_B.csv: expected a file that phev_study can replace, got a folder"
   expect_files "$out" "${a_set[@]}" plots.log cycle.png.part notes.txt study_B.csv
+  # a result file the user edited after the run is neither overwritten ...
+  out="$work/edited"
+  run 0 "$exe" "${small[@]}" --no-plots --out "$out"
+  echo "my note" >>"$out/study_A.csv"
+  cp "$out/study_A.csv" "$work/edited_A.csv"
+  run 2 "$exe" "${small[@]}" --no-plots --out "$out"
+  expect_msg "study_A.csv: expected a result file as an earlier run wrote it, got one changed since"
+  cmp -s "$out/study_A.csv" "$work/edited_A.csv" || fail "the edited study_A.csv was overwritten"
+  # ... nor removed with a set that no longer has it: kept, outside the results
+  echo "my note" >>"$out/study_B.csv"
+  cp "$out/study_B.csv" "$work/edited_B.csv"
+  rm "$out/study_A.csv"
+  run 0 "$exe" --study A --soc-points 11 --soc-final 0.52,0.58 --control-points 5 --quiet \
+    --no-plots --out "$out"
+  expect_msg "kept .*study_B.csv: it changed since an earlier run wrote it"
+  cmp -s "$out/study_B.csv" "$work/edited_B.csv" || fail "the edited study_B.csv was lost"
+  grep -q "^study_B.csv" "$out/.phev_study-manifest" && fail "study_B.csv still in the manifest"
+  # --force overwrites an edited result as it overwrites a user's file
+  echo "my note" >>"$out/study_A.csv"
+  run 0 "$exe" --study A --soc-points 11 --soc-final 0.52,0.58 --control-points 5 --quiet \
+    --no-plots --force --out "$out"
+  grep -q "my note" "$out/study_A.csv" && fail "--force kept the edit"
   ;;
 
 gnuplot-fails)

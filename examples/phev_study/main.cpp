@@ -387,6 +387,11 @@ int run(int argc, char** argv) {
   phase("commit");
   // a signal from here waits until the new set is in place (phase "swap")
   if (!out.commit([] { return g_signal != 0; }, [] { phase("swap"); })) throw Interrupted{"commit"};
+  for (const auto& n : out.kept_changed())
+    std::fprintf(stderr,
+                 "phev_study: kept %s: it changed since an earlier run wrote it, so it stays as "
+                 "it is and is no longer one of the results\n",
+                 (out.path() / n).string().c_str());
 
   std::FILE* table = a.json ? stderr : stdout;  // with --json, stdout carries only the JSON
   if (!a.quiet) {

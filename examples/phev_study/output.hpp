@@ -3,7 +3,10 @@
 //  - an advisory lock (flock on the folder itself) so that only one run writes into it; a second
 //    run is refused at start, before any solve;
 //  - a manifest (.phev_study-manifest) of the files of the current result set, the only files
-//    phev_study ever replaces or removes (besides its own staging folders);
+//    phev_study ever replaces or removes (besides its own staging folders), each with its size
+//    and modification time: a result file changed since it was written (a user's edit) is
+//    refused like a user's file when it would be replaced, and kept (dropped from the set) when
+//    the new set no longer has it;
 //  - every file of a new result set is written into a staging folder inside the output folder
 //    (.phev_study-staging-XXXXXX, same file system), and the set is swapped in by renames with
 //    SIGINT/SIGTERM/SIGHUP blocked: the old set is moved aside, the new one moved in, and on any
@@ -25,6 +28,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <map>
+#include <optional>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -166,6 +171,19 @@ class OutputDir {
   std::filesystem::path staging() const { return dir_ / staging_name_; }
   /// Names of the previous result set (from the manifest).
   const std::set<std::string>& previous_set() const { return owned_; }
+  /// Files of the previous set that changed since they were written and that the new set does
+  /// not have: the last commit kept them in place, outside the result set.
+  const std::vector<std::string>& kept_changed() const { return kept_changed_; }
+
+  /// True when `name`, a file of the previous set, is not as it was written (its size or
+  /// modification time differ from the manifest's; false when the manifest has no stamp).
+  bool changed_since_written(const std::string& name) const {
+    const auto it = stamps_.find(name);
+    struct stat st {};
+    if (it == stamps_.end() || ::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0)
+      return false;
+    return stamp_of(st) != it->second;
+  }
 
   /// True when `name` may be (over)written: it does not exist, or this program created it, or
   /// --force; never when it is a folder.
@@ -180,6 +198,10 @@ class OutputDir {
       if (why) *why = "a file it did not create";
       return false;
     }
+    if (!force_ && changed_since_written(name)) {
+      if (why) *why = "changed";
+      return false;
+    }
     return true;
   }
 
@@ -192,6 +214,12 @@ class OutputDir {
       throw OutputError("phev_study: " + p +
                         ": expected a file that phev_study can replace, got a folder. Hint: "
                         "move it away, or choose another --out");
+    if (why == "changed")
+      throw OutputError("phev_study: " + p +
+                        ": expected a result file as an earlier run wrote it, got one changed "
+                        "since (its size or modification time differ). Hint: move it away to "
+                        "keep your changes, pass --force to overwrite it, or choose another "
+                        "--out");
     throw OutputError("phev_study: " + p +
                       ": expected a file that phev_study created in an earlier run, got a file "
                       "it did not create. Hint: pass --force to overwrite it, or choose "
@@ -237,7 +265,15 @@ class OutputDir {
                         err(errno) + ". Hint: check free space; the earlier results are unchanged");
     // files to move aside: the previous set, and files --force lets this set overwrite
     std::vector<std::string> aside;
-    for (const auto& n : owned_) aside.push_back(n);
+    kept_changed_.clear();
+    for (const auto& n : owned_) {
+      // a result the new set drops but the user changed: kept where it is, outside the set
+      if (!set_.count(n) && !force_ && changed_since_written(n)) {
+        kept_changed_.push_back(n);
+        continue;
+      }
+      aside.push_back(n);
+    }
     for (const auto& n : set_)
       if (!owned_.count(n)) aside.push_back(n);
     std::vector<std::string> moved_aside, moved_in;
@@ -285,9 +321,29 @@ class OutputDir {
     dirfd_ = -1;
   }
 
+  /// A file's size and modification time, as the manifest records them.
+  struct Stamp {
+    long long size = 0, mtime_ns = 0;
+    bool operator!=(const Stamp& o) const { return size != o.size || mtime_ns != o.mtime_ns; }
+  };
+  static Stamp stamp_of(const struct stat& st) {
+    return {static_cast<long long>(st.st_size),
+            static_cast<long long>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec};
+  }
+
+  /// One line per file of the new set: name, size and modification time (of the staged file:
+  /// renames keep both), tab-separated.
   std::string manifest_text() const {
     std::string m;
-    for (const auto& n : set_) m += n + "\n";
+    for (const auto& n : set_) {
+      struct stat st {};
+      m += n;
+      if (::fstatat(stagefd_, n.c_str(), &st, AT_SYMLINK_NOFOLLOW) == 0) {
+        const Stamp t = stamp_of(st);
+        m += "\t" + std::to_string(t.size) + "\t" + std::to_string(t.mtime_ns);
+      }
+      m += "\n";
+    }
     return m;
   }
 
@@ -332,12 +388,22 @@ class OutputDir {
     std::size_t pos = 0;
     while (pos < text.size()) {
       const std::size_t nl = text.find('\n', pos);
-      const std::string line = text.substr(pos, nl == std::string::npos ? nl : nl - pos);
+      std::string line = text.substr(pos, nl == std::string::npos ? nl : nl - pos);
       pos = nl == std::string::npos ? text.size() : nl + 1;
+      // "name<TAB>size<TAB>mtime_ns" (a manifest of before session 10: the name alone)
+      std::optional<Stamp> stamp;
+      const std::size_t tab = line.find('\t');
+      if (tab != std::string::npos) {
+        Stamp t;
+        if (std::sscanf(line.c_str() + tab, "\t%lld\t%lld", &t.size, &t.mtime_ns) == 2) stamp = t;
+        line.resize(tab);
+      }
       // only plain names: the manifest never makes phev_study touch anything outside the folder
       if (!line.empty() && line.find('/') == std::string::npos && line != "." && line != ".." &&
-          line != manifest_name && line.rfind(staging_prefix, 0) != 0)
+          line != manifest_name && line.rfind(staging_prefix, 0) != 0) {
         owned_.insert(line);
+        if (stamp) stamps_[line] = *stamp;
+      }
     }
   }
 
@@ -429,8 +495,10 @@ class OutputDir {
   int dirfd_ = -1, stagefd_ = -1;
   std::string staging_name_;
   bool keep_old_ = false;
-  std::set<std::string> owned_;  ///< the previous result set (the manifest)
-  std::set<std::string> set_;    ///< the new result set, in the staging folder
+  std::set<std::string> owned_;            ///< the previous result set (the manifest)
+  std::map<std::string, Stamp> stamps_;    ///< their sizes and times as written
+  std::vector<std::string> kept_changed_;  ///< see kept_changed()
+  std::set<std::string> set_;              ///< the new result set, in the staging folder
 };
 
 /// Number for CSV: shortest form that round-trips to 1e-9 relative; NaN becomes `nan_as`.
