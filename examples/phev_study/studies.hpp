@@ -390,6 +390,14 @@ inline void check_cycle(const DriveCycle& cyc, bool gear_control, const Parallel
   check_engine_on_cycle(cyc, gear_control, hev);
 }
 
+/// What every parallel study checks first: the settings, the cycle (gears, engine map on it),
+/// the battery over the grid.
+inline void check_inputs(const ParallelHev& hev, const DriveCycle& cyc, const StudySettings& st) {
+  st.validate();
+  check_cycle(cyc, st.gear_control, hev);
+  check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
+}
+
 /// Everything `solve(p, x0, opt)` checks before its first backward stage, without solving: the
 /// problem, the options, the final-state method, x0 and the memory estimate (with the tables
 /// solve() would keep). Lets a study program refuse a study before any other study ran.
@@ -440,9 +448,7 @@ inline BatteryElectricByTemp coupled_pack(const StudySettings& st) {
 /// Checks everything study A needs (settings, cycle, grid, memory) without solving; throws
 /// InvalidInput as run_study_a would, but before any study ran.
 inline void check_study_a(const ParallelHev& hev, const DriveCycle& cyc, const StudySettings& st) {
-  st.validate();
-  detail::check_cycle(cyc, st.gear_control, hev);
-  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
+  detail::check_inputs(hev, cyc, st);
   const Options opt = detail::options_a(st);
   auto check = [&](auto model) {
     detail::preflight(detail::soc_problem(model, cyc, st, hev), {st.soc0}, opt, "A");
@@ -455,9 +461,7 @@ inline void check_study_a(const ParallelHev& hev, const DriveCycle& cyc, const S
 
 /// The same for study C (with st.coupled_battery: also reads and validates the cell table).
 inline void check_study_c(const ParallelHev& hev, const DriveCycle& cyc, const StudySettings& st) {
-  st.validate();
-  detail::check_cycle(cyc, st.gear_control, hev);
-  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
+  detail::check_inputs(hev, cyc, st);
   const Options opt = detail::options_c(st);
   const std::string name = st.coupled_battery ? "C-coupled" : "C";
   auto check = [&](auto model) {
@@ -490,9 +494,7 @@ inline double fuel_cost_bound_kg(const ParallelHev& hev, const DriveCycle& cyc) 
 /// Study A: DP with state SOC.
 inline StudyResult run_study_a(const ParallelHev& hev, const DriveCycle& cyc,
                                const StudySettings& st) {
-  st.validate();
-  detail::check_cycle(cyc, st.gear_control, hev);
-  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
+  detail::check_inputs(hev, cyc, st);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = "A";
@@ -552,9 +554,7 @@ inline StudyResult run_study_b(const ParallelHev& hev, const DriveCycle& cyc,
 /// Study C: DP with states (SOC, theta), both constrained at the end.
 inline StudyResult run_study_c(const ParallelHev& hev, const DriveCycle& cyc,
                                const StudySettings& st) {
-  st.validate();
-  detail::check_cycle(cyc, st.gear_control, hev);
-  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
+  detail::check_inputs(hev, cyc, st);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = st.coupled_battery ? "C-coupled" : "C";
@@ -595,6 +595,13 @@ namespace detail {
 inline void check_series_cycle(const DriveCycle& cyc) {
   if (cyc.size() == 0)
     dpems::detail::fail_input("drive cycle", "at least one stage", "an empty cycle", "");
+}
+/// What every series study checks first: the settings, the cycle, the battery over the grid.
+inline void check_series_inputs(const SeriesHev& hev, const DriveCycle& cyc,
+                                const StudySettings& st) {
+  st.validate();
+  check_series_cycle(cyc);
+  check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
 }
 inline ControlGrid<1> series_controls(const StudySettings& st, const SeriesHev& hev) {
   return ControlGrid<1>(Axis::uniform(0.0, hev.genset.max_power_W(), st.control_points));
@@ -657,17 +664,13 @@ inline void explain_series_failure(StudyResult& r, const SeriesHev& hev, const D
 
 /// Checks study A (series) without solving.
 inline void check_series_a(const SeriesHev& hev, const DriveCycle& cyc, const StudySettings& st) {
-  st.validate();
-  detail::check_series_cycle(cyc);
-  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
+  detail::check_series_inputs(hev, cyc, st);
   detail::preflight(detail::series_problem(SeriesSocModel{hev}, cyc, st), {st.soc0},
                     detail::options_a(st), "A");
 }
 /// Checks study C (series) without solving.
 inline void check_series_c(const SeriesHev& hev, const DriveCycle& cyc, const StudySettings& st) {
-  st.validate();
-  detail::check_series_cycle(cyc);
-  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
+  detail::check_series_inputs(hev, cyc, st);
   detail::preflight(detail::series_problem(SeriesSocTempModel{hev}, cyc, st), {st.soc0, st.temp0_C},
                     detail::options_c(st), "C");
 }
@@ -676,9 +679,7 @@ inline void check_series_c(const SeriesHev& hev, const DriveCycle& cyc, const St
 /// of the result is P_g in W.
 inline StudyResult run_series_a(const SeriesHev& hev, const DriveCycle& cyc,
                                 const StudySettings& st) {
-  st.validate();
-  detail::check_series_cycle(cyc);
-  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
+  detail::check_series_inputs(hev, cyc, st);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = "A";
@@ -726,9 +727,7 @@ inline StudyResult run_series_b(const SeriesHev& hev, const DriveCycle& cyc,
 /// Study C of a series hybrid: DP with states (SOC, theta).
 inline StudyResult run_series_c(const SeriesHev& hev, const DriveCycle& cyc,
                                 const StudySettings& st) {
-  st.validate();
-  detail::check_series_cycle(cyc);
-  detail::check_battery_range(hev.battery, st.soc_lo, st.soc_hi);
+  detail::check_series_inputs(hev, cyc, st);
   const auto t0 = std::chrono::steady_clock::now();
   StudyResult r;
   r.study = "C";
