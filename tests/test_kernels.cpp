@@ -491,6 +491,55 @@ TEST_CASE("point data stored as structs (not words) take the fused kernel and ag
   kernels_agree(p, "avx512-fused");
 }
 
+namespace {
+/// A split model without point data: `prepare` (a veto on the largest controls), then
+/// `step_prepared` per arc with a part computed from the state alone (and `step`, both). The
+/// unfused vector
+/// kernels evaluate it for a full batch of 8 controls at once (pass1_batch, the state's part
+/// shared by the batch) and the last, partial batch per control.
+struct SplitStores {
+  static constexpr std::size_t state_dim = 2;
+  static constexpr std::size_t control_dim = 1;
+  struct Exogenous {
+    double load = 0;
+  };
+  struct Prepared {
+    bool feasible = true;
+    double u = 0;
+  };
+  Prepared prepare(const dpems::Control<1>& u, const Exogenous& w, const dpems::Stage&) const {
+    return {u[0] < 0.93, u[0] - w.load};
+  }
+  dpems::StepResult<2> step_prepared(const dpems::State<2>& x, const Prepared& p,
+                                     const dpems::Stage&) const {
+    const double g = 0.04 * (1 + std::sqrt(x[0] + 0.1) * x[1]);  // the state's part
+    const double n0 = x[0] + g * p.u;
+    return {{n0, x[1] - 0.5 * g * p.u + 0.01 * x[0]}, p.u * p.u + 0.1 * x[1] * x[1], n0 > 0.02};
+  }
+  dpems::StepResult<2> step(const dpems::State<2>& x, const dpems::Control<1>& u,
+                            const Exogenous& w, const dpems::Stage& s) const {
+    return step_prepared(x, prepare(u, w, s), s);
+  }
+};
+}  // namespace
+
+TEST_CASE("split and plain steps run in batches on the vector kernels and agree", "[kernel]") {
+  static_assert(dpems::form_of<SplitStores>() == dpems::ModelForm::split);
+  std::vector<SplitStores::Exogenous> w(15);
+  for (std::size_t k = 0; k < w.size(); ++k) w[k].load = 0.4 + 0.03 * static_cast<double>(k % 5);
+  // 23 controls, 2 vetoed: two full batches and a partial one of 5 (split); 23 = 8 + 8 + 7
+  // without the veto (plain)
+  const dpems::Problem<SplitStores> p{
+      .states = dpems::Grid<2>(Axis::uniform(0, 1, 301), Axis::uniform(0, 1, 7)),
+      .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 23)),
+      .exogenous = w,
+      .target = {{0.4, 0.0}, {0.6, 1.0}}};
+  kernels_agree(p, "avx512");
+  dpems::Options o;
+  o.final_state = dpems::FinalStateMethod::penalty;
+  kernels_agree(p, "avx512", o);
+}
+
 TEST_CASE("the boundary lines folded into the table interpolate as boundary_interp", "[kernel]") {
   std::mt19937 rng(20261215);
   std::uniform_real_distribution<double> U(0.0, 1.0);

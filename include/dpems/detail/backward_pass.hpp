@@ -372,16 +372,35 @@ class BackwardPass {
     for (std::size_t c = 0; c < C(); ++c) {
       if (veto_[c]) continue;
       s.evals += seg.active;
-      if constexpr (F == ModelForm::point_split) {
-        s.batch_preps[nb] = &prepared_[c];
-      } else if constexpr (!fused) {
-        double* slot = s.batch[nb];
-        model_pass<F>(v, seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
-      }
+      if constexpr (F == ModelForm::point_split) s.batch_preps[nb] = &prepared_[c];
       s.batch_controls[nb++] = static_cast<double>(c);
-      if (nb == control_batch) flush();
+      if (nb == control_batch) {
+        if constexpr (!fused) batch_model_pass<F>(v, seg, s);  // unfused: a full batch at once
+        flush();
+      }
     }
+    if constexpr (!fused)  // the last, partial batch: per control
+      for (std::size_t b = 0; b < nb; ++b) {
+        double* slot = s.batch[b];
+        model_pass<F>(v, seg, s, static_cast<std::size_t>(s.batch_controls[b]), slot, slot + N * L,
+                      slot + (N + 1) * L);
+      }
     if (nb != 0) flush();
+  }
+
+  /// Pass 1 of a full batch of plain or split steps (pass1_batch), into s.batch.
+  template <ModelForm F>
+  void batch_model_pass(const StageView& v, const Segment& seg, Work& s) const {
+    constexpr std::size_t B = control_batch;
+    std::array<Control<M::control_dim>, B> us;
+    std::array<Prep, B> preps;
+    for (std::size_t b = 0; b < B; ++b) {
+      const auto c = static_cast<std::size_t>(s.batch_controls[b]);
+      us[b] = cvals_[c];
+      preps[b] = F == ModelForm::plain ? none_ : prepared_[c];
+    }
+    pass1_batch<F, B>(p_.model, g_.axis(0).points().data() + seg.i0, seg.x, us, preps, *v.w, v.st,
+                      seg.len, &s.batch[0][0], (N + 2) * L, s.inb);
   }
 
   /// Whether the vector kernels run form F fused (the model inlined into the kernel): a

@@ -89,6 +89,38 @@ template <class M, class P>
   pass1_step_loop<ModelForm::split>(m, x0, x, u, w, prep, st, len, nx, cost, feas, inb);
 }
 
+/// Pass 1 of the vector kernels for plain and split models: the model at every point of a
+/// segment for a full batch of B controls, the points outer and the batch's controls inner
+/// (unrolled), results into out[b] (N rows of next states, costs, feasibility; `stride` apart).
+/// What a step computes from the state alone (a plain or split step evaluates its battery at x
+/// for every control) is then computed once per point for the batch, and what it computes from
+/// the control alone is still hoisted out of the loop over the points. Never inlined, as
+/// pass1_point.
+template <ModelForm F, std::size_t B, class M, class P>
+[[gnu::noinline, gnu::flatten]] void pass1_batch(const M& m, const double* __restrict x0,
+                                                 State<M::state_dim> x,
+                                                 const std::array<Control<M::control_dim>, B> us,
+                                                 const std::array<P, B>& preps,
+                                                 const typename M::Exogenous& w, const Stage st,
+                                                 std::size_t len, double* __restrict out,
+                                                 std::size_t stride, const double* __restrict inb) {
+  constexpr std::size_t N = M::state_dim;
+  constexpr std::size_t L = segment_length;
+  for (std::size_t t = 0; t < len; ++t) {
+    State<N> xt = x;
+    xt[0] = x0[t];
+    const bool in = inb[t] != 0.0;
+#pragma GCC unroll 16
+    for (std::size_t b = 0; b < B; ++b) {
+      const StepResult<N> res = step_in_form<F>(m, xt, us[b], w, st, preps[b], PointDataT<M>{});
+      double* o = out + b * stride;
+      for (std::size_t d = 0; d < N; ++d) o[d * L + t] = res.next[d];
+      o[N * L + t] = res.cost;
+      o[(N + 1) * L + t] = (res.feasible & in) ? 1.0 : 0.0;
+    }
+  }
+}
+
 /// Per-axis constants of a grid for the hot loop: O(1) cell lookup on uniform axes without
 /// touching the breakpoint vectors.
 template <std::size_t N>
