@@ -35,6 +35,47 @@ dpems::Problem<Fishery> fishery() {
 }
 }  // namespace
 
+namespace {
+/// Two stages: x + u with u in [0, 0.08] and cost u^2, then a forced step of -0.03; target
+/// [0.5, 0.6], x0 = 0.5. The optimum is u = 0.03 (cost 9e-4). On 11 points the target is one cell
+/// and the interpolated level at x0 is positive (0.03 at 0.5 and 0 at 0.6 after stage 0, and
+/// u reaches 0.58 at most), so the grid sees no path, though one exists.
+struct PushThenDrop {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  struct Exogenous {};
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u, const Exogenous&,
+                            const dpems::Stage& s) const {
+    if (s.index == 0) return {{x[0] + u[0]}, u[0] * u[0], true};
+    return {{x[0] - 0.03}, 0.0, true};
+  }
+};
+dpems::Problem<PushThenDrop> push_then_drop(std::size_t points) {
+  return {.states = dpems::Grid<1>(Axis::uniform(0, 1, points)),
+          .controls = dpems::ControlGrid<1>(Axis::uniform(0, 0.08, 9)),
+          .exogenous = std::vector<PushThenDrop::Exogenous>(2),
+          .target = {{0.5}, {0.6}}};
+}
+}  // namespace
+
+TEST_CASE("a target the grid does not see from x0 but the trajectory reaches is suboptimal",
+          "[final_state]") {
+  const auto coarse = dpems::solve(push_then_drop(11), {0.5});
+  INFO(coarse.message);
+  CHECK(coarse.status == dpems::Status::suboptimal);
+  CHECK_FALSE(coarse.ok());
+  CHECK(std::string(dpems::to_string(coarse.status)) == "suboptimal");
+  REQUIRE(coarse.states.size() == 3);  // the trajectory is kept: it meets every constraint
+  CHECK(coarse.states.back()[0] >= 0.5);
+  CHECK(coarse.states.back()[0] <= 0.6);
+  CHECK(coarse.message.find("upper bound") != std::string::npos);
+  CHECK(coarse.message.find("1 grid cells wide in state 0") != std::string::npos);
+  // a finer grid sees the target: optimal, at the least cost, below the coarse grid's
+  const auto fine = dpems::solve(push_then_drop(101), {0.5});
+  REQUIRE(fine.status == dpems::Status::optimal);
+  CHECK(fine.total_cost == Approx(9e-4).margin(1e-12));
+  CHECK(coarse.total_cost > 2 * fine.total_cost);
+}
+
 TEST_CASE("boundary line on the toy problems", "[final_state]") {
   dpems::Problem<OneStage> one{.states = dpems::Grid<1>(Axis::uniform(0, 1, 11)),
                                .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 11)),

@@ -342,3 +342,34 @@ TEST_CASE("the fuel cost bound is above every study's fuel", "[study][issue13]")
   CHECK(bound > study_a().fuel_kg);
   CHECK(bound < 1e10);  // the default infeasible cost is far above it
 }
+
+TEST_CASE("a suboptimal study says which target is narrow and the grid that widens it", "[study]") {
+  StudySettings st;
+  st.soc_lo = 0.3, st.soc_hi = 0.8, st.soc_points = 51;  // [0.55, 0.56] is one cell
+  StudyResult c;
+  c.study = "C";
+  c.status = dpems::Status::suboptimal;
+  c.message = "the grid saw no path. Hint: the engine's words";
+  REQUIRE(dpems::hev::detail::explain_suboptimal(c, st));
+  INFO(c.message);
+  CHECK(c.message.find("the engine's words") == std::string::npos);
+  CHECK(c.message.find("the SOC target is 1 cell of the SOC grid wide") != std::string::npos);
+  CHECK(c.message.find("--soc-points 151") != std::string::npos);
+  CHECK(c.message.find("--temp-points") == std::string::npos);  // 20 cells wide: not narrow
+  CHECK(c.message.find("boundary-line") == std::string::npos);  // two states
+  // B follows A's suboptimal controls: suboptimal too, with A's reason
+  StudyResult a = c, b;
+  a.study = "A";
+  b.study = "B";
+  b.status = dpems::Status::optimal;
+  REQUIRE(dpems::hev::detail::explain_suboptimal(b, st, &a));
+  CHECK(b.status == dpems::Status::suboptimal);
+  CHECK(b.message.find("study A's controls") != std::string::npos);
+  // an optimal study is left alone; one without a trajectory is not explained here
+  StudyResult o;
+  o.message = "optimal";
+  CHECK(dpems::hev::detail::explain_suboptimal(o, st));
+  CHECK(o.message == "optimal");
+  o.status = dpems::Status::target_unreachable;
+  CHECK_FALSE(dpems::hev::detail::explain_suboptimal(o, st));
+}

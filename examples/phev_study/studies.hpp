@@ -359,12 +359,64 @@ inline std::string cycle_infeasibility(const ParallelHev& hev, const DriveCycle&
   return "";
 }
 
+/// The cells of a grid of `points` over [lo, hi] that the target [tlo, thi] spans.
+inline double target_cells(double lo, double hi, std::size_t points, double tlo, double thi) {
+  const double w = std::min(thi, hi) - std::max(tlo, lo);
+  return std::max(w, 0.0) / ((hi - lo) / static_cast<double>(points - 1));
+}
+
+/// The grid points over [lo, hi] for a target [tlo, thi] three cells wide.
+inline std::size_t points_for_cells(double lo, double hi, double tlo, double thi) {
+  const double w = std::min(thi, hi) - std::max(tlo, lo);
+  return w > 0 ? static_cast<std::size_t>(std::ceil(3 * (hi - lo) / w)) + 1 : 0;
+}
+
+/// A study whose trajectory meets its constraints but whose grid did not see the target from
+/// x0 (Status::suboptimal): the engine's hint said in the study program's options. B inherits
+/// A's status: its temperature follows A's controls. True when the study has its trajectory.
+inline bool explain_suboptimal(StudyResult& r, const StudySettings& st,
+                               const StudyResult* a = nullptr) {
+  if (a && a->status == Status::suboptimal && r.status == Status::optimal) {
+    r.status = Status::suboptimal;
+    r.message = "along study A's controls, which are suboptimal: " + a->message;
+    return true;
+  }
+  if (r.status != Status::suboptimal) return r.status == Status::optimal;
+  if (a) return true;  // (the hint is A's)
+  const auto h = r.message.find(" Hint: ");
+  if (h != std::string::npos) r.message.resize(h);
+  const bool temp = r.study.rfind('C', 0) == 0;
+  const auto cells = [](double c) {
+    const double v = std::round(c * 100) / 100;
+    return dpems::detail::num(v) + (v == 1 ? " cell" : " cells");
+  };
+  const double cs =
+      target_cells(st.soc_lo, st.soc_hi, st.soc_points, st.soc_final_lo, st.soc_final_hi);
+  const double ct = temp ? target_cells(st.temp_lo_C, st.temp_hi_C, st.temp_points,
+                                        st.temp_final_lo_C, st.temp_final_hi_C)
+                         : 1e300;
+  r.message += " Hint: the SOC target is " + cells(cs) + " of the SOC grid wide";
+  if (temp) r.message += ", the temperature target " + cells(ct) + " of the temperature grid";
+  std::string more;
+  if (cs < 3)
+    more = "--soc-points " +
+           std::to_string(points_for_cells(st.soc_lo, st.soc_hi, st.soc_final_lo, st.soc_final_hi));
+  if (ct < 3)
+    more += (more.empty() ? "" : ", ") + std::string("--temp-points ") +
+            std::to_string(points_for_cells(st.temp_lo_C, st.temp_hi_C, st.temp_final_lo_C,
+                                            st.temp_final_hi_C));
+  r.message += more.empty() ? "; a finer grid lets the DP see the target"
+                            : "; make it three cells wide or more (" + more + ")";
+  if (!temp) r.message += ", or use --final-state boundary-line";
+  return true;
+}
+
 /// A study that found no optimum: its message gains the first stage the powertrain cannot
 /// follow at all, if there is one (otherwise the battery, its limits or the target are the
 /// cause, and the engine's message stands alone).
 inline void explain_failure(StudyResult& r, const ParallelHev& hev, const DriveCycle& cyc,
-                            const StudySettings& st) {
-  if (r.status == Status::optimal) return;
+                            const StudySettings& st, const StudyResult* a = nullptr) {
+  if (explain_suboptimal(r, st, a)) return;
   const std::string why = cycle_infeasibility(hev, cyc, st.gear_control, st.soc_lo, st.soc_hi);
   if (!why.empty()) r.message += "; the cause: " + why;
 }
@@ -543,6 +595,7 @@ inline StudyResult run_study_b(const ParallelHev& hev, const DriveCycle& cyc,
       .dt_s = {cyc.dt_s}};
   const auto s = simulate(p, {st.soc0, st.temp0_C}, a.controls);
   detail::fill(r, s, cyc, true, true);
+  detail::explain_suboptimal(r, st, &a);
   r.soc_points = a.soc_points;
   r.control_points = a.control_points;
   r.stages = cyc.size();
@@ -649,8 +702,9 @@ inline std::string series_stage_infeasibility(const SeriesHev& hev, const DriveC
 
 /// A series study that found no optimum: its message gains the first stage the traction motor
 /// cannot follow, if there is one.
-inline void explain_series_failure(StudyResult& r, const SeriesHev& hev, const DriveCycle& cyc) {
-  if (r.status == Status::optimal) return;
+inline void explain_series_failure(StudyResult& r, const SeriesHev& hev, const DriveCycle& cyc,
+                                   const StudySettings& st, const StudyResult* a = nullptr) {
+  if (explain_suboptimal(r, st, a)) return;
   for (std::size_t k = 0; k < cyc.size(); ++k) {
     const std::string why = series_stage_infeasibility(hev, cyc, k);
     if (!why.empty()) {
@@ -689,7 +743,7 @@ inline StudyResult run_series_a(const SeriesHev& hev, const DriveCycle& cyc,
   const auto p = detail::series_problem(SeriesSocModel{hev}, cyc, st);
   const auto s = solve(p, {st.soc0}, opt);
   detail::fill(r, s, cyc, false, false);
-  detail::explain_series_failure(r, hev, cyc);
+  detail::explain_series_failure(r, hev, cyc, st);
   r.soc_points = st.soc_points;
   r.control_points = p.controls.size();
   r.stages = p.stages();
@@ -716,7 +770,7 @@ inline StudyResult run_series_b(const SeriesHev& hev, const DriveCycle& cyc,
   for (const auto& c : a.controls) u.push_back({c[0]});
   const auto s = simulate(p, {st.soc0, st.temp0_C}, u);
   detail::fill(r, s, cyc, true, false);
-  detail::explain_series_failure(r, hev, cyc);
+  detail::explain_series_failure(r, hev, cyc, st, &a);
   r.soc_points = a.soc_points;
   r.control_points = a.control_points;
   r.stages = cyc.size();
@@ -738,7 +792,7 @@ inline StudyResult run_series_c(const SeriesHev& hev, const DriveCycle& cyc,
   const auto p = detail::series_problem(SeriesSocTempModel{hev}, cyc, st);
   const auto s = solve(p, {st.soc0, st.temp0_C}, opt);
   detail::fill(r, s, cyc, true, false);
-  detail::explain_series_failure(r, hev, cyc);
+  detail::explain_series_failure(r, hev, cyc, st);
   r.soc_points = st.soc_points;
   r.temp_points = st.temp_points;
   r.control_points = p.controls.size();

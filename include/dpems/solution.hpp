@@ -26,6 +26,11 @@ enum class Status {
   target_unreachable,     ///< the backward pass found no feasible path from x0 to the target
   trajectory_infeasible,  ///< the forward simulation hit an infeasible step (grid too coarse)
   target_missed,          ///< the simulated trajectory ends outside the target (grid too coarse)
+  /// The trajectory meets every constraint and ends inside the target, but the backward pass
+  /// saw no path from x0 to the target (interpolation diffused a target narrow for the grid),
+  /// so the controls were chosen to reach the target, not for the least cost: `total_cost` is
+  /// an upper bound of the optimum and can be far above it. A finer grid fixes it.
+  suboptimal,
 };
 
 /// The status's name ("optimal", "target_unreachable", ...).
@@ -41,6 +46,8 @@ inline const char* to_string(Status s) noexcept {
       return "trajectory_infeasible";
     case Status::target_missed:
       return "target_missed";
+    case Status::suboptimal:
+      return "suboptimal";
   }
   return "unknown";
 }
@@ -324,7 +331,8 @@ struct BackwardResult {
 /// one per stage; `signals[j][k]` is signal j at stage k.
 template <std::size_t N, std::size_t M>
 struct Solution {
-  /// The outcome; only `optimal` comes with a trajectory that meets every constraint.
+  /// The outcome; `optimal` and `suboptimal` come with a trajectory that meets every constraint
+  /// (only `optimal` with the least cost).
   Status status = Status::optimal;
   /// For a non-optimal status: the stage at which the best-effort trajectory broke (K = it ran
   /// to the end and ended outside the target; 0 for an infeasible start).

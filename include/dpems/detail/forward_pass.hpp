@@ -155,11 +155,18 @@ class ForwardPass {
     if (reachable) return s;
     // The grid said "unreachable" (the interpolated level or cost at x0), but a simulated
     // trajectory that meets every constraint is a proof of the opposite (the level set diffuses
-    // under interpolation): it is reported, not discarded.
+    // under interpolation): it is reported, not discarded, and not called optimal, as the
+    // backward pass chose its controls for reaching the target rather than for the cost.
     if (s.status == Status::optimal) {
+      s.status = Status::suboptimal;
       s.message =
-          "optimal (the target looked unreachable from x0 on the grid, but the simulated "
-          "trajectory reaches it; a finer grid makes the two agree)";
+          "the trajectory meets every constraint and ends inside the target, but the grid saw "
+          "no path from x0 = " +
+          state_str(x0) +
+          " to the target, so the controls were chosen to reach it, not for the least cost: "
+          "the cost " +
+          num(s.total_cost) +
+          " is an upper bound and can be far above the optimum. Hint: " + narrow_target_hint();
       return s;
     }
     return unreachable(x0, s);
@@ -297,6 +304,23 @@ class ForwardPass {
       s.message = std::string("the trajectory ends at ") + state_str(x) +
                   ", outside the target (by more than the target tolerance)";
     }
+  }
+
+  /// Where the target is narrowest for the grid, in cells: a finer grid there (or, with one
+  /// state, the boundary line) lets the backward pass see the target from x0.
+  std::string narrow_target_hint() const {
+    std::size_t dmin = 0;
+    double cmin = std::numeric_limits<double>::infinity();
+    for (std::size_t d = 0; d < N; ++d) {
+      const Axis& a = p_.states.axis(d);
+      const double lo = std::max(p_.target.lo[d], a.lo()), hi = std::min(p_.target.hi[d], a.hi());
+      const double cells = (hi - lo) / ((a.hi() - a.lo()) / static_cast<double>(a.size() - 1));
+      if (cells < cmin) cmin = cells, dmin = d;
+    }
+    std::string h = "the target is " + num(std::max(cmin, 0.0)) + " grid cells wide in state " +
+                    std::to_string(dmin) + ": more grid points there make it wider in cells";
+    if constexpr (N == 1) h += " (or use FinalStateMethod::boundary_line)";
+    return h;
   }
 
   /// No fabricated trajectory from an x0 that cannot reach the target: where the best-effort
