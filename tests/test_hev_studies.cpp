@@ -311,10 +311,11 @@ TEST_CASE("a study without an optimum names the stage the vehicle cannot follow,
   weak.motor.max_torque_Nm = Table1D({0.0, 1000.0}, {5.0, 5.0}, "T_max");
   const StudyResult a = run_study_a(weak, f.cycle, f.st);
   CHECK(a.status != dpems::Status::optimal);
-  CHECK_THAT(a.message, Catch::Contains("; the cause: stage ") &&
-                            Catch::Contains("no torque split follows the cycle; it needs ") &&
-                            Catch::Contains("the motor gives at most 5 N m there") &&
-                            Catch::Contains("the engine 0 N m (from idle 100 rad/s)"));
+  CHECK_THAT(a.message,
+             Catch::Contains("; the first stage the vehicle cannot follow at any SOC: stage ") &&
+                 Catch::Contains("no torque split follows the cycle; it needs ") &&
+                 Catch::Contains("the motor gives at most 5 N m there") &&
+                 Catch::Contains("the engine 0 N m (from idle 100 to 503 rad/s, its map's highest speed)"));
   const StudyResult c = run_study_c(weak, f.cycle, f.st);
   CHECK_THAT(c.message, Catch::Contains("no torque split follows the cycle"));
   // a pack limited to 1 A cannot power the launch either
@@ -328,7 +329,7 @@ TEST_CASE("a study without an optimum names the stage the vehicle cannot follow,
                             Catch::Contains("within its current limits (1 A discharging, 1 A "
                                             "charging) over the SOC grid [0.4, 0.7]"));
   // the stage named is one no split can follow, and every stage before it can be followed
-  const std::size_t k = std::stoul(a.message.substr(a.message.find("the cause: stage ") + 17));
+  const std::size_t k = std::stoul(a.message.substr(a.message.find("at any SOC: stage ") + 18));
   CHECK_FALSE(detail::stage_infeasibility(weak, f.cycle, k, false, 0.4, 0.7).empty());
   for (std::size_t j = 0; j < k; ++j)
     REQUIRE(detail::stage_infeasibility(weak, f.cycle, j, false, 0.4, 0.7).empty());
@@ -372,4 +373,40 @@ TEST_CASE("a suboptimal study says which target is narrow and the grid that wide
   CHECK(o.message == "optimal");
   o.status = dpems::Status::target_unreachable;
   CHECK_FALSE(dpems::hev::detail::explain_suboptimal(o, st));
+}
+
+TEST_CASE("the engine gives no torque above its map's highest speed and the study says so",
+          "[study]") {
+  const auto& f = fx();
+  ParallelHev hev = f.hev;
+  const Engine& e = f.hev.engine;
+  REQUIRE(e.max_speed_rad_s() == 503.0);
+  CHECK(e.feasible(50, 500));
+  CHECK_FALSE(e.feasible(50, 504));  // T_max and eta would be extrapolated guesses there
+  CHECK(e.feasible(0, 504));         // zero torque: always
+  CHECK(e.feasible(-5, 504));
+  // JN-1015 in its gears stays below 503 rad/s: no stage over speed, study A as before
+  CHECK(detail::engine_over_speed(f.cycle, hev).stages == 0);
+  // the same map cut at 250 rad/s (its last row 224 rad/s): the fast stages are counted, the
+  // fastest named, and the engine no longer helps there, so the fuel is not the extrapolated map's
+  std::vector<double> w, eta, tmax, drag;
+  for (double x : e.efficiency.axis().points())
+    if (x <= 250)
+      w.push_back(x), eta.push_back(e.efficiency(x)), tmax.push_back(e.max_torque_Nm(x)),
+          drag.push_back(e.drag_Nm(x));
+  REQUIRE(w.size() >= 2);
+  hev.engine.efficiency = Table1D(w, eta, "eta");
+  hev.engine.max_torque_Nm = Table1D(w, tmax, "T_max");
+  hev.engine.drag_Nm = Table1D(w, drag, "T_drag");
+  const detail::OverSpeed o = detail::engine_over_speed(f.cycle, hev);
+  CHECK(o.stages > 0);
+  CHECK(o.w_rad_s == Approx(318.388623392).epsilon(1e-9));  // stage 410 (gear 5 at 70 km/h)
+  CHECK(o.stage == 140);                                    // the first stage at that speed
+  // here the motor alone cannot follow stage 510 (gear 3, 251 rad/s) within the pack's current
+  const StudyResult a = run_study_a(hev, f.cycle, f.st);
+  INFO(a.message);
+  CHECK(a.status == dpems::Status::target_unreachable);
+  CHECK_THAT(a.message, Catch::Contains("cannot follow at any SOC: stage 510") &&
+                            Catch::Contains("the engine gives no torque here: ") &&
+                            Catch::Contains("rad/s is above its map's highest speed, 224 rad/s"));
 }

@@ -462,7 +462,7 @@ TEST_CASE("series hybrid: a traction motor too weak for the cycle is named with 
   st.control_points = 5;
   const StudyResult r = run_series_a(v.series, c, st);
   CHECK(r.status != Status::optimal);
-  CHECK_THAT(r.message, Catch::Contains("; the cause: stage ") &&
+  CHECK_THAT(r.message, Catch::Contains("; the first stage the vehicle cannot follow at any SOC: stage ") &&
                             Catch::Contains("the traction motor cannot follow the cycle") &&
                             Catch::Contains("gives at most 5 N m there"));
   // the bundled series vehicle follows every stage

@@ -118,6 +118,19 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
   if (a.want_c())
     warn_narrow_target("temperature", "--temp-points", a.st.temp_lo_C, a.st.temp_hi_C,
                        a.st.temp_points, a.st.temp_final_lo_C, a.st.temp_final_hi_C);
+  if (!series && !a.st.gear_control) {
+    const dpems::hev::detail::OverSpeed o = dpems::hev::detail::engine_over_speed(cyc, hev);
+    if (o.stages > 0)
+      std::fprintf(stderr,
+                   "phev_study: warning: in %zu stages of the cycle the gear turns the engine "
+                   "above its map's highest speed, %s rad/s (up to %s rad/s at stage %zu, gear "
+                   "%d); the engine gives no torque there (the map's last speed is its maximum). "
+                   "Hint: if the engine runs faster, add map rows up to its maximum speed; else "
+                   "check the gears (or the shift rule), the ratios and the cycle's speed unit "
+                   "(m/s)\n",
+                   o.stages, dpems::detail::num(hev.engine.max_speed_rad_s()).c_str(),
+                   dpems::detail::num(o.w_rad_s).c_str(), o.stage, o.gear);
+  }
   const double bound =
       series ? vf->series.genset.fuel_kg_s(vf->series.genset.max_power_W()) * cyc.duration_s()
              : dpems::hev::fuel_cost_bound_kg(hev, cyc);

@@ -278,6 +278,26 @@ inline void check_engine_on_cycle(const DriveCycle& cyc, bool gear_control,
   }
 }
 
+/// Stages of the cycle whose gear turns the engine above its map's highest speed, where it
+/// gives no torque (Engine::feasible): how many, and the fastest.
+struct OverSpeed {
+  std::size_t stages = 0, stage = 0;
+  int gear = 0;
+  double w_rad_s = 0;
+};
+inline OverSpeed engine_over_speed(const DriveCycle& cyc, const ParallelHev& hev) {
+  OverSpeed o;
+  for (std::size_t k = 0; k < cyc.size(); ++k) {
+    const CycleStage& w = cyc.stages[k];
+    if (w.gear < 1) continue;
+    const double wc = hev.transmission.ratio(w.gear) * hev.vehicle.wheel_speed_rad_s(w.speed_mps);
+    if (!(wc > hev.engine.max_speed_rad_s())) continue;
+    ++o.stages;
+    if (wc > o.w_rad_s) o.w_rad_s = wc, o.stage = k, o.gear = w.gear;
+  }
+  return o;
+}
+
 /// Why no torque split follows stage k of the cycle, or "" when one does (a scan of 401 splits
 /// u in [-1, 1], in the stage's gear or, with gear control, in every gear, and of 41 SOC values
 /// over [soc_lo, soc_hi]): the demand at the crankshaft against what the engine and the motor
@@ -312,6 +332,12 @@ inline std::string stage_infeasibility(const ParallelHev& hev, const DriveCycle&
       best_chg = std::min(best_chg, -(V * Ic + Rc * Ic * Ic));
     }
     const auto [lo, hi] = std::minmax_element(powers.begin(), powers.end());
+    std::string over_speed;  // the engine cannot help above its map (in the stage's gear)
+    const double wg = hev.transmission.ratio(g1) * hev.vehicle.wheel_speed_rad_s(w.speed_mps);
+    if (!gear_control && wg > hev.engine.max_speed_rad_s())
+      over_speed = "; the engine gives no torque here: " + dpems::detail::num(wg) +
+                   " rad/s is above its map's highest speed, " +
+                   dpems::detail::num(hev.engine.max_speed_rad_s()) + " rad/s";
     return where + (gear_control ? "any" : std::to_string(w.gear)) +
            "): the battery cannot follow the cycle; the feasible torque splits need " +
            dpems::detail::num(*lo / 1e3) + ".." + dpems::detail::num(*hi / 1e3) +
@@ -319,8 +345,8 @@ inline std::string stage_infeasibility(const ParallelHev& hev, const DriveCycle&
            dpems::detail::num(best_dis / 1e3) + " kW within its current limits (" +
            dpems::detail::num(hev.battery.max_discharge_A) + " A discharging, " +
            dpems::detail::num(hev.battery.max_charge_A) + " A charging) over the SOC grid [" +
-           dpems::detail::num(soc_lo) + ", " + dpems::detail::num(soc_hi) +
-           "]. Hint: check the battery's current limits, cells and capacity units";
+           dpems::detail::num(soc_lo) + ", " + dpems::detail::num(soc_hi) + "]" + over_speed +
+           ". Hint: check the battery's current limits, cells and capacity units";
   }
   const int g = gear_control ? g1 : w.gear;  // the top gear: the lowest crank speed
   const Powertrain p = hev.powertrain(0.0, g, w);
@@ -334,13 +360,20 @@ inline std::string stage_infeasibility(const ParallelHev& hev, const DriveCycle&
       wc >= mx.lo() && wc <= mx.hi()
           ? std::min(hev.motor.max_torque_Nm(wc), hev.motor.efficiency.y_axis().hi())
           : 0.0;
-  const double engine_T = wc >= hev.engine.idle_speed_rad_s ? hev.engine.max_torque_Nm(wc) : 0.0;
+  const Engine& e = hev.engine;
+  const double engine_T =
+      wc >= e.idle_speed_rad_s && wc <= e.max_speed_rad_s() ? e.max_torque_Nm(wc) : 0.0;
   why += "it needs " + dpems::detail::num(T) + " N m at the crankshaft at " +
          dpems::detail::num(wc) + " rad/s; the motor gives at most " + dpems::detail::num(motor_T) +
          " N m there (its map covers " + dpems::detail::num(mx.lo()) + ".." +
          dpems::detail::num(mx.hi()) + " rad/s), the engine " + dpems::detail::num(engine_T) +
-         " N m (from idle " + dpems::detail::num(hev.engine.idle_speed_rad_s) + " rad/s)";
-  if (T > 0 && wc > mx.hi())
+         " N m (from idle " + dpems::detail::num(e.idle_speed_rad_s) + " to " +
+         dpems::detail::num(e.max_speed_rad_s()) + " rad/s, its map's highest speed)";
+  if (T > 0 && wc > e.max_speed_rad_s() && wc <= mx.hi())
+    why +=
+        ". Hint: the crank speed is beyond the engine map: add map rows up to the engine's "
+        "maximum speed, or check the gears, the ratios and the cycle's speed unit (m/s)";
+  else if (T > 0 && wc > mx.hi())
     why +=
         ". Hint: the crank speed is beyond the motor map: check the gear ratios, the wheel "
         "radius and the cycle's speed unit (m/s)";
@@ -418,7 +451,7 @@ inline void explain_failure(StudyResult& r, const ParallelHev& hev, const DriveC
                             const StudySettings& st, const StudyResult* a = nullptr) {
   if (explain_suboptimal(r, st, a)) return;
   const std::string why = cycle_infeasibility(hev, cyc, st.gear_control, st.soc_lo, st.soc_hi);
-  if (!why.empty()) r.message += "; the cause: " + why;
+  if (!why.empty()) r.message += "; the first stage the vehicle cannot follow at any SOC: " + why;
 }
 
 inline void check_cycle(const DriveCycle& cyc, bool gear_control, const ParallelHev& hev) {
@@ -708,7 +741,7 @@ inline void explain_series_failure(StudyResult& r, const SeriesHev& hev, const D
   for (std::size_t k = 0; k < cyc.size(); ++k) {
     const std::string why = series_stage_infeasibility(hev, cyc, k);
     if (!why.empty()) {
-      r.message += "; the cause: " + why;
+      r.message += "; the first stage the vehicle cannot follow at any SOC: " + why;
       return;
     }
   }

@@ -90,12 +90,15 @@ struct Engine {
     if (!(T_Nm > 0) || !(w_rad_s > 0)) return 0.0;
     return T_Nm * w_rad_s / (efficiency(w_rad_s) * lower_heating_value_J_per_kg);
   }
+  /// The highest speed of the map, taken as the engine's maximum speed (rad/s).
+  double max_speed_rad_s() const noexcept { return efficiency.x_max(); }
   /// True when the engine can deliver T at w: always when T <= 0 (it delivers nothing), else
-  /// when w >= idle and T <= T_max(w). (A T_max extrapolated below 0 under the map's first
-  /// speed does not forbid standstill or electric driving.)
+  /// when idle <= w <= the map's highest speed and T <= T_max(w). (A T_max extrapolated below 0
+  /// under the map's first speed does not forbid standstill or electric driving; above the
+  /// map, efficiency and T_max would be extrapolated guesses, so the engine gives no torque.)
   bool feasible(double T_Nm, double w_rad_s) const noexcept {
     if (T_Nm <= 0) return true;
-    if (w_rad_s < idle_speed_rad_s) return false;
+    if (w_rad_s < idle_speed_rad_s || w_rad_s > max_speed_rad_s()) return false;
     return T_Nm <= max_torque_Nm(w_rad_s);
   }
 
