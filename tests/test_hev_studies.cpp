@@ -315,7 +315,8 @@ TEST_CASE("a study without an optimum names the stage the vehicle cannot follow,
              Catch::Contains("; the first stage the vehicle cannot follow at any SOC: stage ") &&
                  Catch::Contains("no torque split follows the cycle; it needs ") &&
                  Catch::Contains("the motor gives at most 5 N m there") &&
-                 Catch::Contains("the engine 0 N m (from idle 100 to 503 rad/s, its map's highest speed)"));
+                 Catch::Contains(
+                     "the engine 0 N m (from idle 100 to 503 rad/s, its map's highest speed)"));
   const StudyResult c = run_study_c(weak, f.cycle, f.st);
   CHECK_THAT(c.message, Catch::Contains("no torque split follows the cycle"));
   // a pack limited to 1 A cannot power the launch either

@@ -170,6 +170,59 @@ TEST_CASE("vehicle file errors name the file and the JSON path") {
              Catch::Contains("/motor/max_torque/file: expected a reader for MATLAB files"));
 }
 
+TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key") {
+  const std::string engine = "\"map\": \"../parallel_hev/engine.csv\"";
+  const auto engine_map = [&](const std::string& drag, const std::string& tmax) {
+    return "\"map\": {\"w_rad_s\": [100, 300, 500], \"T_drag_Nm\": " + drag +
+           ", \"eta_internal\": [0.3, 0.4, 0.38], \"T_max_Nm\": " + tmax + "}";
+  };
+  // a negative drag would give torque for free; a negative full-load torque is a sign slip
+  CHECK_THAT(message_of(engine, engine_map("[-5, 10, 20]", "[100, 150, 140]")),
+             Catch::Contains("/engine/map, row 1 T_drag_Nm: expected drag torques >= 0 N m") &&
+                 Catch::Contains("got -5"));
+  CHECK_THAT(message_of(engine, engine_map("[5, 10, 20]", "[100, -150, 140]")),
+             Catch::Contains("row 2 T_max_Nm: expected full-load torques >= 0 N m, got -150"));
+  CHECK_THAT(message_of("\"max_torque\": \"../parallel_hev/motor_max_torque.csv\"",
+                        "\"max_torque\": {\"w_rad_s\": [0, 600], \"T_max_Nm\": [0, 0]}"),
+             Catch::Contains("expected a torque limit > 0 N m at some speed"));
+  // a cell capacity in mAh: a pack far heavier than the vehicle
+  CHECK_THAT(message_of("\"capacity_Ah\": 6", "\"capacity_Ah\": 6000"),
+             Catch::Contains("/battery/capacity_Ah: expected a pack lighter than the vehicle: "
+                             "at most 450 kWh for its 1800 kg") &&
+                 Catch::Contains("not mAh"));
+  CHECK(message_of("\"capacity_Ah\": 6", "\"capacity_Ah\": 60") == "no error");
+  // a number beyond a double, a number in quotes
+  CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": 1e999"),
+             Catch::Contains("expected a JSON document, got number overflow parsing '1e999'") &&
+                 Catch::Contains("fits a double"));
+  CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": \"1800\""),
+             Catch::Contains("got \"1800\". Hint: write the number without quotes"));
+  // a CSV value is named by its file and line, as written (before the scaling to the pack)
+  const std::string bad = tmp_dir() + "/negative_r.csv";
+  {
+    std::ofstream f(bad);
+    f << "soc,voc_V,r_dis_ohm,r_chg_ohm\n0,3.6,0.002,0.002\n0.5,3.7,-0.0025,0.002\n1,4.1,0.002,"
+         "0.002\n";
+  }
+  CHECK_THAT(
+      message_of("\"tables\": \"../parallel_hev/battery_pack.csv\"", "\"tables\": \"" + bad + "\""),
+      Catch::Contains("negative_r.csv:3 r_dis_ohm: expected positive resistances, got "
+                      "-0.0025"));
+  // series: a genset fuel table in kW, an auxiliary load in kW
+  const std::string sv = slurp(series_file);
+  const auto g0 = sv.find("\"genset\": {"), g1 = sv.find("\"auxiliary_power_W\"");
+  REQUIRE(g0 < g1);
+  CHECK_THAT(message_of(sv.substr(g0, g1 - g0),
+                        "\"genset\": {\"fuel_table\": {\"power_W\": [5, 50], "
+                        "\"fuel_rate_kg_s\": [4e-4, 3e-3]}},\n  ",
+                        series_file),
+             Catch::Contains("/genset/fuel_table: expected a genset that delivers at least 1000 W "
+                             "at its largest power_W, got 50 W. Hint: power_W is in W, not kW"));
+  CHECK_THAT(message_of("\"auxiliary_power_W\": 0", "\"auxiliary_power_W\": 0.6", series_file),
+             Catch::Contains("/auxiliary_power_W: expected 0 W (none) or an auxiliary load of at "
+                             "least 10 W, got 0.6 W. Hint: the power is in W, not kW"));
+}
+
 TEST_CASE("a key given twice in one object is an error, with its JSON pointer") {
   CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": 1800, \"mass_kg\": 1200"),
              Catch::Contains(ref_file + ": /vehicle: expected each key once in an object, got "
@@ -462,9 +515,10 @@ TEST_CASE("series hybrid: a traction motor too weak for the cycle is named with 
   st.control_points = 5;
   const StudyResult r = run_series_a(v.series, c, st);
   CHECK(r.status != Status::optimal);
-  CHECK_THAT(r.message, Catch::Contains("; the first stage the vehicle cannot follow at any SOC: stage ") &&
-                            Catch::Contains("the traction motor cannot follow the cycle") &&
-                            Catch::Contains("gives at most 5 N m there"));
+  CHECK_THAT(r.message,
+             Catch::Contains("; the first stage the vehicle cannot follow at any SOC: stage ") &&
+                 Catch::Contains("the traction motor cannot follow the cycle") &&
+                 Catch::Contains("gives at most 5 N m there"));
   // the bundled series vehicle follows every stage
   const VehicleFile ok = load_vehicle_file(series_file);
   for (std::size_t k = 0; k < c.size(); ++k)

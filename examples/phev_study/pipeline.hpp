@@ -118,6 +118,16 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
   if (a.want_c())
     warn_narrow_target("temperature", "--temp-points", a.st.temp_lo_C, a.st.temp_hi_C,
                        a.st.temp_points, a.st.temp_final_lo_C, a.st.temp_final_hi_C);
+  double top = 0;  // a cycle in km/h read as m/s
+  std::size_t top_k = 0;
+  for (std::size_t k = 0; k < cyc.size(); ++k)
+    if (cyc.stages[k].speed_mps > top) top = cyc.stages[k].speed_mps, top_k = k;
+  if (top > 200 / 3.6)
+    std::fprintf(stderr,
+                 "phev_study: warning: the cycle's top speed is %s m/s (%s km/h, stage %zu); "
+                 "a cycle's speeds are in m/s. Hint: if the file gives km/h, divide the speeds "
+                 "by 3.6\n",
+                 dpems::detail::num(top).c_str(), dpems::detail::num(top * 3.6).c_str(), top_k);
   if (!series && !a.st.gear_control) {
     const dpems::hev::detail::OverSpeed o = dpems::hev::detail::engine_over_speed(cyc, hev);
     if (o.stages > 0)

@@ -244,7 +244,8 @@ inline void check_battery_range(const BatteryElectric& b, double soc_lo, double 
                          dpems::detail::num(tb->axis().lo()) + ", " +
                          dpems::detail::num(tb->axis().hi()) + "])"
                    : ""),
-          "extend the battery table over the SOC grid, or narrow the grid (--soc-lo, --soc-hi)");
+          "extend the battery table over the SOC grid, or narrow the grid (the vehicle file's "
+          "grids/soc min and max)");
     }
   }
 }

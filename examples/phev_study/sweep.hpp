@@ -265,7 +265,8 @@ inline json::json_pointer vehicle_path(const std::string& p, const std::string& 
   try {
     ptr = json::json_pointer(p);
   } catch (const json::exception& e) {
-    fail(where, "a JSON pointer (RFC 6901)", "'" + dpems::hev::detail::shown(p) + "'", e.what());
+    fail(where, "a JSON pointer (RFC 6901)", "'" + dpems::hev::detail::shown(p) + "'",
+         dpems::hev::detail::json_error_text(e));
   }
   const json::json_pointer parent = ptr.parent_pointer();
   if (!sw.vehicle.contains(parent) ||
@@ -286,8 +287,9 @@ inline Sweep read_sweep(const std::string& path) {
   ojson j;
   try {
     j = dpems::hev::detail::parse_json_unique_keys<ojson>(text, path);
-  } catch (const ojson::parse_error& e) {
-    fail(path, "a JSON document", e.what(), "check the syntax near the byte offset shown");
+  } catch (const ojson::exception& e) {
+    fail(path, "a JSON document", dpems::hev::detail::json_error_text(e),
+         dpems::hev::detail::json_error_hint);
   }
   known_keys(j, path,
              {"format", "version", "name", "description", "vehicle", "cycles", "study", "settings",
@@ -306,8 +308,9 @@ inline Sweep read_sweep(const std::string& path) {
   try {
     sw.vehicle = dpems::hev::detail::parse_json_unique_keys<json>(
         dpems::hev::read_text_file(sw.vehicle_path, std::size_t{16} << 20), sw.vehicle_path);
-  } catch (const json::parse_error& e) {
-    fail(sw.vehicle_path, "a JSON vehicle file", e.what(), "check its syntax");
+  } catch (const json::exception& e) {
+    fail(sw.vehicle_path, "a JSON vehicle file", dpems::hev::detail::json_error_text(e),
+         dpems::hev::detail::json_error_hint);
   }
   if (!j.contains("cycles") || !j["cycles"].is_array() || j["cycles"].empty())
     fail(path + ": /cycles", "a non-empty list of cycle files",

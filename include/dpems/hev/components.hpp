@@ -70,6 +70,14 @@ struct Transmission {
 };
 
 /// Willans-type engine: internal efficiency, drag torque and full-load torque over speed.
+/// A torque limit that is > 0 somewhere (all zeros: the machine could never deliver torque).
+inline void require_some_torque(const Table1D& t, const std::string& name) {
+  for (double v : t.values())
+    if (v > 0) return;
+  dpems::detail::fail_input(name, "a torque limit > 0 N m at some speed", "0 N m at every speed",
+                            "give the machine's largest torque per speed");
+}
+
 struct Engine {
   Table1D drag_Nm;        ///< T_drag(w), clamped to the table's speed range
   Table1D efficiency;     ///< eta_e(w), linear with extrapolation
@@ -109,14 +117,21 @@ struct Engine {
     const std::string& path = t.source;
     const auto w = t.values("w_rad_s");
     (void)detail::named_axis(w, path + " w_rad_s");  // the axis column named in its errors
+    t.require(
+        "eta_internal", [](double v) { return v > 0 && v <= 1; }, "efficiencies in (0, 1]",
+        "efficiency is a ratio, not a percentage");
+    t.require(
+        "T_drag_Nm", [](double v) { return v >= 0; },
+        "drag torques >= 0 N m (the torque it takes to turn the unfired engine)",
+        "give the drag as a positive torque");
+    t.require(
+        "T_max_Nm", [](double v) { return v >= 0; }, "full-load torques >= 0 N m",
+        "give the largest torque the engine delivers, a positive number");
     Engine e;
     e.drag_Nm = Table1D(w, t.values("T_drag_Nm"), path + " T_drag_Nm");
     e.efficiency = Table1D(w, t.values("eta_internal"), path + " eta_internal");
     e.max_torque_Nm = Table1D(w, t.values("T_max_Nm"), path + " T_max_Nm");
-    for (double v : e.efficiency.values())
-      if (!(v > 0 && v <= 1))
-        dpems::detail::fail_input(path, "efficiencies in (0, 1]", dpems::detail::num(v),
-                                  "efficiency is a ratio, not a percentage");
+    require_some_torque(e.max_torque_Nm, path + " T_max_Nm");
     return e;
   }
 };
@@ -164,18 +179,24 @@ struct Motor {
       torques.push_back(v);
     }
     std::vector<double> speeds, eta;
-    for (const auto& r : m.rows) {
+    for (std::size_t j = 0; j < m.rows.size(); ++j) {
+      const auto& r = m.rows[j];
       speeds.push_back(r[0]);
       for (std::size_t i = 1; i < r.size(); ++i) {
         if (!(r[i] > 0 && r[i] <= 1))
-          dpems::detail::fail_input(map_path, "efficiencies in (0, 1]", dpems::detail::num(r[i]),
+          dpems::detail::fail_input(m.where(j) + " column " + m.header[i], "efficiencies in (0, 1]",
+                                    dpems::detail::num(r[i]),
                                     "efficiency is a ratio, not a percentage");
         eta.push_back(r[i]);
       }
     }
+    l.require(
+        "T_max_Nm", [](double v) { return v >= 0; }, "torque limits >= 0 N m",
+        "give the largest torque magnitude, a positive number (it is symmetric for generating)");
     Motor mo;
     mo.efficiency = Table2D(speeds, torques, eta, map_path);
     mo.max_torque_Nm = Table1D(l.values("w_rad_s"), l.values("T_max_Nm"), l.source);
+    require_some_torque(mo.max_torque_Nm, l.source + " T_max_Nm");
     return mo;
   }
 };
@@ -205,12 +226,16 @@ struct BatteryElectric {
     b.open_circuit_V = Table1D(soc, t.values("voc_V"), path + " voc_V");
     b.r_discharge_ohm = Table1D(soc, t.values("r_dis_ohm"), path + " r_dis_ohm");
     b.r_charge_ohm = Table1D(soc, t.values("r_chg_ohm"), path + " r_chg_ohm");
-    for (const Table1D* tb : {&b.r_discharge_ohm, &b.r_charge_ohm})
-      for (double v : tb->values())
-        if (!(v > 0))
-          dpems::detail::fail_input(path, "positive resistances", dpems::detail::num(v),
-                                    "resistances are in ohm and must be > 0");
+    require_battery_values(t);
     return b;
+  }
+  /// V_oc and the resistances of a battery table > 0, with the file and line of the first that
+  /// is not (for a table per cell: before it is scaled to the pack).
+  static void require_battery_values(const CsvTable& t) {
+    const auto positive = [](double v) { return v > 0; };
+    t.require("voc_V", positive, "open-circuit voltages > 0 V", "voltages are in V");
+    for (const char* c : {"r_dis_ohm", "r_chg_ohm"})
+      t.require(c, positive, "positive resistances", "resistances are in ohm and must be > 0");
   }
 };
 

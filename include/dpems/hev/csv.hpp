@@ -35,6 +35,7 @@ struct CsvTable {
   std::vector<std::string> header;        ///< column names
   std::vector<std::vector<double>> rows;  ///< one entry per data line
   std::vector<std::size_t> line;          ///< 1-based line number of each row in the source
+  bool text_lines = false;  ///< `line` numbers lines of a text file (else rows of an array)
 
   /// Index of the named column; throws InvalidInput naming the columns that exist.
   std::size_t column(std::string_view name) const {
@@ -45,6 +46,23 @@ struct CsvTable {
     if (have.size() > 400) have = have.substr(0, 400) + " ...";
     dpems::detail::fail_input(source, std::string("a column named '") + std::string(name) + "'",
                               "columns " + have, "check the header line of the file");
+  }
+  /// Where row i is, for messages: "file:line" (or "file, row i+1" for a table not read from
+  /// a file).
+  std::string where(std::size_t i) const {
+    return text_lines && i < line.size() ? source + ":" + std::to_string(line[i])
+                                         : source + ", row " + std::to_string(i + 1);
+  }
+  /// Throws InvalidInput naming the file and line, the column and the value of the first row
+  /// whose value in column `name` fails `ok`.
+  template <class Ok>
+  void require(std::string_view name, Ok ok, const std::string& expected,
+               const std::string& hint) const {
+    const std::size_t c = column(name);
+    for (std::size_t i = 0; i < rows.size(); ++i)
+      if (!ok(rows[i][c]))
+        dpems::detail::fail_input(where(i) + " " + std::string(name), expected,
+                                  dpems::detail::num(rows[i][c]), hint);
   }
   /// All values of one column.
   std::vector<double> values(std::string_view name) const {
@@ -193,6 +211,7 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
     t.rows.push_back(std::move(row));
     t.line.push_back(lineno);
   }
+  t.text_lines = true;
   if (!have_header)
     dpems::detail::fail_input(source, "a header line and data rows", "an empty file",
                               "check the path and the file's content");

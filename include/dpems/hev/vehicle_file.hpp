@@ -84,6 +84,17 @@ struct VehicleFile {
 namespace detail {
 using json = nlohmann::json;
 
+/// nlohmann's message without its "[json.exception.parse_error.101] " tag.
+inline std::string json_error_text(const std::exception& e) {
+  const std::string m = e.what();
+  const auto p = m.find("] ");
+  return m.rfind("[json.exception.", 0) == 0 && p != std::string::npos ? m.substr(p + 2) : m;
+}
+/// The hint of a JSON document that does not parse.
+inline constexpr const char* json_error_hint =
+    "check the syntax near the byte offset shown (a missing comma or quote), and that every "
+    "number fits a double (about 1.8e308 at most)";
+
 /// Parses JSON `text` (a file `path` names in messages) as `Json` (nlohmann::json or
 /// ordered_json), refusing a key that appears twice in one object: the parser would keep the
 /// last silently. Syntax errors throw Json::parse_error, a repeated key InvalidInput with its
@@ -211,7 +222,9 @@ class Node {
                 const std::string& hint = "") const {
     const std::string range = (open_lo ? "(" : "[") + dpems::detail::num(lo) + ", " +
                               dpems::detail::num(hi) + "]" + (unit.empty() ? "" : " " + unit);
-    if (!j_->is_number()) fail("a number in " + range, shown_json(*j_), hint);
+    if (!j_->is_number())
+      fail("a number in " + range, shown_json(*j_),
+           j_->is_string() ? "write the number without quotes" : hint);
     const double v = j_->get<double>();
     if (!std::isfinite(v) || (open_lo ? !(v > lo) : !(v >= lo)) || !(v <= hi))
       fail("a number in " + range, dpems::detail::num(v),
@@ -518,6 +531,7 @@ inline BatteryElectric read_battery(const Node& n) {
                        ? static_cast<double>(n.at("cells_in_parallel").count(1, 10000))
                        : 1.0;
   CsvTable t = columns_table(n.at("tables"), {"soc", "voc_V", "r_dis_ohm", "r_chg_ohm"});
+  BatteryElectric::require_battery_values(t);  // (the values as written, before the scaling)
   if (s != 1.0 || p != 1.0) {
     const std::size_t cv = t.column("voc_V"), cd = t.column("r_dis_ohm"),
                       cc = t.column("r_chg_ohm");
@@ -528,10 +542,6 @@ inline BatteryElectric read_battery(const Node& n) {
     }
   }
   BatteryElectric b = BatteryElectric::from_table(t);
-  for (double v : b.open_circuit_V.values())
-    if (!(v > 0))
-      n.at("tables").fail("open-circuit voltages > 0 V", dpems::detail::num(v),
-                          "voltages are in V");
   // a traction pack has at most a few hundred cells of at most ~5 V: above 2 kV the table is in
   // mV, or a pack's table was multiplied by cells_in_series again
   for (double v : b.open_circuit_V.values())
@@ -549,6 +559,20 @@ inline BatteryElectric read_battery(const Node& n) {
   b.max_discharge_A = n.at("max_discharge_A").number(0, 1e5, "A", true);
   b.max_charge_A = n.at("max_charge_A").number(0, 1e5, "A", true, "a magnitude: give it > 0");
   return b;
+}
+
+/// A pack that would outweigh the vehicle is a unit slip: at 250 Wh/kg (above today's best
+/// traction packs) its energy at the highest V_oc needs more mass than the whole vehicle has.
+inline void check_pack_energy(const Node& n, const BatteryElectric& b, double vehicle_kg) {
+  double v = 0;
+  for (double x : b.open_circuit_V.values()) v = std::max(v, x);
+  const double kwh = b.capacity_As / 3600.0 * v / 1000.0, max_kwh = 0.25 * vehicle_kg;
+  if (kwh > max_kwh)
+    n.at("capacity_Ah")
+        .fail("a pack lighter than the vehicle: at most " + dpems::detail::num(max_kwh) +
+                  " kWh for its " + dpems::detail::num(vehicle_kg) + " kg (at 250 Wh/kg)",
+              dpems::detail::num(kwh) + " kWh (capacity_Ah x cells_in_parallel x the highest V_oc)",
+              "capacity_Ah is the capacity of one cell in Ah, not mAh");
 }
 
 inline BatteryElectricByTemp read_temp_pack(const Node& n) {
@@ -634,8 +658,13 @@ inline GenSet read_genset(const Node& n) {
   if (n.has("fuel_table")) {
     n.object({"fuel_table"});
     const CsvTable t = columns_table(n.at("fuel_table"), {"power_W", "fuel_rate_kg_s"});
-    return GenSet::from_table(t.values("power_W"), t.values("fuel_rate_kg_s"),
-                              t.source + " (genset fuel table)");
+    const std::vector<double> p = t.values("power_W");
+    const double top = p.empty() ? 0.0 : *std::max_element(p.begin(), p.end());
+    if (!(top >= 1000))  // a traction genset delivers kW
+      n.at("fuel_table")
+          .fail("a genset that delivers at least 1000 W at its largest power_W",
+                dpems::detail::num(top) + " W", "power_W is in W, not kW");
+    return GenSet::from_table(p, t.values("fuel_rate_kg_s"), t.source + " (genset fuel table)");
   }
   n.object({"operating_line"});
   const Node o = n.at("operating_line");
@@ -698,12 +727,8 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
   json j;
   try {
     j = parse_json_unique_keys<json>(text, path);
-  } catch (const json::parse_error& e) {
-    std::string m = e.what();
-    const auto p = m.find("parse error");
-    dpems::detail::fail_input(
-        path, "a JSON document", m.substr(p == std::string::npos ? 0 : p),
-        "check the syntax near the byte offset shown (a missing comma or quote)");
+  } catch (const json::exception& e) {  // a syntax error, or a number beyond a double's range
+    dpems::detail::fail_input(path, "a JSON document", json_error_text(e), json_error_hint);
   }
   if (!j.is_object())
     dpems::detail::fail_input(path + ": /", "a JSON object (the vehicle's keys)", type_name(j),
@@ -754,6 +779,7 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     h.engine = read_engine(root.at("engine"), true);
     h.motor = read_motor(root.at("motor"));
     h.battery = read_battery(root.at("battery"));
+    check_pack_energy(root.at("battery"), h.battery, h.vehicle.mass_kg);
     h.thermal = read_thermal(root.at("thermal"));
     if (root.has("battery_temperature_dependent"))
       v.temperature_dependent_pack = read_temp_pack(root.at("battery_temperature_dependent"));
@@ -766,9 +792,15 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     h.final_drive_efficiency = fd.at("efficiency").number(0, 1, "", true, "a ratio");
     h.motor = read_motor(root.at("motor"));
     h.genset = read_genset(root.at("genset"));
-    if (root.has("auxiliary_power_W"))
-      h.auxiliary_power_W = root.at("auxiliary_power_W").number(0, 1e6, "W");
+    if (root.has("auxiliary_power_W")) {
+      const Node a = root.at("auxiliary_power_W");
+      h.auxiliary_power_W = a.number(0, 1e6, "W");
+      if (h.auxiliary_power_W > 0 && h.auxiliary_power_W < 10)  // lights alone draw more
+        a.fail("0 W (none) or an auxiliary load of at least 10 W",
+               dpems::detail::num(h.auxiliary_power_W) + " W", "the power is in W, not kW");
+    }
     h.battery = read_battery(root.at("battery"));
+    check_pack_energy(root.at("battery"), h.battery, h.vehicle.mass_kg);
     h.thermal = read_thermal(root.at("thermal"));
   }
   v.settings = read_settings(root, true);
