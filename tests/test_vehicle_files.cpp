@@ -208,6 +208,18 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
       message_of("\"tables\": \"../parallel_hev/battery_pack.csv\"", "\"tables\": \"" + bad + "\""),
       Catch::Contains("negative_r.csv:3 r_dis_ohm: expected positive resistances, got "
                       "-0.0025"));
+  // gears listed from the top down: named at the ratio, as written
+  CHECK_THAT(message_of("\"ratios\": [17.0, 9.6, 6.3, 4.6, 3.7, 3.5],\n    \"shift_rule\": "
+                        "{\"upshift_mps\": [5.0, 9.72, 13.9, 18.9, 25.0], \"downshift_factor\": "
+                        "0.8},",
+                        "\"ratios\": [3.5, 3.7, 4.6, 6.3, 9.6, 17.0],"),
+             Catch::Contains("/transmission/ratios/1: expected ratios that decrease from gear 1 "
+                             "up (gear 2 below gear 1's 3.5), got 3.7"));
+  CHECK_THAT(message_of("9.72, 13.9", "9.72, 9.0"),
+             Catch::Contains("/upshift_mps/2: expected speeds > 0 that increase") &&
+                 Catch::Contains("Hint: the n-th speed is where gear n shifts up"));
+  CHECK_THAT(message_of("\"points\": 61", "\"points\": 61.5"),
+             Catch::Contains("got 61.5. Hint: a count has no fraction"));
   // series: a genset fuel table in kW, an auxiliary load in kW
   const std::string sv = slurp(series_file);
   const auto g0 = sv.find("\"genset\": {"), g1 = sv.find("\"auxiliary_power_W\"");

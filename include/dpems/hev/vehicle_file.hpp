@@ -238,7 +238,8 @@ class Node {
     if (!j_->is_number()) fail(range, shown_json(*j_), "");
     const double v = j_->get<double>();
     if (!(v >= static_cast<double>(lo) && v <= static_cast<double>(hi)) || v != std::floor(v))
-      fail(range, dpems::detail::num(v), "");
+      fail(range, dpems::detail::num(v),
+           v != std::floor(v) ? "a count has no fraction" : "check the count");
     return static_cast<std::size_t>(v);
   }
   std::string string() const {
@@ -685,6 +686,15 @@ inline GenSet read_genset(const Node& n) {
 inline ShiftRule read_shift_rule(const detail::Node& t, const std::vector<double>& ratios,
                                  double wheel_radius_m) {
   const std::size_t gears = ratios.size();
+  // a rule made from the ratios needs them from the lowest gear (largest ratio) up
+  if (!t.has("shift_rule") || t.at("shift_rule").has("upshift_engine_rad_s"))
+    for (std::size_t g = 1; g < gears; ++g)
+      if (!(ratios[g] < ratios[g - 1]))  // (the values as written, without the final drive)
+        t.at("ratios")[g].fail(
+            "ratios that decrease from gear 1 up (gear " + std::to_string(g + 1) + " below gear " +
+                std::to_string(g) + "'s " + detail::shown_json(t.at("ratios")[g - 1].value()) + ")",
+            detail::shown_json(t.at("ratios")[g].value()),
+            "list the gears from the lowest (largest ratio) up, or give shift_rule/upshift_mps");
   if (!t.has("shift_rule")) return ShiftRule::from_ratios(ratios, wheel_radius_m);
   const detail::Node n = t.at("shift_rule");
   n.object({"upshift_mps", "upshift_engine_rad_s", "downshift_factor"});
@@ -707,7 +717,8 @@ inline ShiftRule read_shift_rule(const detail::Node& t, const std::vector<double
     for (std::size_t g = 0; g < r.upshift_mps.size(); ++g)
       if (!(r.upshift_mps[g] > (g ? r.upshift_mps[g - 1] : 0.0)))
         u[g].fail("speeds > 0 that increase from gear 1 up", dpems::detail::num(r.upshift_mps[g]),
-                  "");
+                  "the n-th speed is where gear n shifts up to gear n + 1: each above the one "
+                  "before");
   }
   if (n.has("downshift_factor"))
     r.downshift_factor = n.at("downshift_factor").number(0, 1, "", true, "a share, e.g. 0.8");
