@@ -139,6 +139,12 @@ if(TARGET phev_study)
            COMMAND phev_study --soc-points two)
   set_tests_properties("phev_study: a bad option is rejected with a hint" PROPERTIES
     PASS_REGULAR_EXPRESSION "--soc-points: expected a whole number >= 2, got 'two'")
+  # a trace in km/h read as m/s (432 km/h): warned about before the solve, whatever follows
+  add_test(NAME "phev_study: a cycle in km/h is warned about"
+           COMMAND phev_study --study A --soc-points 21 --no-plots --quiet
+                   --cycle ${CMAKE_CURRENT_SOURCE_DIR}/data/kmh-trace.csv --out ${out}-kmh)
+  set_tests_properties("phev_study: a cycle in km/h is warned about" PROPERTIES
+    PASS_REGULAR_EXPRESSION "the cycle's top speed is 120 m/s \\(432 km/h, stage 53\\)")
   add_test(NAME "phev_study: a missing cycle file is reported"
            COMMAND phev_study --cycle /nonexistent.csv --out ${out}-missing)
   set_tests_properties("phev_study: a missing cycle file is reported" PROPERTIES
