@@ -68,7 +68,7 @@ TEST_CASE("a target the grid does not see from x0 but the trajectory reaches is 
   CHECK(coarse.states.back()[0] >= 0.5);
   CHECK(coarse.states.back()[0] <= 0.6);
   CHECK(coarse.message.find("upper bound") != std::string::npos);
-  CHECK(coarse.message.find("1 grid cells wide in state 0") != std::string::npos);
+  CHECK(coarse.message.find("the target is 1 grid cell wide in state 0") != std::string::npos);
   // a finer grid sees the target: optimal, at the least cost, below the coarse grid's
   const auto fine = dpems::solve(push_then_drop(101), {0.5});
   REQUIRE(fine.status == dpems::Status::optimal);

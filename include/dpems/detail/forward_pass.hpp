@@ -317,8 +317,10 @@ class ForwardPass {
       const double cells = (hi - lo) / ((a.hi() - a.lo()) / static_cast<double>(a.size() - 1));
       if (cells < cmin) cmin = cells, dmin = d;
     }
-    std::string h = "the target is " + num(std::max(cmin, 0.0)) + " grid cells wide in state " +
-                    std::to_string(dmin) + ": more grid points there make it wider in cells";
+    const std::string c = num(std::max(cmin, 0.0));
+    std::string h = "the target is " + c + (c == "1" ? " grid cell" : " grid cells") +
+                    " wide in state " + std::to_string(dmin) +
+                    ": more grid points there make it wider in cells";
     if constexpr (N == 1) h += " (or use FinalStateMethod::boundary_line)";
     return h;
   }

@@ -69,7 +69,6 @@ struct Transmission {
   }
 };
 
-/// Willans-type engine: internal efficiency, drag torque and full-load torque over speed.
 /// A torque limit that is > 0 somewhere (all zeros: the machine could never deliver torque).
 inline void require_some_torque(const Table1D& t, const std::string& name) {
   for (double v : t.values())
@@ -78,6 +77,7 @@ inline void require_some_torque(const Table1D& t, const std::string& name) {
                             "give the machine's largest torque per speed");
 }
 
+/// Willans-type engine: internal efficiency, drag torque and full-load torque over speed.
 struct Engine {
   Table1D drag_Nm;        ///< T_drag(w), clamped to the table's speed range
   Table1D efficiency;     ///< eta_e(w), linear with extrapolation
