@@ -407,7 +407,9 @@ TEST_CASE("the engine gives no torque above its map's highest speed and the stud
   const StudyResult a = run_study_a(hev, f.cycle, f.st);
   INFO(a.message);
   CHECK(a.status == dpems::Status::target_unreachable);
-  CHECK_THAT(a.message, Catch::Contains("cannot follow at any SOC: stage 510") &&
-                            Catch::Contains("the engine gives no torque here: ") &&
-                            Catch::Contains("rad/s is above its map's highest speed, 224 rad/s"));
+  CHECK_THAT(a.message,
+             Catch::Contains("cannot follow at any SOC: stage 510") &&
+                 Catch::Contains("the engine gives no torque here: ") &&
+                 Catch::Contains("rad/s is above its map's highest speed, 224 rad/s") &&
+                 Catch::Contains("Hint: add engine map rows up to the engine's maximum speed"));
 }

@@ -191,6 +191,11 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
                              "at most 450 kWh for its 1800 kg") &&
                  Catch::Contains("not mAh"));
   CHECK(message_of("\"capacity_Ah\": 6", "\"capacity_Ah\": 60") == "no error");
+  // the same for the temperature-dependent pack (70 cells of 15 Ah)
+  CHECK_THAT(message_of("\"capacity_Ah\": 15", "\"capacity_Ah\": 5000"),
+             Catch::Contains("/battery_temperature_dependent/capacity_Ah: expected a pack "
+                             "lighter than the vehicle") &&
+                 Catch::Contains("not mAh"));
   // a number beyond a double, a number in quotes
   CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": 1e999"),
              Catch::Contains("expected a JSON document, got number overflow parsing '1e999'") &&

@@ -347,7 +347,10 @@ inline std::string stage_infeasibility(const ParallelHev& hev, const DriveCycle&
            dpems::detail::num(hev.battery.max_discharge_A) + " A discharging, " +
            dpems::detail::num(hev.battery.max_charge_A) + " A charging) over the SOC grid [" +
            dpems::detail::num(soc_lo) + ", " + dpems::detail::num(soc_hi) + "]" + over_speed +
-           ". Hint: check the battery's current limits, cells and capacity units";
+           (over_speed.empty() ? ". Hint: check the battery's current limits, cells and capacity "
+                                 "units"
+                               : ". Hint: add engine map rows up to the engine's maximum speed, "
+                                 "or check the gears; else the battery's current limits");
   }
   const int g = gear_control ? g1 : w.gear;  // the top gear: the lowest crank speed
   const Powertrain p = hev.powertrain(0.0, g, w);

@@ -562,12 +562,24 @@ inline BatteryElectric read_battery(const Node& n) {
   return b;
 }
 
-/// A pack that would outweigh the vehicle is a unit slip: at 250 Wh/kg (above today's best
-/// traction packs) its energy at the highest V_oc needs more mass than the whole vehicle has.
-inline void check_pack_energy(const Node& n, const BatteryElectric& b, double vehicle_kg) {
+/// The highest open-circuit voltage of a pack's table.
+inline double max_voc(const BatteryElectric& b) {
   double v = 0;
   for (double x : b.open_circuit_V.values()) v = std::max(v, x);
-  const double kwh = b.capacity_As / 3600.0 * v / 1000.0, max_kwh = 0.25 * vehicle_kg;
+  return v;
+}
+inline double max_voc(const BatteryElectricByTemp& b) {
+  double v = 0;
+  for (double t : b.open_circuit_V.x_axis().points())
+    for (double soc : b.open_circuit_V.y_axis().points()) v = std::max(v, b.open_circuit_V(t, soc));
+  return v;
+}
+
+/// A pack that would outweigh the vehicle is a unit slip: at 250 Wh/kg (above today's best
+/// traction packs) its energy at the highest V_oc needs more mass than the whole vehicle has.
+inline void check_pack_energy(const Node& n, double capacity_As, double max_voc_V,
+                              double vehicle_kg) {
+  const double kwh = capacity_As / 3600.0 * max_voc_V / 1000.0, max_kwh = 0.25 * vehicle_kg;
   if (kwh > max_kwh)
     n.at("capacity_Ah")
         .fail("a pack lighter than the vehicle: at most " + dpems::detail::num(max_kwh) +
@@ -589,7 +601,7 @@ inline BatteryElectricByTemp read_temp_pack(const Node& n) {
   const int cells = static_cast<int>(n.at("cells_in_series").count(1, 10000));
   BatteryElectricByTemp b = BatteryElectricByTemp::from_table(
       columns_table(n.at("cell_table"), {"temp_C", "soc", "voc_V", rd, rc}), cells, rd, rc);
-  b.capacity_As = n.at("capacity_Ah").number(0, 1e4, "Ah", true) * 3600.0;
+  b.capacity_As = n.at("capacity_Ah").number(0, 1e4, "Ah", true, "the capacity is in Ah") * 3600.0;
   b.charge_efficiency = n.at("charge_efficiency").number(0, 1, "", true, "a ratio");
   b.max_discharge_A = n.at("max_discharge_A").number(0, 1e5, "A", true);
   b.max_charge_A = n.at("max_charge_A").number(0, 1e5, "A", true);
@@ -790,10 +802,15 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     h.engine = read_engine(root.at("engine"), true);
     h.motor = read_motor(root.at("motor"));
     h.battery = read_battery(root.at("battery"));
-    check_pack_energy(root.at("battery"), h.battery, h.vehicle.mass_kg);
+    check_pack_energy(root.at("battery"), h.battery.capacity_As, max_voc(h.battery),
+                      h.vehicle.mass_kg);
     h.thermal = read_thermal(root.at("thermal"));
-    if (root.has("battery_temperature_dependent"))
-      v.temperature_dependent_pack = read_temp_pack(root.at("battery_temperature_dependent"));
+    if (root.has("battery_temperature_dependent")) {
+      const BatteryElectricByTemp tp = read_temp_pack(root.at("battery_temperature_dependent"));
+      check_pack_energy(root.at("battery_temperature_dependent"), tp.capacity_As, max_voc(tp),
+                        h.vehicle.mass_kg);
+      v.temperature_dependent_pack = tp;
+    }
   } else {
     SeriesHev& h = v.series;
     h.vehicle = read_vehicle(root.at("vehicle"));
@@ -811,7 +828,8 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
                dpems::detail::num(h.auxiliary_power_W) + " W", "the power is in W, not kW");
     }
     h.battery = read_battery(root.at("battery"));
-    check_pack_energy(root.at("battery"), h.battery, h.vehicle.mass_kg);
+    check_pack_energy(root.at("battery"), h.battery.capacity_As, max_voc(h.battery),
+                      h.vehicle.mass_kg);
     h.thermal = read_thermal(root.at("thermal"));
   }
   v.settings = read_settings(root, true);
