@@ -152,10 +152,12 @@ class ControlMap {
  public:
   ControlMap() = default;
   /// A map of `stages` x `points` indices into a grid of `controls` controls, all 0, in one
-  /// block of memory (large maps on huge pages, as StageTables).
-  ControlMap(std::size_t stages, std::size_t points, std::size_t controls)
-      : points_(points), width_(width_for(controls)), bytes_(stages * points * width_) {
-    if (bytes_.size()) std::memset(bytes_.get(), 0, bytes_.size());
+  /// block of memory (large maps on huge pages, as StageTables). `zero` false leaves the
+  /// memory untouched and unset, for the caller to zero (the backward pass does it on all its
+  /// threads).
+  ControlMap(std::size_t stages, std::size_t points, std::size_t controls, bool zero = true)
+      : points_(points), width_(width_for(controls)), bytes_(stages * points * width_, zero) {
+    if (zero && bytes_.size()) std::memset(bytes_.get(), 0, bytes_.size());
   }
   /// Bytes per index for a grid of `controls` controls.
   static std::size_t width_for(std::size_t controls) noexcept {
@@ -163,6 +165,8 @@ class ControlMap {
   }
   std::size_t width() const noexcept { return width_; }         ///< bytes per index
   std::size_t bytes() const noexcept { return bytes_.size(); }  ///< bytes of the whole map
+  /// The map's memory, to be zeroed (for the backward pass).
+  detail::RawBytes raw() noexcept { return bytes_.raw(true); }
   /// Stores control index `c` for (stage, point).
   void set(std::size_t stage, std::size_t point, std::uint32_t c) noexcept {
     unsigned char* p = bytes_.get() + (stage * points_ + point) * width_;
@@ -240,12 +244,13 @@ class StageTables {
  public:
   StageTables() = default;
   /// Slots for stages 0..`stages`; stages `first`..`stages` get a table of `points` values each
-  /// (uninitialised until written).
-  StageTables(std::size_t stages, std::size_t points, std::size_t first)
+  /// (uninitialised until written). `populate` false leaves the memory untouched, for the
+  /// caller to touch first (the backward pass does it on all its threads).
+  StageTables(std::size_t stages, std::size_t points, std::size_t first, bool populate = true)
       : slots_(stages + 1),
         points_(points),
         first_(std::min(first, stages + 1)),
-        data_((slots_ - first_) * points_) {}
+        data_((slots_ - first_) * points_, populate) {}
 
   /// Number of stage slots (stages + 1), 0 when no table was kept.
   std::size_t size() const noexcept { return slots_; }
@@ -264,6 +269,8 @@ class StageTables {
   }
   /// Bytes of the tables (what the memory estimate counts).
   std::size_t bytes() const noexcept { return detail::block_bytes(data_.size() * sizeof(double)); }
+  /// The tables' memory, to be faulted in (for the backward pass).
+  detail::RawBytes raw() noexcept { return data_.raw(false); }
   /// The same stages kept and equal values.
   bool operator==(const StageTables& o) const noexcept {
     return slots_ == o.slots_ && points_ == o.points_ && first_ == o.first_ &&

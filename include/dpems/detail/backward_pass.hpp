@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <string>
@@ -22,6 +23,7 @@
 #include "dpems/detail/kernels/fused_avx512.hpp"
 #include "dpems/detail/kernels/portable.hpp"
 #include "dpems/detail/kernels/simd_common.hpp"
+#include "dpems/detail/large_block.hpp"
 #include "dpems/detail/methods/boundary_line.hpp"
 #include "dpems/detail/methods/common.hpp"
 #include "dpems/detail/thread_pool.hpp"
@@ -105,15 +107,15 @@ class BackwardPass {
   std::size_t C() const noexcept { return p_.controls.size(); }
 
   void allocate() {
-    r_.control_map = ControlMap(K(), P(), C());
+    r_.control_map = ControlMap(K(), P(), C(), false);
     r_.reachable = ReachableMap(K(), P());
     for (auto* v : {&r_.diagnostics.reachable_share, &r_.diagnostics.reachable_lo,
                     &r_.diagnostics.reachable_hi})
       v->assign(K() + 1, 0.0);
     first_kept_ = K() + 1 - kept_stages(opt_, K());
     if (first_kept_ <= K()) {
-      r_.cost = StageTables(K(), P(), first_kept_);
-      if (Method::level) r_.level = StageTables(K(), P(), first_kept_);
+      r_.cost = StageTables(K(), P(), first_kept_, false);
+      if (Method::level) r_.level = StageTables(K(), P(), first_kept_, false);
     }
     cvals_.resize(C());
     for (std::size_t c = 0; c < C(); ++c) cvals_[c] = p_.controls.control(c);
@@ -124,7 +126,18 @@ class BackwardPass {
     veto_.assign(C(), 0);
     pd_cache_.resize(caches_point_data<M>(opt_) ? segments_of(g_) : 0);
     start_threads();
+    touch_parallel({r_.control_map.raw(), r_.cost.raw(), r_.level.raw()},
+                   [this](std::size_t tasks, const auto& f) { run_tasks(tasks, f); });
     select_segment_fn();
+  }
+
+  /// f(task, worker) for every task, on the pool when there is one.
+  void run_tasks(std::size_t tasks, const std::function<void(std::size_t, unsigned)>& f) {
+    if (pool_) {
+      pool_->run(tasks, f);
+    } else {
+      for (std::size_t t = 0; t < tasks; ++t) f(t, 0);
+    }
   }
 
   void start_threads() {
@@ -179,10 +192,7 @@ class BackwardPass {
     if constexpr (Method::id == FinalStateMethod::boundary_line) {
       // the lines of stage k: one search per control, on the pool
       const auto run = [&](std::size_t n, const auto& f) {
-        if (pool_)
-          pool_->run(n, [&](std::size_t c, unsigned) { f(c); });
-        else
-          for (std::size_t c = 0; c < n; ++c) f(c);
+        run_tasks(n, [&](std::size_t c, unsigned) { f(c); });
       };
       m_.begin_stage(p_, form_, k, Jn_, form_ != ModelForm::plain ? prepared_.data() : nullptr,
                      run);
@@ -196,11 +206,7 @@ class BackwardPass {
     const auto job = [&](std::size_t task, unsigned worker) {
       (this->*segment_fn_)(v, task, worker);
     };
-    const std::size_t tasks = segments_of(g_);
-    if (pool_)
-      pool_->run(tasks, job);
-    else
-      for (std::size_t t = 0; t < tasks; ++t) job(t, 0);
+    run_tasks(segments_of(g_), job);
     report_bad(k);
     Jn_.swap(Jc_);
     if (Method::level) Ln_.swap(Lc_);

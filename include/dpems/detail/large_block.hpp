@@ -7,13 +7,19 @@
 /// 4 KiB, and on a virtual machine those faults cost as much as the DP itself on small grids
 /// (measured on this project's CI machine kind: 13 MB of tables, 26 ms of faults on 4 KiB
 /// pages, 1 ms so; docs/performance.md, "Session 8"). Both calls are hints: where they fail the
-/// memory is ordinary memory.
+/// memory is ordinary memory. The backward pass allocates its blocks unpopulated and touches
+/// them on all its threads at once (`touch_parallel`: the tables populated, the control map
+/// zeroed): the host's first touch of a virtual machine's memory costs about 1.5 ms per MiB on
+/// one thread and half that on two (docs/performance.md, "Session 12").
 
+#include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <cstring>
 #include <memory>
 #include <new>
 #include <utility>
+#include <vector>
 
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -50,8 +56,10 @@ template <class T>
 using BlockOf = std::unique_ptr<T[], BlockDelete>;
 
 /// A block of `count` T, uninitialised; throws std::bad_alloc when there is no memory.
+/// `populate`: fault a large block's pages in now, on this thread (false: the first write
+/// does).
 template <class T>
-BlockOf<T> allocate_block(std::size_t count) {
+BlockOf<T> allocate_block(std::size_t count, bool populate = true) {
   if (count == 0) return BlockOf<T>(nullptr, BlockDelete{0});
   const std::size_t bytes = count * sizeof(T);
   const std::size_t total = block_bytes(bytes);
@@ -62,11 +70,50 @@ BlockOf<T> allocate_block(std::size_t count) {
     (void)madvise(p, total, MADV_HUGEPAGE);
 #endif
 #if defined(MADV_POPULATE_WRITE)
-    (void)madvise(p, total, MADV_POPULATE_WRITE);
+    if (populate) (void)madvise(p, total, MADV_POPULATE_WRITE);
 #endif
   }
 #endif
+  (void)populate;
   return BlockOf<T>(static_cast<T*>(p), BlockDelete{bytes});
+}
+
+/// The bytes of one block, for touch_parallel: to be set to zero (`zero`) or only faulted in.
+struct RawBytes {
+  unsigned char* data = nullptr;
+  std::size_t size = 0;
+  bool zero = false;
+};
+
+/// Faults `n` bytes at `p` in (their contents unspecified); zeroes them where the system has
+/// no call for it.
+inline void populate(unsigned char* p, std::size_t n) noexcept {
+#if defined(__linux__) && defined(MADV_POPULATE_WRITE)
+  // madvise needs a page-aligned start: the pages touching [p, p + n)
+  const auto page = reinterpret_cast<std::uintptr_t>(p) & ~std::uintptr_t{4095};
+  if (madvise(reinterpret_cast<void*>(page), reinterpret_cast<std::uintptr_t>(p) + n - page,
+              MADV_POPULATE_WRITE) == 0)
+    return;
+#endif
+  std::memset(p, 0, n);
+}
+
+/// Touches `blocks` first, in pieces of one huge page spread over `run(tasks, f)`'s threads
+/// (f(task, worker), as ThreadPool::run): the first touch of fresh memory, which on a virtual
+/// machine costs more than the writes themselves, happens on every thread at once.
+template <class Run>
+void touch_parallel(const std::vector<RawBytes>& blocks, Run&& run) {
+  std::vector<RawBytes> pieces;
+  for (const RawBytes& b : blocks)
+    for (std::size_t at = 0; at < b.size; at += huge_page_bytes)
+      pieces.push_back({b.data + at, std::min(huge_page_bytes, b.size - at), b.zero});
+  run(pieces.size(), [&](std::size_t i, unsigned) {
+    const RawBytes& q = pieces[i];
+    if (q.zero)
+      std::memset(q.data, 0, q.size);
+    else
+      populate(q.data, q.size);
+  });
 }
 
 /// An owned block of `count` T (trivially copyable) that copies deeply: the storage of
@@ -75,8 +122,9 @@ template <class T>
 class BlockArray {
  public:
   BlockArray() = default;
-  /// `count` elements, uninitialised.
-  explicit BlockArray(std::size_t count) : count_(count), data_(allocate_block<T>(count)) {}
+  /// `count` elements, uninitialised; `populate` as allocate_block.
+  explicit BlockArray(std::size_t count, bool populate = true)
+      : count_(count), data_(allocate_block<T>(count, populate)) {}
   /// A deep copy: a block of its own.
   BlockArray(const BlockArray& o) : BlockArray(o.count_) {
     if (count_) std::memcpy(data_.get(), o.data_.get(), count_ * sizeof(T));
@@ -100,6 +148,10 @@ class BlockArray {
   T* get() noexcept { return data_.get(); }              ///< the first element
   const T* get() const noexcept { return data_.get(); }  ///< the first element
   std::size_t size() const noexcept { return count_; }   ///< number of elements
+  /// The elements' bytes, to be zeroed (`zero`) or only faulted in by touch_parallel.
+  RawBytes raw(bool zero) noexcept {
+    return {reinterpret_cast<unsigned char*>(get()), count_ * sizeof(T), zero};
+  }
 
  private:
   std::size_t count_ = 0;
