@@ -7,6 +7,7 @@
 #include <functional>
 #include <limits>
 #include <random>
+#include <utility>
 
 #include <phev_study/studies.hpp>
 
@@ -104,6 +105,27 @@ TEST_CASE("boundary line on the toy problems", "[final_state]") {
   const auto c = dpems::solve(far, {0.0}, {.final_state = FinalStateMethod::boundary_line});
   CHECK(c.status == dpems::Status::target_unreachable);
   CHECK(c.states.empty());
+}
+
+TEST_CASE("a target one grid cell wide up to rounding is not widened", "[final_state]") {
+  // 51 points over [0.3, 0.8]: cells of 0.01, whose computed widths differ from 0.57 - 0.56 in
+  // the last bits; a widening by rounding moved the band and set off phev_study's "narrower
+  // than one grid cell" warning for a target exactly one cell wide
+  const dpems::Grid<1> g(Axis::uniform(0.3, 0.8, 51));
+  for (const auto& [lo, hi] : {std::pair{0.56, 0.57}, std::pair{0.555, 0.565}, std::pair{0.3, 0.31},
+                               std::pair{0.79, 0.8}}) {
+    const auto band = dpems::detail::target_band(dpems::Box<1>{{lo}, {hi}}, g);
+    INFO("target [" << lo << ", " << hi << "]");
+    CHECK(band.lo[0] == lo);
+    CHECK(band.hi[0] == hi);
+  }
+  // half a cell is widened to the cell around its centre
+  const auto half = dpems::detail::target_band(dpems::Box<1>{{0.56}, {0.565}}, g);
+  CHECK(half.lo[0] == Approx(0.5575));
+  CHECK(half.hi[0] == Approx(0.5675));
+  CHECK(dpems::detail::target_cells(g.axis(0), 0.56, 0.57) == Approx(1.0));
+  CHECK(dpems::detail::target_cells(g.axis(0), 0.75, 0.9) == Approx(5.0));
+  CHECK(dpems::detail::target_cells(g.axis(0), 0.9, 1.0) == 0.0);
 }
 
 TEST_CASE("fishery: the boundary line hits the target and catches more than the level set",

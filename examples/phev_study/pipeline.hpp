@@ -76,7 +76,7 @@ inline void warn_narrow_target(const char* what, const char* option, double lo, 
                      " narrow the band";
   if (width > 0)
     hint = "use " + std::string(option) + " " +
-           std::to_string(static_cast<std::size_t>(std::ceil((hi - lo) / width)) + 1) +
+           std::to_string(dpems::hev::detail::points_for_cells(lo, hi, target_lo, target_hi, 1)) +
            " or more for the target as given";
   std::fprintf(stderr,
                "phev_study: warning: the final %s target [%s, %s] is narrower than one grid cell "

@@ -398,14 +398,21 @@ inline std::string cycle_infeasibility(const ParallelHev& hev, const DriveCycle&
 
 /// The cells of a grid of `points` over [lo, hi] that the target [tlo, thi] spans.
 inline double target_cells(double lo, double hi, std::size_t points, double tlo, double thi) {
-  const double w = std::min(thi, hi) - std::max(tlo, lo);
-  return std::max(w, 0.0) / ((hi - lo) / static_cast<double>(points - 1));
+  return dpems::detail::target_cells(Axis::uniform(lo, hi, points), tlo, thi);
 }
 
-/// The grid points over [lo, hi] for a target [tlo, thi] three cells wide.
-inline std::size_t points_for_cells(double lo, double hi, double tlo, double thi) {
+/// The grid points over [lo, hi] for a target [tlo, thi] `cells` cells wide (0: it does not
+/// overlap the grid).
+inline std::size_t points_for_cells(double lo, double hi, double tlo, double thi,
+                                    double cells = 3) {
   const double w = std::min(thi, hi) - std::max(tlo, lo);
-  return w > 0 ? static_cast<std::size_t>(std::ceil(3 * (hi - lo) / w)) + 1 : 0;
+  return w > 0 ? static_cast<std::size_t>(std::ceil(cells * (hi - lo) / w)) + 1 : 0;
+}
+
+/// A width in grid cells, for messages ("1 cell", "2.5 cells").
+inline std::string cells(double c) {
+  const double v = std::round(c * 100) / 100;
+  return dpems::detail::num(v) + (v == 1 ? " cell" : " cells");
 }
 
 /// A study whose trajectory meets its constraints but whose grid did not see the target from
@@ -423,10 +430,6 @@ inline bool explain_suboptimal(StudyResult& r, const StudySettings& st,
   const auto h = r.message.find(" Hint: ");
   if (h != std::string::npos) r.message.resize(h);
   const bool temp = r.study.rfind('C', 0) == 0;
-  const auto cells = [](double c) {
-    const double v = std::round(c * 100) / 100;
-    return dpems::detail::num(v) + (v == 1 ? " cell" : " cells");
-  };
   const double cs =
       target_cells(st.soc_lo, st.soc_hi, st.soc_points, st.soc_final_lo, st.soc_final_hi);
   const double ct = temp ? target_cells(st.temp_lo_C, st.temp_hi_C, st.temp_points,

@@ -66,7 +66,8 @@ Box<N> target_band(const Box<N>& target, const Grid<N>& g) noexcept {
     const double centre = 0.5 * (lo + hi);
     const Axis::Cell c = a.locate(std::clamp(centre, a.lo(), a.hi()));
     const double cell = a[c.index + 1] - a[c.index];
-    if (hi - lo < cell) {
+    // (a target one cell wide up to rounding is one cell wide: it is not widened)
+    if (hi - lo < cell * (1 - 1e-9)) {
       lo = std::max(a.lo(), centre - 0.5 * cell);
       hi = std::min(a.hi(), centre + 0.5 * cell);
     }
@@ -74,6 +75,14 @@ Box<N> target_band(const Box<N>& target, const Grid<N>& g) noexcept {
     b.hi[i] = hi;
   }
   return b;
+}
+
+/// The grid cells (of the axis's mean spacing) that the target [lo, hi] spans inside axis `a`;
+/// 0 when it does not overlap the axis.
+inline double target_cells(const Axis& a, double lo, double hi) noexcept {
+  if (a.size() < 2) return 0.0;
+  const double w = std::min(hi, a.hi()) - std::max(lo, a.lo());
+  return std::max(w, 0.0) / ((a.hi() - a.lo()) / static_cast<double>(a.size() - 1));
 }
 
 /// Level-set function of a target band: max_i max(lo_i - x_i, x_i - hi_i) / span_i (<= 0

@@ -312,12 +312,10 @@ class ForwardPass {
     std::size_t dmin = 0;
     double cmin = std::numeric_limits<double>::infinity();
     for (std::size_t d = 0; d < N; ++d) {
-      const Axis& a = p_.states.axis(d);
-      const double lo = std::max(p_.target.lo[d], a.lo()), hi = std::min(p_.target.hi[d], a.hi());
-      const double cells = (hi - lo) / ((a.hi() - a.lo()) / static_cast<double>(a.size() - 1));
+      const double cells = target_cells(p_.states.axis(d), p_.target.lo[d], p_.target.hi[d]);
       if (cells < cmin) cmin = cells, dmin = d;
     }
-    const std::string c = num(std::max(cmin, 0.0));
+    const std::string c = num(cmin);
     std::string h = "the target is " + c + (c == "1" ? " grid cell" : " grid cells") +
                     " wide in state " + std::to_string(dmin) +
                     ": more grid points there make it wider in cells";
