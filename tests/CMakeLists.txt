@@ -145,6 +145,14 @@ if(TARGET phev_study)
                    --cycle ${CMAKE_CURRENT_SOURCE_DIR}/data/kmh-trace.csv --out ${out}-kmh)
   set_tests_properties("phev_study: a cycle in km/h is warned about" PROPERTIES
     PASS_REGULAR_EXPRESSION "the cycle's top speed is 120 m/s \\(432 km/h, stage 53\\)")
+  # a target one cell of the SOC grid wide: study C ends optimal, 5 % from the cost-to-go its
+  # grid gave the start, and the run says so with the grid that widens the target
+  add_test(NAME "phev_study: a fuel far from the grid's estimate is warned about"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/coarse-soc-grid.json
+                   --study C --no-plots --quiet --out ${out}-coarse)
+  set_tests_properties("phev_study: a fuel far from the grid's estimate is warned about"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "warning: study C: its fuel \\([0-9.]+ kg\\) differs by [0-9.]+ % from the cost-to-go its grid gave the start.*--soc-points 151 makes it three")
   add_test(NAME "phev_study: a missing cycle file is reported"
            COMMAND phev_study --cycle /nonexistent.csv --out ${out}-missing)
   set_tests_properties("phev_study: a missing cycle file is reported" PROPERTIES

@@ -376,6 +376,38 @@ TEST_CASE("a suboptimal study says which target is narrow and the grid that wide
   CHECK_FALSE(dpems::hev::detail::explain_suboptimal(o, st));
 }
 
+TEST_CASE("a study whose fuel departs from its grid's cost-to-go at the start is warned about",
+          "[study]") {
+  // the reference grids: the fuel is within 3 % of the cost-to-go at x0, no warning
+  const StudySettings ref;
+  const StudyResult c = run_study_c(fx().hev, fx().cycle, ref);
+  REQUIRE(c.status == dpems::Status::optimal);
+  REQUIRE(std::isfinite(c.diagnostics.start_cost));
+  CHECK(std::abs(c.diagnostics.start_cost - c.fuel_kg) < 0.03 * c.fuel_kg);
+  CHECK(dpems::hev::detail::grid_gap_warning(c, ref).empty());
+  // a one-cell SOC target: the level set diffuses, the fuel lands 5 % from the grid's estimate
+  // (and 3 % above the 151-point optimum); the warning names the grid that widens the target
+  StudySettings coarse;
+  coarse.soc_lo = 0.3, coarse.soc_hi = 0.8, coarse.soc_points = 51;
+  const StudyResult cc = run_study_c(fx().hev, fx().cycle, coarse);
+  REQUIRE(cc.status == dpems::Status::optimal);
+  CHECK(cc.diagnostics.start_cost > 1.03 * cc.fuel_kg);
+  const std::string w = dpems::hev::detail::grid_gap_warning(cc, coarse);
+  INFO(w);
+  CHECK(w.find("study C: its fuel") != std::string::npos);
+  CHECK(w.find("the SOC target is 1 cell of the SOC grid wide: --soc-points 151") !=
+        std::string::npos);
+  coarse.soc_points = 151;
+  const StudyResult cf = run_study_c(fx().hev, fx().cycle, coarse);
+  REQUIRE(cf.status == dpems::Status::optimal);
+  CHECK(dpems::hev::detail::grid_gap_warning(cf, coarse).empty());
+  CHECK(cc.fuel_kg > 1.02 * cf.fuel_kg);
+  // no trajectory, no warning
+  StudyResult none = cc;
+  none.status = dpems::Status::target_missed;
+  CHECK(dpems::hev::detail::grid_gap_warning(none, coarse).empty());
+}
+
 TEST_CASE("the engine gives no torque above its map's highest speed and the study says so",
           "[study]") {
   const auto& f = fx();

@@ -253,6 +253,7 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
                        {"backward_s", num(d.backward_s)},
                        {"forward", dpems::to_string(d.forward_mode)},
                        {"value_forward_stages", d.value_forward_stages},
+                       {"start_cost", num(d.start_cost)},
                        {"threads", d.threads},
                        {"infeasible_share", num(d.infeasible_share)},
                        {"peak_bytes_estimate", d.memory.total()},
@@ -368,6 +369,9 @@ int run(int argc, char** argv) {
                    "phev_study: warning: study %s ran on %u of the %u threads asked for: the "
                    "system refused to start more (a process limit, ulimit -u?)\n",
                    r.study.c_str(), r.diagnostics.threads, r.diagnostics.threads_requested);
+  for (const auto& r : rs)
+    if (const std::string w = dpems::hev::detail::grid_gap_warning(r, st); !w.empty())
+      std::fprintf(stderr, "phev_study: warning: %s\n", w.c_str());
   phase("writing");
   for (const auto& r : rs)
     if (!r.columns.empty()) {

@@ -535,6 +535,49 @@ inline BatteryElectricByTemp coupled_pack(const StudySettings& st) {
                               "an empty path", "set StudySettings::coupled_cell_csv");
   return BatteryElectricByTemp::from_csv(st.coupled_cell_csv, st.coupled_cells_in_series);
 }
+
+/// The relative difference between a study's fuel and the cost-to-go its grid gave the start
+/// above which phev_study warns (docs/results.md, "Grid error"): 1.8 % at most on the reference
+/// studies, 5-11 % where a one-cell target left the fuel 3-19 % above a fine grid's.
+inline constexpr double grid_gap_warn = 0.03;
+
+/// The warning for a study whose fuel departs from the cost-to-go its grid gave x0 by more
+/// than grid_gap_warn ("" otherwise, and for a study without a trajectory).
+inline std::string grid_gap_warning(const StudyResult& r, const StudySettings& st) {
+  const double j0 = r.diagnostics.start_cost, f = r.fuel_kg;
+  if (r.status != Status::optimal || !std::isfinite(j0) || !std::isfinite(f) || !(f > 0)) return "";
+  const double gap = std::abs(j0 - f) / f;
+  if (!(gap > grid_gap_warn)) return "";
+  const bool temp = r.study.rfind('C', 0) == 0;
+  const double cs =
+      target_cells(st.soc_lo, st.soc_hi, st.soc_points, st.soc_final_lo, st.soc_final_hi);
+  const double ct = temp ? target_cells(st.temp_lo_C, st.temp_hi_C, st.temp_points,
+                                        st.temp_final_lo_C, st.temp_final_hi_C)
+                         : 1e300;
+  std::string hint;
+  if (cs < 3)
+    hint =
+        "the SOC target is " + cells(cs) + " of the SOC grid wide: --soc-points " +
+        std::to_string(points_for_cells(st.soc_lo, st.soc_hi, st.soc_final_lo, st.soc_final_hi)) +
+        " makes it three";
+  else if (ct < 3)
+    hint = "the temperature target is " + cells(ct) +
+           " of the temperature grid wide: --temp-points " +
+           std::to_string(points_for_cells(st.temp_lo_C, st.temp_hi_C, st.temp_final_lo_C,
+                                           st.temp_final_hi_C)) +
+           " makes it three";
+  else
+    hint = "run it again with about twice the --soc-points" +
+           std::string(temp ? " and --temp-points" : "") + " and compare";
+  if (!temp && options_a(st).final_state == FinalStateMethod::level_set)
+    hint += ", or use --final-state boundary-line";
+  return "study " + r.study + ": its fuel (" + dpems::detail::num(f, 4) + " kg) differs by " +
+         dpems::detail::num(100 * gap, 2) + " % from the cost-to-go its grid gave the start (" +
+         dpems::detail::num(j0, 4) +
+         " kg): the grid is coarse for this problem, and the fuel can be several per cent "
+         "above the optimum. Hint: " +
+         hint;
+}
 }  // namespace detail
 
 /// Checks everything study A needs (settings, cycle, grid, memory) without solving; throws

@@ -35,6 +35,14 @@ inline std::string num(double v) {
   return buf;
 }
 
+/// v to `digits` significant digits ("0.1631", "5.04").
+inline std::string num(double v, int digits) {
+  if (!std::isfinite(v)) return num(v);
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+  return buf;
+}
+
 inline std::string num(std::size_t v) { return std::to_string(v); }
 
 /// Builds the house-style message.

@@ -151,6 +151,8 @@ class ForwardPass {
       return s;
     }
     const bool reachable = m_.start_reachable(b_, x0);
+    if (b_.cost0.size() == b_.states.size())
+      s.diagnostics.start_cost = interpolate(b_.states, b_.cost0.data(), x0);
     simulate_from(x0, s);
     if (reachable) return s;
     // The grid said "unreachable" (the interpolated level or cost at x0), but a simulated
