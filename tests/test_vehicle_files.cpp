@@ -235,6 +235,11 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
                         series_file),
              Catch::Contains("/genset/fuel_table: expected a genset that delivers at least 1000 W "
                              "at its largest power_W, got 50 W. Hint: power_W is in W, not kW"));
+  CHECK_THAT(message_of("\"min_power_W\": 1000", "\"min_power_W\": 2", series_file),
+             Catch::Contains("/genset/operating_line/min_power_W: expected 0 W (from idle) or a "
+                             "smallest genset power of at least 100 W, got 2 W. Hint: "
+                             "min_power_W is in W, not kW"));
+  CHECK(message_of("\"min_power_W\": 1000", "\"min_power_W\": 100", series_file) == "no error");
   CHECK_THAT(message_of("\"auxiliary_power_W\": 0", "\"auxiliary_power_W\": 0.6", series_file),
              Catch::Contains("/auxiliary_power_W: expected 0 W (none) or an auxiliary load of at "
                              "least 10 W, got 0.6 W. Hint: the power is in W, not kW"));

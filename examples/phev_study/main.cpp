@@ -216,7 +216,9 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
       {"final_state",
        a.st.accurate_final_state ? "auto" : dpems::to_string(a.st.options.final_state)},
       {"forward", dpems::to_string(a.st.options.forward)},
-      {"infeasible_cost", num(a.st.options.infeasible_cost)},
+      // 0 asks for the automatic value; each study reports the one it used
+      {"infeasible_cost",
+       a.st.options.infeasible_cost == 0 ? json("auto") : num(a.st.options.infeasible_cost)},
       {"gear_control", a.st.gear_control},
       {"soc0", num(a.st.soc0)},
       {"temp0_c", num(a.st.temp0_C)},

@@ -687,6 +687,10 @@ inline GenSet read_genset(const Node& n) {
   const std::size_t points = o.has("points") ? o.at("points").count(2, 10000) : 51;
   const std::size_t steps = o.has("speed_steps") ? o.at("speed_steps").count(2, 100000) : 400;
   const double pmin = o.has("min_power_W") ? o.at("min_power_W").number(0, 1e7, "W", true) : 1000.0;
+  if (pmin > 0 && pmin < 100)  // a traction genset's smallest power is in kW
+    o.at("min_power_W")
+        .fail("0 W (from idle) or a smallest genset power of at least 100 W",
+              dpems::detail::num(pmin) + " W", "min_power_W is in W, not kW");
   return GenSet::operating_line(e, gen, points, steps, pmin, o.context().file + ": " + o.pointer());
 }
 }  // namespace detail
