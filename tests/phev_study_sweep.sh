@@ -85,6 +85,18 @@ rerun)
   expect_msg "computed 0 cases"
   sums "$work/whole" | cmp -s - "$work/before" || fail "a rerun rewrote result files"
   same_table "$work/whole"
+  # the plots: a series per cycle, study and value of the other varied path (capacity curves
+  # at each final drive, not both final drives in one series)
+  if command -v gnuplot >/dev/null 2>&1; then
+    run 0 "$exe" sweep "$sweep" --out "$work/whole" --merge --quiet
+    gp="$work/whole/plots.gp"
+    n="$(grep -o "title '[^']*, study A, /transmission/final_drive_ratio = [01].[19]'" "$gp" |
+         sort -u | wc -l)"
+    [ "$n" = 4 ] || fail "plots.gp: expected 4 capacity series (2 cycles x 2 final drives), got $n"
+    grep -q "strcol('/transmission/final_drive_ratio') eq '1.1'" "$gp" ||
+      fail "plots.gp: the final-drive series are not filtered"
+    [ -s "$work/whole/fuel_vs_battery_capacity_Ah.png" ] || fail "no capacity plot"
+  fi
   ;;
 
 resume)

@@ -787,6 +787,20 @@ inline std::string sweep_plot_script(const Sweep& sw, const std::vector<json>& r
        "horizontal\nset terminal "
     << term << "\n";
   for (const auto& col : numeric_columns(sw)) {
+    // one series per cycle, study and combination of the other varied values (as sweep.csv
+    // writes them), so that a curve never mixes values of another path
+    std::vector<std::vector<std::pair<std::string, std::string>>> others;
+    for (const auto& pt : sw.points) {
+      std::vector<std::pair<std::string, std::string>> o;
+      for (const auto& other : sw.columns) {
+        if (other == col) continue;
+        json v;
+        for (const auto& [p, val] : pt)
+          if (p == other) v = val;
+        o.emplace_back(other, csv_cell(v));
+      }
+      if (std::find(others.begin(), others.end(), o) == others.end()) others.push_back(o);
+    }
     g << "set output " << gp_quote(plot_name(col) + "." + ext + ".part") << "\n"
       << "set title "
       << gp_quote("Fuel against " + col + (sw.name.empty() ? "" : " (" + sw.name + ")"))
@@ -794,13 +808,20 @@ inline std::string sweep_plot_script(const Sweep& sw, const std::vector<json>& r
       << "set ylabel 'fuel [L/100 km]'\nplot ";
     std::string sep;
     for (const auto& cy : cycles)
-      for (const auto& st : studies) {
-        g << sep << "'sweep.csv' using (column(" << gp_quote(col) << ")):(strcol('cycle') eq "
-          << gp_quote(cy) << " && strcol('study') eq " << gp_quote(st)
-          << " ? column('fuel_l_per_100km') : NaN) with points pt 7 ps 1.2 title "
-          << gp_quote(cy + ", study " + st) << " noenhanced";
-        sep = ", ";
-      }
+      for (const auto& st : studies)
+        for (const auto& o : others) {
+          std::string when = "strcol('cycle') eq " + gp_quote(cy) + " && strcol('study') eq " +
+                             gp_quote(st),
+                      title = cy + ", study " + st;
+          for (const auto& [other, text] : o) {
+            when += " && strcol(" + gp_quote(other) + ") eq " + gp_quote(text);
+            title += ", " + other + " = " + text;
+          }
+          g << sep << "'sweep.csv' using (column(" << gp_quote(col) << ")):(" << when
+            << " ? column('fuel_l_per_100km') : NaN) with points pt 7 ps 1.2 title "
+            << gp_quote(title) << " noenhanced";
+          sep = ", ";
+        }
     g << "\n";
   }
   g << "unset output\n";
