@@ -127,7 +127,7 @@ user-files)
   rm "$out/study_A.csv"
   run 0 "$exe" --study A --soc-points 11 --soc-final 0.52,0.58 --control-points 5 --quiet \
     --no-plots --out "$out"
-  expect_msg "kept .*study_B.csv: it changed since an earlier run wrote it"
+  expect_msg "kept .*study_B.csv: it changed \(or was made read-only\) since an earlier run wrote it"
   cmp -s "$out/study_B.csv" "$work/edited_B.csv" || fail "the edited study_B.csv was lost"
   grep -q "^study_B.csv" "$out/.phev_study-manifest" && fail "study_B.csv still in the manifest"
   # --force overwrites an edited result as it overwrites a user's file
@@ -135,6 +135,23 @@ user-files)
   run 0 "$exe" --study A --soc-points 11 --soc-final 0.52,0.58 --control-points 5 --quiet \
     --no-plots --force --out "$out"
   grep -q "my note" "$out/study_A.csv" && fail "--force kept the edit"
+  # a result made read-only (chmod a-w: the user keeps it) is not replaced, even as root ...
+  out="$work/readonly"
+  run 0 "$exe" "${small[@]}" --no-plots --out "$out"
+  chmod a-w "$out/study_A.csv"
+  cp "$out/study_A.csv" "$work/readonly_A.csv"
+  run 2 "$exe" "${small[@]}" --no-plots --soc-final 0.53,0.57 --out "$out"
+  expect_msg "study_A.csv: expected a result file that phev_study may replace, got one made read-only"
+  cmp -s "$out/study_A.csv" "$work/readonly_A.csv" || fail "the read-only study_A.csv was replaced"
+  # --force replaces it
+  run 0 "$exe" "${small[@]}" --no-plots --soc-final 0.53,0.57 --force --out "$out"
+  cmp -s "$out/study_A.csv" "$work/readonly_A.csv" && fail "--force kept the read-only study_A.csv"
+  # ... and a read-only result the new set no longer has is kept, outside the results
+  chmod a-w "$out/study_B.csv"
+  run 0 "$exe" --study A --soc-points 11 --soc-final 0.53,0.57 --control-points 5 --quiet \
+    --no-plots --out "$out"
+  expect_msg "kept .*study_B.csv: it changed \(or was made read-only\)"
+  [ -f "$out/study_B.csv" ] || fail "the read-only study_B.csv was removed"
   ;;
 
 gnuplot-fails)

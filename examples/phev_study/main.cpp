@@ -395,8 +395,8 @@ int run(int argc, char** argv) {
   if (!out.commit([] { return g_signal != 0; }, [] { phase("swap"); })) throw Interrupted{"commit"};
   for (const auto& n : out.kept_changed())
     std::fprintf(stderr,
-                 "phev_study: kept %s: it changed since an earlier run wrote it, so it stays as "
-                 "it is and is no longer one of the results\n",
+                 "phev_study: kept %s: it changed (or was made read-only) since an earlier run "
+                 "wrote it, so it stays as it is and is no longer one of the results\n",
                  (out.path() / n).string().c_str());
 
   std::FILE* table = a.json ? stderr : stdout;  // with --json, stdout carries only the JSON

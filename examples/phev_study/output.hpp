@@ -171,8 +171,8 @@ class OutputDir {
   std::filesystem::path staging() const { return dir_ / staging_name_; }
   /// Names of the previous result set (from the manifest).
   const std::set<std::string>& previous_set() const { return owned_; }
-  /// Files of the previous set that changed since they were written and that the new set does
-  /// not have: the last commit kept them in place, outside the result set.
+  /// Files of the previous set that changed or were made read-only since they were written and
+  /// that the new set does not have: the last commit kept them in place, outside the result set.
   const std::vector<std::string>& kept_changed() const { return kept_changed_; }
 
   /// True when `name`, a file of the previous set, is not as it was written (its size or
@@ -183,6 +183,16 @@ class OutputDir {
     if (it == stamps_.end() || ::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0)
       return false;
     return stamp_of(st) != it->second;
+  }
+
+  /// True when `name`, a file of the previous set, had its write permission taken away since
+  /// (chmod a-w: the user keeps it).
+  bool made_read_only(const std::string& name) const {
+    struct stat st {};
+    if (!owned_.count(name) || ::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0 ||
+        !S_ISREG(st.st_mode))
+      return false;
+    return (st.st_mode & (S_IWUSR | S_IWGRP | S_IWOTH)) == 0;
   }
 
   /// True when `name` may be (over)written: it does not exist, or this program created it, or
@@ -200,6 +210,10 @@ class OutputDir {
     }
     if (!force_ && changed_since_written(name)) {
       if (why) *why = "changed";
+      return false;
+    }
+    if (!force_ && made_read_only(name)) {
+      if (why) *why = "read-only";
       return false;
     }
     return true;
@@ -220,6 +234,11 @@ class OutputDir {
                         "since (its size or modification time differ). Hint: move it away to "
                         "keep your changes, pass --force to overwrite it, or choose another "
                         "--out");
+    if (why == "read-only")
+      throw OutputError("phev_study: " + p +
+                        ": expected a result file that phev_study may replace, got one made "
+                        "read-only since an earlier run wrote it. Hint: move it away to keep it, "
+                        "pass --force to replace it, or choose another --out");
     throw OutputError("phev_study: " + p +
                       ": expected a file that phev_study created in an earlier run, got a file "
                       "it did not create. Hint: pass --force to overwrite it, or choose "
@@ -268,7 +287,7 @@ class OutputDir {
     kept_changed_.clear();
     for (const auto& n : owned_) {
       // a result the new set drops but the user changed: kept where it is, outside the set
-      if (!set_.count(n) && !force_ && changed_since_written(n)) {
+      if (!set_.count(n) && !force_ && (changed_since_written(n) || made_read_only(n))) {
         kept_changed_.push_back(n);
         continue;
       }
