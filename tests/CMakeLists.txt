@@ -152,7 +152,7 @@ if(TARGET phev_study)
                    --study C --no-plots --quiet --out ${out}-coarse)
   set_tests_properties("phev_study: a fuel far from the grid's estimate is warned about"
     PROPERTIES PASS_REGULAR_EXPRESSION
-    "warning: study C: its fuel \\([0-9.]+ kg\\) differs by [0-9.]+ % from the cost-to-go its grid gave the start.*--soc-points 151 makes it three")
+    "warning: study C: its fuel \\([0-9.]+ kg\\) differs by [0-9.]+ % from the cost-to-go its grid gave the start.*refine the grid: --soc-points 151")
   add_test(NAME "phev_study: a missing cycle file is reported"
            COMMAND phev_study --cycle /nonexistent.csv --out ${out}-missing)
   set_tests_properties("phev_study: a missing cycle file is reported" PROPERTIES

@@ -395,8 +395,8 @@ TEST_CASE("a study whose fuel departs from its grid's cost-to-go at the start is
   const std::string w = dpems::hev::detail::grid_gap_warning(cc, coarse);
   INFO(w);
   CHECK(w.find("study C: its fuel") != std::string::npos);
-  CHECK(w.find("the SOC target is 1 cell of the SOC grid wide: --soc-points 151") !=
-        std::string::npos);
+  CHECK(w.find("the SOC target is 1 cell of the SOC grid wide") != std::string::npos);
+  CHECK(w.find("refine the grid: --soc-points 151 (") != std::string::npos);
   coarse.soc_points = 151;
   const StudyResult cf = run_study_c(fx().hev, fx().cycle, coarse);
   REQUIRE(cf.status == dpems::Status::optimal);
@@ -406,6 +406,41 @@ TEST_CASE("a study whose fuel departs from its grid's cost-to-go at the start is
   StudyResult none = cc;
   none.status = dpems::Status::target_missed;
   CHECK(dpems::hev::detail::grid_gap_warning(none, coarse).empty());
+  // a cell of x0 with a corner that cannot reach the target (2 SOC points): no start cost,
+  // where it would mix in the infeasible cost (it read 5e9 kg)
+  StudySettings two;
+  two.soc_points = 2;
+  const StudyResult a2 = run_study_a(fx().hev, fx().cycle, two);
+  CHECK_FALSE(std::isfinite(a2.diagnostics.start_cost));
+  CHECK(dpems::hev::detail::grid_gap_warning(a2, two).empty());
+}
+
+TEST_CASE("a study the grid is too coarse for gets the grid that fixes it", "[study]") {
+  // 11 SOC points: study C loses the target although every stage can be followed
+  StudySettings st;
+  st.soc_points = 11;
+  const StudyResult c = run_study_c(fx().hev, fx().cycle, st);
+  REQUIRE(c.status == dpems::Status::target_unreachable);
+  INFO(c.message);
+  CHECK(c.message.find("a grid this coarse can lose a target") != std::string::npos);
+  CHECK(c.message.find("refine the grid: --soc-points 91 (") != std::string::npos);
+  st.soc_points = 91;
+  CHECK(run_study_c(fx().hev, fx().cycle, st).status == dpems::Status::optimal);
+  // 5 temperature points: suboptimal; the hint names both axes, and following it works
+  st.soc_points = 61;
+  st.temp_points = 5;
+  const StudyResult t = run_study_c(fx().hev, fx().cycle, st);
+  REQUIRE(t.status == dpems::Status::suboptimal);
+  CHECK(t.message.find("--soc-points 91 --temp-points 41") != std::string::npos);
+  st.soc_points = 91;
+  st.temp_points = 41;
+  CHECK(run_study_c(fx().hev, fx().cycle, st).status == dpems::Status::optimal);
+  // a point target: no "--soc-points 0"
+  StudySettings pt;
+  pt.soc_final_lo = pt.soc_final_hi = 0.555;
+  CHECK(dpems::hev::detail::target_widths(pt, false) ==
+        "the SOC target is a point (solved as the cell around it)");
+  CHECK(dpems::hev::detail::finer_grid(pt, true).empty());
 }
 
 TEST_CASE("the engine gives no torque above its map's highest speed and the study says so",

@@ -421,12 +421,14 @@ int run(int argc, char** argv) {
                  "--no-plots\n",
                  plot_problem.c_str(), out.path().string().c_str());
   }
+  bool all_optimal = true;
   for (const auto& r : rs)
     if (r.status != dpems::Status::optimal) {
       std::fprintf(stderr, "phev_study: study %s ended with status %s: %s\n", r.study.c_str(),
                    dpems::to_string(r.status), r.message.c_str());
-      return 3;
+      all_optimal = false;
     }
+  if (!all_optimal) return 3;
   return plots == PlotOutcome::failed ? 4 : 0;
 }
 

@@ -415,6 +415,60 @@ inline std::string cells(double c) {
   return dpems::detail::num(v) + (v == 1 ? " cell" : " cells");
 }
 
+/// The SOC cell and the temperature cell of the reference grids (61 points over [0.4, 0.7],
+/// 41 over [10, 30] degC), which see the reference targets: coarser cells diffuse the level
+/// set of the slow battery states (3 to 11 temperature points lose study C's target).
+inline constexpr double reference_soc_cell = 0.005, reference_temp_cell_C = 0.5;
+
+/// The targets' widths in grid cells, for a hint: "the SOC target is 2 cells of the SOC grid
+/// wide, the temperature target 20 cells of the temperature grid" (a point target: "a point").
+inline std::string target_widths(const StudySettings& st, bool temp) {
+  const auto width = [](double lo, double hi, std::size_t n, double tlo, double thi) {
+    return thi > tlo ? cells(target_cells(lo, hi, n, tlo, thi))
+                     : std::string("a point (solved as the cell around it)");
+  };
+  std::string s = "the SOC target is " +
+                  width(st.soc_lo, st.soc_hi, st.soc_points, st.soc_final_lo, st.soc_final_hi) +
+                  (st.soc_final_hi > st.soc_final_lo ? " of the SOC grid wide" : "");
+  if (temp)
+    s += ", the temperature target " +
+         width(st.temp_lo_C, st.temp_hi_C, st.temp_points, st.temp_final_lo_C, st.temp_final_hi_C) +
+         (st.temp_final_hi_C > st.temp_final_lo_C ? " of the temperature grid" : "");
+  return s;
+}
+
+/// The grid options of a finer grid: each axis whose target is under three cells wide, or
+/// whose cells are coarser than the reference grids', with the points that fix both ("" when
+/// no axis is: a finer grid then means more points than the reference's).
+inline std::string finer_grid(const StudySettings& st, bool temp) {
+  const auto axis = [](const char* option, double lo, double hi, std::size_t n, double tlo,
+                       double thi, double cell) -> std::string {
+    const auto fine = static_cast<std::size_t>(std::ceil((hi - lo) / cell - 1e-9)) + 1;
+    const std::size_t want = std::max(points_for_cells(lo, hi, tlo, thi), fine);
+    return want > n ? std::string(option) + " " + std::to_string(want) : std::string();
+  };
+  std::string s = axis("--soc-points", st.soc_lo, st.soc_hi, st.soc_points, st.soc_final_lo,
+                       st.soc_final_hi, reference_soc_cell);
+  if (temp) {
+    const std::string t = axis("--temp-points", st.temp_lo_C, st.temp_hi_C, st.temp_points,
+                               st.temp_final_lo_C, st.temp_final_hi_C, reference_temp_cell_C);
+    if (!t.empty()) s += (s.empty() ? "" : " ") + t;
+  }
+  return s;
+}
+
+/// "refine the grid: --soc-points 151 (...)", or the advice to double it when it is as fine
+/// as the reference's.
+inline std::string refine_hint(const StudySettings& st, bool temp) {
+  const std::string f = finer_grid(st, temp);
+  if (!f.empty())
+    return "refine the grid: " + f +
+           " (targets three cells wide or more, cells no coarser than the reference grids' "
+           "0.005 SOC and 0.5 degC)";
+  return std::string("run it again with about twice the --soc-points") +
+         (temp ? " and --temp-points" : "") + " and compare";
+}
+
 /// A study whose trajectory meets its constraints but whose grid did not see the target from
 /// x0 (Status::suboptimal): the engine's hint said in the study program's options. B inherits
 /// A's status: its temperature follows A's controls. True when the study has its trajectory.
@@ -430,25 +484,25 @@ inline bool explain_suboptimal(StudyResult& r, const StudySettings& st,
   const auto h = r.message.find(" Hint: ");
   if (h != std::string::npos) r.message.resize(h);
   const bool temp = r.study.rfind('C', 0) == 0;
-  const double cs =
-      target_cells(st.soc_lo, st.soc_hi, st.soc_points, st.soc_final_lo, st.soc_final_hi);
-  const double ct = temp ? target_cells(st.temp_lo_C, st.temp_hi_C, st.temp_points,
-                                        st.temp_final_lo_C, st.temp_final_hi_C)
-                         : 1e300;
-  r.message += " Hint: the SOC target is " + cells(cs) + " of the SOC grid wide";
-  if (temp) r.message += ", the temperature target " + cells(ct) + " of the temperature grid";
-  std::string more;
-  if (cs < 3)
-    more = "--soc-points " +
-           std::to_string(points_for_cells(st.soc_lo, st.soc_hi, st.soc_final_lo, st.soc_final_hi));
-  if (ct < 3)
-    more += (more.empty() ? "" : ", ") + std::string("--temp-points ") +
-            std::to_string(points_for_cells(st.temp_lo_C, st.temp_hi_C, st.temp_final_lo_C,
-                                            st.temp_final_hi_C));
-  r.message += more.empty() ? "; a finer grid lets the DP see the target"
-                            : "; make it three cells wide or more (" + more + ")";
+  r.message += " Hint: " + target_widths(st, temp) + "; " + refine_hint(st, temp);
   if (!temp) r.message += ", or use --final-state boundary-line";
   return true;
+}
+
+/// A study without an optimum whose cycle the vehicle can follow at every stage: a grid
+/// coarser than the reference's can lose a target that a finer one reaches (11 SOC points on
+/// study C), and a policy-based forward can miss one the value-based forward meets.
+inline void explain_grid_failure(StudyResult& r, const StudySettings& st) {
+  const bool temp = r.study.rfind('C', 0) == 0;
+  if (r.status == Status::target_unreachable && !finer_grid(st, temp).empty())
+    r.message +=
+        ". Hint: every stage of the cycle can be followed, and a grid this coarse can "
+        "lose a target that a finer one reaches (" +
+        target_widths(st, temp) + "): " + refine_hint(st, temp);
+  else if (r.status == Status::target_missed && r.diagnostics.forward_mode == ForwardMode::policy)
+    r.message +=
+        ". Hint: the value-based forward re-minimises at the simulated state and "
+        "meets targets the policy-based one misses: --forward value (or auto)";
 }
 
 /// A study that found no optimum: its message gains the first stage the powertrain cannot
@@ -458,7 +512,10 @@ inline void explain_failure(StudyResult& r, const ParallelHev& hev, const DriveC
                             const StudySettings& st, const StudyResult* a = nullptr) {
   if (explain_suboptimal(r, st, a)) return;
   const std::string why = cycle_infeasibility(hev, cyc, st.gear_control, st.soc_lo, st.soc_hi);
-  if (!why.empty()) r.message += "; the first stage the vehicle cannot follow at any SOC: " + why;
+  if (!why.empty())
+    r.message += "; the first stage the vehicle cannot follow at any SOC: " + why;
+  else
+    explain_grid_failure(r, st);
 }
 
 inline void check_cycle(const DriveCycle& cyc, bool gear_control, const ParallelHev& hev) {
@@ -549,27 +606,13 @@ inline std::string grid_gap_warning(const StudyResult& r, const StudySettings& s
   const double gap = std::abs(j0 - f) / f;
   if (!(gap > grid_gap_warn)) return "";
   const bool temp = r.study.rfind('C', 0) == 0;
-  const double cs =
-      target_cells(st.soc_lo, st.soc_hi, st.soc_points, st.soc_final_lo, st.soc_final_hi);
-  const double ct = temp ? target_cells(st.temp_lo_C, st.temp_hi_C, st.temp_points,
-                                        st.temp_final_lo_C, st.temp_final_hi_C)
-                         : 1e300;
-  std::string hint;
-  if (cs < 3)
-    hint =
-        "the SOC target is " + cells(cs) + " of the SOC grid wide: --soc-points " +
-        std::to_string(points_for_cells(st.soc_lo, st.soc_hi, st.soc_final_lo, st.soc_final_hi)) +
-        " makes it three";
-  else if (ct < 3)
-    hint = "the temperature target is " + cells(ct) +
-           " of the temperature grid wide: --temp-points " +
-           std::to_string(points_for_cells(st.temp_lo_C, st.temp_hi_C, st.temp_final_lo_C,
-                                           st.temp_final_hi_C)) +
-           " makes it three";
-  else
-    hint = "run it again with about twice the --soc-points" +
-           std::string(temp ? " and --temp-points" : "") + " and compare";
-  if (!temp && options_a(st).final_state == FinalStateMethod::level_set)
+  const FinalStateMethod method = temp ? options_c(st).final_state : options_a(st).final_state;
+  std::string hint = target_widths(st, temp) + "; " + refine_hint(st, temp);
+  if (method == FinalStateMethod::penalty)
+    hint +=
+        ", or use --final-state level-set (the penalty biases coarse grids, "
+        "docs/final-state.md)";
+  if (!temp && method == FinalStateMethod::level_set)
     hint += ", or use --final-state boundary-line";
   return "study " + r.study + ": its fuel (" + dpems::detail::num(f, 4) + " kg) differs by " +
          dpems::detail::num(100 * gap, 2) + " % from the cost-to-go its grid gave the start (" +
@@ -795,6 +838,7 @@ inline void explain_series_failure(StudyResult& r, const SeriesHev& hev, const D
       return;
     }
   }
+  explain_grid_failure(r, st);
 }
 
 }  // namespace detail

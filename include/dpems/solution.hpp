@@ -130,8 +130,9 @@ struct Diagnostics {
   /// ForwardMode::value, the kept tail with ForwardMode::automatic, none with policy).
   std::size_t value_forward_stages = 0;
   /// Forward simulation: the cost-to-go the backward pass gave x0 (stage 0's table
-  /// interpolated at x0; NaN when x0 violates the stage-0 bounds). The trajectory's
-  /// `total_cost` departs from it by the grid's interpolation error (docs/results.md).
+  /// interpolated at x0; NaN when a corner of x0's cell does not reach the target, or x0
+  /// violates the stage-0 bounds). The trajectory's `total_cost` departs from it by the grid's
+  /// interpolation error (docs/results.md).
   double start_cost = std::numeric_limits<double>::quiet_NaN();
   double infeasible_cost = 0.0;       ///< penalty method: the infeasible cost used
   std::size_t control_map_bytes = 0;  ///< bytes of the stored control maps

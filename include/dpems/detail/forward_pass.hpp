@@ -151,7 +151,9 @@ class ForwardPass {
       return s;
     }
     const bool reachable = m_.start_reachable(b_, x0);
-    if (b_.cost0.size() == b_.states.size())
+    // (only where every corner of x0's cell reaches the target: elsewhere the value would mix
+    // in the infeasible cost)
+    if (b_.cost0.size() == b_.states.size() && reach_score(b_, 0, x0) == 1.0)
       s.diagnostics.start_cost = interpolate(b_.states, b_.cost0.data(), x0);
     simulate_from(x0, s);
     if (reachable) return s;
