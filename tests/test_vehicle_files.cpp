@@ -236,10 +236,39 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
              Catch::Contains("/genset/fuel_table: expected a genset that delivers at least 1000 W "
                              "at its largest power_W, got 50 W. Hint: power_W is in W, not kW"));
   CHECK_THAT(message_of("\"min_power_W\": 1000", "\"min_power_W\": 2", series_file),
-             Catch::Contains("/genset/operating_line/min_power_W: expected 0 W (from idle) or a "
-                             "smallest genset power of at least 100 W, got 2 W. Hint: "
-                             "min_power_W is in W, not kW"));
+             Catch::Contains("/genset/operating_line/min_power_W: expected a number in [100, "
+                             "10000000] W, got 2. Hint: min_power_W is in W, not kW"));
   CHECK(message_of("\"min_power_W\": 1000", "\"min_power_W\": 100", series_file) == "no error");
+  // a genset fuel table in g/s, or falling with the power: refused at the row
+  const auto table = [&](const std::string& fuel) {
+    return message_of(sv.substr(g0, g1 - g0),
+                      "\"genset\": {\"fuel_table\": {\"power_W\": [1000, 10000, 50000], "
+                      "\"fuel_rate_kg_s\": " +
+                          fuel + "}},\n  ",
+                      series_file);
+  };
+  CHECK_THAT(table("[0.3, 0.8, 3.3]"),
+             Catch::Contains("expected a genset at least 2 % efficient at its largest power") &&
+                 Catch::Contains("got 0.036 % with gasoline's 42.5 MJ/kg") &&
+                 Catch::Contains("not g/s"));
+  CHECK_THAT(table("[0.0033, 0.0014, 0.0003]"),
+             Catch::Contains("expected fuel rates that do not fall as the power rises") &&
+                 Catch::Contains("got 0.0014 kg/s at 10000 W"));
+  CHECK_THAT(table("[3e-4, 3e-4, 4e-4]"),
+             Catch::Contains("expected a fuel rate of at least power / 50 MJ/kg") &&
+                 Catch::Contains("got 0.0004 kg/s at 50000 W"));
+  CHECK(table("[3e-4, 9e-4, 3.3e-3]") == "no error");
+  // a specific heat in kJ/(kg K), an idle speed in rpm, a null
+  CHECK_THAT(message_of("\"specific_heat_J_per_kgK\": 800", "\"specific_heat_J_per_kgK\": 0.8"),
+             Catch::Contains("/thermal/specific_heat_J_per_kgK: expected a number in [100, "
+                             "100000] J/(kg K), got 0.8. Hint: the specific heat is in J/(kg K), "
+                             "not kJ/(kg K)"));
+  CHECK_THAT(message_of("\"idle_speed_rad_s\": 100", "\"idle_speed_rad_s\": 800"),
+             Catch::Contains("/engine/idle_speed_rad_s: expected an idle speed below the engine "
+                             "map's highest speed, 503 rad/s, got 800 rad/s") &&
+                 Catch::Contains("not rpm"));
+  CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": null"),
+             Catch::Contains("got null. Hint: write a number"));
   CHECK_THAT(message_of("\"auxiliary_power_W\": 0", "\"auxiliary_power_W\": 0.6", series_file),
              Catch::Contains("/auxiliary_power_W: expected 0 W (none) or an auxiliary load of at "
                              "least 10 W, got 0.6 W. Hint: the power is in W, not kW"));

@@ -224,7 +224,7 @@ class Node {
                               dpems::detail::num(hi) + "]" + (unit.empty() ? "" : " " + unit);
     if (!j_->is_number())
       fail("a number in " + range, shown_json(*j_),
-           j_->is_string() ? "write the number without quotes" : hint);
+           j_->is_string() ? "write the number without quotes" : "write a number");
     const double v = j_->get<double>();
     if (!std::isfinite(v) || (open_lo ? !(v > lo) : !(v >= lo)) || !(v <= hi))
       fail("a number in " + range, dpems::detail::num(v),
@@ -235,7 +235,9 @@ class Node {
   std::size_t count(std::size_t lo, std::size_t hi) const {
     const std::string range =
         "a whole number from " + std::to_string(lo) + " to " + std::to_string(hi);
-    if (!j_->is_number()) fail(range, shown_json(*j_), "");
+    if (!j_->is_number())
+      fail(range, shown_json(*j_),
+           j_->is_string() ? "write the number without quotes" : "write a number");
     const double v = j_->get<double>();
     if (!(v >= static_cast<double>(lo) && v <= static_cast<double>(hi)) || v != std::floor(v))
       fail(range, dpems::detail::num(v),
@@ -517,6 +519,12 @@ inline Engine read_engine(const Node& n, bool with_inertia) {
       columns_table(n.at("map"), {"w_rad_s", "T_drag_Nm", "eta_internal", "T_max_Nm"}));
   if (with_inertia) e.inertia_kgm2 = n.at("inertia_kgm2").number(0, 100, "kg m^2");
   e.idle_speed_rad_s = n.at("idle_speed_rad_s").number(0, 2000, "rad/s");
+  if (!(e.idle_speed_rad_s < e.max_speed_rad_s()))  // an engine that cannot run at all
+    n.at("idle_speed_rad_s")
+        .fail("an idle speed below the engine map's highest speed, " +
+                  dpems::detail::num(e.max_speed_rad_s()) + " rad/s",
+              dpems::detail::num(e.idle_speed_rad_s) + " rad/s",
+              "the speed is in rad/s, not rpm (800 rpm is 83.8 rad/s)");
   e.lower_heating_value_J_per_kg =
       n.at("lower_heating_value_J_per_kg")
           .number(1e6, 2e8, "J/kg", false, "gasoline is 42.5e6 J/kg (not MJ/kg)");
@@ -613,7 +621,10 @@ inline BatteryThermal read_thermal(const Node& n) {
             "air_flow_m3_s", "air_density_kg_m3", "air_specific_heat_J_per_kgK", "inlet_temp_C"});
   BatteryThermal t;
   t.mass_kg = n.at("mass_kg").number(0, 1e5, "kg", true);
-  t.specific_heat_J_per_kgK = n.at("specific_heat_J_per_kgK").number(0, 1e5, "J/(kg K)", true);
+  // (below 100 J/(kg K) no solid or gas: a value in kJ/(kg K))
+  const std::string kJ = "the specific heat is in J/(kg K), not kJ/(kg K)";
+  t.specific_heat_J_per_kgK =
+      n.at("specific_heat_J_per_kgK").number(100, 1e5, "J/(kg K)", false, kJ);
   t.heat_transfer_W_per_m2K = n.at("heat_transfer_W_per_m2K").number(0, 1e5, "W/(m^2 K)", true);
   t.channel_area_m2 = n.at("channel_area_m2").number(0, 100, "m^2", true);
   const auto q = n.at("air_flow_m3_s").numbers(2, 0, 100, "m^3/s");
@@ -625,7 +636,7 @@ inline BatteryThermal read_thermal(const Node& n) {
   t.air_flow_m3_s = {q[0], q[1]};
   t.air_density_kg_m3 = n.at("air_density_kg_m3").number(0, 10, "kg/m^3", true);
   t.air_specific_heat_J_per_kgK =
-      n.at("air_specific_heat_J_per_kgK").number(0, 1e5, "J/(kg K)", true);
+      n.at("air_specific_heat_J_per_kgK").number(100, 1e5, "J/(kg K)", false, kJ);
   const auto th = n.at("inlet_temp_C").numbers(2, -100, 200, "deg C");
   if (th.size() != 2)
     n.at("inlet_temp_C").fail("2 temperatures (one per channel)", std::to_string(th.size()), "");
@@ -677,7 +688,42 @@ inline GenSet read_genset(const Node& n) {
       n.at("fuel_table")
           .fail("a genset that delivers at least 1000 W at its largest power_W",
                 dpems::detail::num(top) + " W", "power_W is in W, not kW");
-    return GenSet::from_table(p, t.values("fuel_rate_kg_s"), t.source + " (genset fuel table)");
+    const std::vector<double> f = t.values("fuel_rate_kg_s");
+    // fuel against power as a hydrocarbon fuel allows it (lower heating values 27-50 MJ/kg:
+    // ethanol to methane): more power takes more fuel, at an efficiency below 100 %, and the
+    // top power at one of 2 % or more (fuel rates in g/s give 0.04 %)
+    std::vector<std::size_t> order(p.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::sort(order.begin(), order.end(),
+              [&](std::size_t a, std::size_t b) { return p[a] < p[b]; });
+    for (std::size_t i = 0; i < order.size(); ++i) {
+      const std::size_t r = order[i];
+      if (i > 0 && f[r] < f[order[i - 1]])
+        n.at("fuel_table")
+            .fail("fuel rates that do not fall as the power rises (" +
+                      dpems::detail::num(f[order[i - 1]]) + " kg/s at " +
+                      dpems::detail::num(p[order[i - 1]]) + " W)",
+                  dpems::detail::num(f[r]) + " kg/s at " + dpems::detail::num(p[r]) + " W (" +
+                      t.where(r) + ")",
+                  "check the column order: power_W, fuel_rate_kg_s");
+      if (p[r] > 0 && !(f[r] * 50e6 >= p[r]))
+        n.at("fuel_table")
+            .fail("a fuel rate of at least power / 50 MJ/kg (an efficiency below 100 %)",
+                  dpems::detail::num(f[r]) + " kg/s at " + dpems::detail::num(p[r]) + " W (" +
+                      t.where(r) + ")",
+                  "the fuel rate is in kg/s, not g/s or kg/h");
+    }
+    const std::size_t rt = order.back();
+    if (f[rt] > 0 && !(p[rt] / (f[rt] * 27e6) >= 0.02))
+      n.at("fuel_table")
+          .fail(
+              "a genset at least 2 % efficient at its largest power for any hydrocarbon "
+              "fuel (27-50 MJ/kg)",
+              dpems::detail::num(100 * p[rt] / (f[rt] * 42.5e6), 2) +
+                  " % with gasoline's 42.5 MJ/kg (" + dpems::detail::num(f[rt]) + " kg/s at " +
+                  dpems::detail::num(p[rt]) + " W)",
+              "the fuel rate is in kg/s, not g/s");
+    return GenSet::from_table(p, f, t.source + " (genset fuel table)");
   }
   n.object({"operating_line"});
   const Node o = n.at("operating_line");
@@ -686,11 +732,11 @@ inline GenSet read_genset(const Node& n) {
   const Motor gen = read_motor(o.at("generator"));
   const std::size_t points = o.has("points") ? o.at("points").count(2, 10000) : 51;
   const std::size_t steps = o.has("speed_steps") ? o.at("speed_steps").count(2, 100000) : 400;
-  const double pmin = o.has("min_power_W") ? o.at("min_power_W").number(0, 1e7, "W", true) : 1000.0;
-  if (pmin > 0 && pmin < 100)  // a traction genset's smallest power is in kW
-    o.at("min_power_W")
-        .fail("0 W (from idle) or a smallest genset power of at least 100 W",
-              dpems::detail::num(pmin) + " W", "min_power_W is in W, not kW");
+  // (a traction genset's smallest power is in kW: below 100 W it was written in kW)
+  const double pmin =
+      o.has("min_power_W")
+          ? o.at("min_power_W").number(100, 1e7, "W", false, "min_power_W is in W, not kW")
+          : 1000.0;
   return GenSet::operating_line(e, gen, points, steps, pmin, o.context().file + ": " + o.pointer());
 }
 }  // namespace detail
