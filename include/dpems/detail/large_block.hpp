@@ -90,10 +90,8 @@ struct RawBytes {
 inline void populate(unsigned char* p, std::size_t n) noexcept {
 #if defined(__linux__) && defined(MADV_POPULATE_WRITE)
   // madvise needs a page-aligned start: the pages touching [p, p + n)
-  const auto page = reinterpret_cast<std::uintptr_t>(p) & ~std::uintptr_t{4095};
-  if (madvise(reinterpret_cast<void*>(page), reinterpret_cast<std::uintptr_t>(p) + n - page,
-              MADV_POPULATE_WRITE) == 0)
-    return;
+  const std::size_t below = reinterpret_cast<std::uintptr_t>(p) & std::uintptr_t{4095};
+  if (madvise(p - below, n + below, MADV_POPULATE_WRITE) == 0) return;
 #endif
   std::memset(p, 0, n);
 }
