@@ -573,7 +573,23 @@ TEST_CASE("series hybrid: a traction motor too weak for the cycle is named with 
   // the bundled series vehicle follows every stage
   const VehicleFile ok = load_vehicle_file(series_file);
   for (std::size_t k = 0; k < c.size(); ++k)
-    REQUIRE(dpems::hev::detail::series_stage_infeasibility(ok.series, c, k).empty());
+    REQUIRE(dpems::hev::detail::series_stage_infeasibility(ok.series, c, k, 0.4, 0.7).empty());
+  // an auxiliary load in kW that the genset and the battery cannot carry together
+  VehicleFile aux = load_vehicle_file(series_file);
+  aux.series.auxiliary_power_W = 500e3;
+  const StudyResult ra = run_series_a(aux.series, c, st);
+  CHECK(ra.status != Status::optimal);
+  CHECK_THAT(ra.message, Catch::Contains("stage 0 (v = 0 km/h): the electric bus needs") &&
+                             Catch::Contains("auxiliary load 5e+05 W") &&
+                             Catch::Contains("check auxiliary_power_W (in W, not kW)"));
+  // 25 kW: every stage on its own is within the genset and the battery, the cycle's energy is
+  // not (no grid reaches the target, so no grid hint)
+  aux.series.auxiliary_power_W = 25e3;
+  const StudyResult re = run_series_a(aux.series, c, st);
+  CHECK(re.status == Status::target_unreachable);
+  CHECK_THAT(re.message, Catch::Contains("over the cycle the electric bus needs") &&
+                             Catch::Contains("no control reaches the target on any grid"));
+  CHECK(re.message.find("refine the grid") == std::string::npos);
 }
 
 TEST_CASE("series hybrid: energy balance along the optimum") {

@@ -807,10 +807,32 @@ Problem<Model> series_problem(const Model& m, const DriveCycle& cyc, const Study
 /// Why the traction motor cannot follow stage k of the cycle, or "" when it can (a cause that
 /// does not depend on the battery: the torque limit or the map's speed range).
 inline std::string series_stage_infeasibility(const SeriesHev& hev, const DriveCycle& cyc,
-                                              std::size_t k) {
+                                              std::size_t k, double soc_lo, double soc_hi) {
   const CycleStage& w = cyc.stages[k];
   const SeriesHev::Traction t = hev.traction(w);
-  if (t.feasible) return "";
+  if (t.feasible) {
+    // the bus: the motor and the auxiliary load against the genset's and the battery's most
+    // (the battery's at its best SOC of the grid, its current limited as the model limits it)
+    const BatteryElectric& b = hev.battery;
+    double pb = 0;
+    for (int i = 0; i <= 10; ++i) {
+      const double soc = soc_lo + (soc_hi - soc_lo) * i / 10.0;
+      const double V = b.open_circuit_V(soc), R = b.r_discharge_ohm(soc);
+      const double I = std::min(b.max_discharge_A, V / (2 * R));
+      pb = std::max(pb, V * I - I * I * R);
+    }
+    const double need = t.motor_power_W + hev.auxiliary_power_W,
+                 supply = hev.genset.max_power_W() + pb;
+    if (!(need > supply)) return "";
+    return "stage " + std::to_string(k) + " (v = " + dpems::detail::num(w.speed_mps * 3.6, 4) +
+           " km/h): the electric bus needs " + dpems::detail::num(need, 4) + " W (motor " +
+           dpems::detail::num(t.motor_power_W, 4) + " W, auxiliary load " +
+           dpems::detail::num(hev.auxiliary_power_W, 4) + " W), more than the genset's " +
+           dpems::detail::num(hev.genset.max_power_W(), 4) + " W and the battery's " +
+           dpems::detail::num(pb, 4) +
+           " W at most together. Hint: check auxiliary_power_W (in W, not kW) and the genset's "
+           "and the battery's power";
+  }
   const double wm = t.motor_speed_rad_s;
   const Axis& mx = hev.motor.efficiency.x_axis();
   const double limit = std::min(hev.motor.max_torque_Nm(wm), hev.motor.efficiency.y_axis().hi());
@@ -826,18 +848,51 @@ inline std::string series_stage_infeasibility(const SeriesHev& hev, const DriveC
                              : ". Hint: check the motor's torque limit and the vehicle's mass");
 }
 
+/// The series hybrid's energy over the cycle: what the bus needs beyond the genset at its
+/// maximum power, stage by stage (braking stages return what they recuperate), against the
+/// charge the battery holds between the start SOC and the target's lower end (at the largest
+/// open-circuit voltage of the grid's SOC range). "" when the battery can cover it; a need it
+/// cannot cover leaves the target out of reach on any grid (losses only add to it).
+inline std::string series_energy_shortfall(const SeriesHev& hev, const DriveCycle& cyc,
+                                           const StudySettings& st) {
+  double need_J = 0;
+  for (const CycleStage& w : cyc.stages) {
+    const SeriesHev::Traction t = hev.traction(w);
+    if (!t.feasible) return "";  // (a stage cause is reported instead)
+    need_J += (t.motor_power_W + hev.auxiliary_power_W - hev.genset.max_power_W()) * cyc.dt_s;
+  }
+  double vmax = 0;
+  for (int i = 0; i <= 10; ++i)
+    vmax =
+        std::max(vmax, hev.battery.open_circuit_V(st.soc_lo + (st.soc_hi - st.soc_lo) * i / 10.0));
+  const double have_J = (st.soc0 - st.soc_final_lo) * hev.battery.capacity_As * vmax;
+  if (!(need_J > have_J)) return "";
+  return "over the cycle the electric bus needs " + dpems::detail::num(need_J / 3.6e6, 3) +
+         " kWh more than the genset gives at its maximum power (" +
+         dpems::detail::num(hev.genset.max_power_W(), 4) + " W), and the battery holds at most " +
+         dpems::detail::num(std::max(have_J, 0.0) / 3.6e6, 3) +
+         " kWh between the start SOC and the target's lower end: no control reaches the "
+         "target on any grid. Hint: check auxiliary_power_W (in W, not kW), the genset's power "
+         "and the battery's capacity";
+}
+
 /// A series study that found no optimum: its message gains the first stage the traction motor
 /// cannot follow, if there is one.
 inline void explain_series_failure(StudyResult& r, const SeriesHev& hev, const DriveCycle& cyc,
                                    const StudySettings& st, const StudyResult* a = nullptr) {
   if (explain_suboptimal(r, st, a)) return;
   for (std::size_t k = 0; k < cyc.size(); ++k) {
-    const std::string why = series_stage_infeasibility(hev, cyc, k);
+    const std::string why = series_stage_infeasibility(hev, cyc, k, st.soc_lo, st.soc_hi);
     if (!why.empty()) {
       r.message += "; the first stage the vehicle cannot follow at any SOC: " + why;
       return;
     }
   }
+  if (r.status == Status::target_unreachable)
+    if (const std::string e = series_energy_shortfall(hev, cyc, st); !e.empty()) {
+      r.message += "; " + e;
+      return;
+    }
   explain_grid_failure(r, st);
 }
 
