@@ -851,7 +851,8 @@ inline std::string series_stage_infeasibility(const SeriesHev& hev, const DriveC
 /// The series hybrid's energy over the cycle: what the bus needs beyond the genset at its
 /// maximum power, stage by stage (braking stages return what they recuperate), against the
 /// charge the battery holds between the start SOC and the target's lower end (at the largest
-/// open-circuit voltage of the grid's SOC range). "" when the battery can cover it; a need it
+/// open-circuit voltage of the grid's SOC range; the charge a target above the start needs, at
+/// the smallest). "" when the battery can cover it; a need it
 /// cannot cover leaves the target out of reach on any grid (losses only add to it).
 inline std::string series_energy_shortfall(const SeriesHev& hev, const DriveCycle& cyc,
                                            const StudySettings& st) {
@@ -861,11 +862,14 @@ inline std::string series_energy_shortfall(const SeriesHev& hev, const DriveCycl
     if (!t.feasible) return "";  // (a stage cause is reported instead)
     need_J += (t.motor_power_W + hev.auxiliary_power_W - hev.genset.max_power_W()) * cyc.dt_s;
   }
-  double vmax = 0;
-  for (int i = 0; i <= 10; ++i)
-    vmax =
-        std::max(vmax, hev.battery.open_circuit_V(st.soc_lo + (st.soc_hi - st.soc_lo) * i / 10.0));
-  const double have_J = (st.soc0 - st.soc_final_lo) * hev.battery.capacity_As * vmax;
+  double vmax = 0, vmin = std::numeric_limits<double>::infinity();
+  for (int i = 0; i <= 10; ++i) {
+    const double v = hev.battery.open_circuit_V(st.soc_lo + (st.soc_hi - st.soc_lo) * i / 10.0);
+    vmax = std::max(vmax, v), vmin = std::min(vmin, v);
+  }
+  // (a target above the start needs charge: at least at the lowest voltage)
+  const double charge_As = (st.soc0 - st.soc_final_lo) * hev.battery.capacity_As;
+  const double have_J = charge_As * (charge_As > 0 ? vmax : vmin);
   if (!(need_J > have_J)) return "";
   return "over the cycle the electric bus needs " + dpems::detail::num(need_J / 3.6e6, 3) +
          " kWh more than the genset gives at its maximum power (" +
