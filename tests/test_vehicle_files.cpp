@@ -213,6 +213,31 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
       message_of("\"tables\": \"../parallel_hev/battery_pack.csv\"", "\"tables\": \"" + bad + "\""),
       Catch::Contains("negative_r.csv:3 r_dis_ohm: expected positive resistances, got "
                       "-0.0025"));
+  // a SOC column in percent, a cell table in kelvin, a battery mass in g
+  const std::string pct = tmp_dir() + "/soc_percent.csv";
+  {
+    std::ofstream f(pct);
+    f << "soc,voc_V,r_dis_ohm,r_chg_ohm\n0,3.6,0.002,0.002\n50,3.7,0.002,0.002\n100,4.1,0.002,"
+         "0.002\n";
+  }
+  CHECK_THAT(
+      message_of("\"tables\": \"../parallel_hev/battery_pack.csv\"", "\"tables\": \"" + pct + "\""),
+      Catch::Contains("soc_percent.csv:3 soc: expected SOC values as fractions") &&
+          Catch::Contains("got 50. Hint: the SOC is a fraction, not a percentage"));
+  const std::string kelvin = tmp_dir() + "/cell_kelvin.csv";
+  {
+    std::ofstream f(kelvin);
+    f << "temp_C,soc,voc_V,r_dis_15Ah_ohm,r_chg_15Ah_ohm\n";
+    for (const char* t : {"273.15", "313.15"})
+      for (const char* q : {"0", "1"}) f << t << "," << q << ",3.7,0.002,0.002\n";
+  }
+  CHECK_THAT(message_of("\"cell_table\": \"../parallel_hev/li_ion_cell_by_temperature.csv\"",
+                        "\"cell_table\": \"" + kelvin + "\""),
+             Catch::Contains("cell_kelvin.csv:2 temp_C: expected cell temperatures in deg C") &&
+                 Catch::Contains("not K"));
+  CHECK_THAT(message_of("\"mass_kg\": 3.84", "\"mass_kg\": 3840"),
+             Catch::Contains("/thermal/mass_kg: expected a battery lighter than the vehicle's "
+                             "1800 kg, got 3840 kg. Hint: the mass is in kg, not g"));
   // gears listed from the top down: named at the ratio, as written
   CHECK_THAT(message_of("\"ratios\": [17.0, 9.6, 6.3, 4.6, 3.7, 3.5],\n    \"shift_rule\": "
                         "{\"upshift_mps\": [5.0, 9.72, 13.9, 18.9, 25.0], \"downshift_factor\": "

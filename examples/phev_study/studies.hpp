@@ -498,7 +498,9 @@ inline void explain_grid_failure(StudyResult& r, const StudySettings& st) {
     r.message +=
         ". Hint: every stage of the cycle can be followed, and a grid this coarse can "
         "lose a target that a finer one reaches (" +
-        target_widths(st, temp) + "): " + refine_hint(st, temp);
+        target_widths(st, temp) + "): " + refine_hint(st, temp) +
+        "; if the finer grid loses it too, the target itself is out of reach for this "
+        "vehicle on this cycle (compare the targets with where the path ends)";
   else if (r.status == Status::target_missed && r.diagnostics.forward_mode == ForwardMode::policy)
     r.message +=
         ". Hint: the value-based forward re-minimises at the simulated state and "
@@ -608,10 +610,11 @@ inline std::string grid_gap_warning(const StudyResult& r, const StudySettings& s
   const bool temp = r.study.rfind('C', 0) == 0;
   const FinalStateMethod method = temp ? options_c(st).final_state : options_a(st).final_state;
   std::string hint = target_widths(st, temp) + "; " + refine_hint(st, temp);
-  if (method == FinalStateMethod::penalty)
-    hint +=
-        ", or use --final-state level-set (the penalty biases coarse grids, "
-        "docs/final-state.md)";
+  if (method == FinalStateMethod::penalty)  // (its bias shrinks only on far finer grids)
+    hint =
+        "use --final-state level-set: the penalty method's bias on coarse grids shrinks only "
+        "on far finer ones (docs/final-state.md); or " +
+        hint;
   if (!temp && method == FinalStateMethod::level_set)
     hint += ", or use --final-state boundary-line";
   return "study " + r.study + ": its fuel (" + dpems::detail::num(f, 4) + " kg) differs by " +

@@ -540,6 +540,10 @@ inline BatteryElectric read_battery(const Node& n) {
                        ? static_cast<double>(n.at("cells_in_parallel").count(1, 10000))
                        : 1.0;
   CsvTable t = columns_table(n.at("tables"), {"soc", "voc_V", "r_dis_ohm", "r_chg_ohm"});
+  t.require(
+      "soc", [](double v) { return v >= -0.5 && v <= 1.5; },
+      "SOC values as fractions (0 to 1, a table reaching a little beyond)",
+      "the SOC is a fraction, not a percentage");
   BatteryElectric::require_battery_values(t);  // (the values as written, before the scaling)
   if (s != 1.0 || p != 1.0) {
     const std::size_t cv = t.column("voc_V"), cd = t.column("r_dis_ohm"),
@@ -607,13 +611,28 @@ inline BatteryElectricByTemp read_temp_pack(const Node& n) {
     rc = r.at("charge").string();
   }
   const int cells = static_cast<int>(n.at("cells_in_series").count(1, 10000));
-  BatteryElectricByTemp b = BatteryElectricByTemp::from_table(
-      columns_table(n.at("cell_table"), {"temp_C", "soc", "voc_V", rd, rc}), cells, rd, rc);
+  const CsvTable ct = columns_table(n.at("cell_table"), {"temp_C", "soc", "voc_V", rd, rc});
+  ct.require(
+      "temp_C", [](double v) { return v >= -80 && v <= 150; },
+      "cell temperatures in deg C (-80 to 150)", "the temperature is in deg C, not K");
+  ct.require(
+      "soc", [](double v) { return v >= -0.5 && v <= 1.5; },
+      "SOC values as fractions (0 to 1, a table reaching a little beyond)",
+      "the SOC is a fraction, not a percentage");
+  BatteryElectricByTemp b = BatteryElectricByTemp::from_table(ct, cells, rd, rc);
   b.capacity_As = n.at("capacity_Ah").number(0, 1e4, "Ah", true, "the capacity is in Ah") * 3600.0;
   b.charge_efficiency = n.at("charge_efficiency").number(0, 1, "", true, "a ratio");
   b.max_discharge_A = n.at("max_discharge_A").number(0, 1e5, "A", true);
   b.max_charge_A = n.at("max_charge_A").number(0, 1e5, "A", true);
   return b;
+}
+
+/// The thermal mass of the pack is part of the vehicle's mass: a heavier one was written in g.
+inline void check_battery_mass(const Node& thermal, double battery_kg, double vehicle_kg) {
+  if (!(battery_kg < vehicle_kg))
+    thermal.at("mass_kg").fail(
+        "a battery lighter than the vehicle's " + dpems::detail::num(vehicle_kg) + " kg",
+        dpems::detail::num(battery_kg) + " kg", "the mass is in kg, not g");
 }
 
 inline BatteryThermal read_thermal(const Node& n) {
@@ -855,6 +874,7 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     check_pack_energy(root.at("battery"), h.battery.capacity_As, max_voc(h.battery),
                       h.vehicle.mass_kg);
     h.thermal = read_thermal(root.at("thermal"));
+    check_battery_mass(root.at("thermal"), h.thermal.mass_kg, h.vehicle.mass_kg);
     if (root.has("battery_temperature_dependent")) {
       const BatteryElectricByTemp tp = read_temp_pack(root.at("battery_temperature_dependent"));
       check_pack_energy(root.at("battery_temperature_dependent"), tp.capacity_As, max_voc(tp),
@@ -881,6 +901,7 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     check_pack_energy(root.at("battery"), h.battery.capacity_As, max_voc(h.battery),
                       h.vehicle.mass_kg);
     h.thermal = read_thermal(root.at("thermal"));
+    check_battery_mass(root.at("thermal"), h.thermal.mass_kg, h.vehicle.mass_kg);
   }
   v.settings = read_settings(root, true);
   return v;
