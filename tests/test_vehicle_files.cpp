@@ -202,28 +202,23 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
                  Catch::Contains("fits a double"));
   CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": \"1800\""),
              Catch::Contains("got \"1800\". Hint: write the number without quotes"));
+  // the reference vehicle with its pack table replaced by `rows`, under the usual header
+  const auto with_pack_table = [](const std::string& name, const std::string& rows) {
+    const std::string path = tmp_dir() + "/" + name;
+    std::ofstream(path) << "soc,voc_V,r_dis_ohm,r_chg_ohm\n" << rows;
+    return message_of("\"tables\": \"../parallel_hev/battery_pack.csv\"",
+                      "\"tables\": \"" + path + "\"");
+  };
   // a CSV value is named by its file and line, as written (before the scaling to the pack)
-  const std::string bad = tmp_dir() + "/negative_r.csv";
-  {
-    std::ofstream f(bad);
-    f << "soc,voc_V,r_dis_ohm,r_chg_ohm\n0,3.6,0.002,0.002\n0.5,3.7,-0.0025,0.002\n1,4.1,0.002,"
-         "0.002\n";
-  }
-  CHECK_THAT(
-      message_of("\"tables\": \"../parallel_hev/battery_pack.csv\"", "\"tables\": \"" + bad + "\""),
-      Catch::Contains("negative_r.csv:3 r_dis_ohm: expected positive resistances, got "
-                      "-0.0025"));
+  CHECK_THAT(with_pack_table("negative_r.csv",
+                             "0,3.6,0.002,0.002\n0.5,3.7,-0.0025,0.002\n1,4.1,0.002,0.002\n"),
+             Catch::Contains("negative_r.csv:3 r_dis_ohm: expected positive resistances, got "
+                             "-0.0025"));
   // a SOC column in percent, a cell table in kelvin, a battery mass in g
-  const std::string pct = tmp_dir() + "/soc_percent.csv";
-  {
-    std::ofstream f(pct);
-    f << "soc,voc_V,r_dis_ohm,r_chg_ohm\n0,3.6,0.002,0.002\n50,3.7,0.002,0.002\n100,4.1,0.002,"
-         "0.002\n";
-  }
-  CHECK_THAT(
-      message_of("\"tables\": \"../parallel_hev/battery_pack.csv\"", "\"tables\": \"" + pct + "\""),
-      Catch::Contains("soc_percent.csv:3 soc: expected SOC values as fractions") &&
-          Catch::Contains("got 50. Hint: the SOC is a fraction, not a percentage"));
+  CHECK_THAT(with_pack_table("soc_percent.csv",
+                             "0,3.6,0.002,0.002\n50,3.7,0.002,0.002\n100,4.1,0.002,0.002\n"),
+             Catch::Contains("soc_percent.csv:3 soc: expected SOC values as fractions") &&
+                 Catch::Contains("got 50. Hint: the SOC is a fraction, not a percentage"));
   const std::string kelvin = tmp_dir() + "/cell_kelvin.csv";
   {
     std::ofstream f(kelvin);
