@@ -412,3 +412,39 @@ TEST_CASE("cycles: implausible accelerations and speeds are rejected", "[cycle][
     CHECK_NOTHROW(load_cycle(data + "/cycles/" + f + ".csv"));
   }
 }
+
+// A trial's slip: engine and motor maps whose speeds are in rpm were read as a machine ten
+// times as fast, and gave an `optimal` fuel 9-23 % off. They are refused at their first row
+// above the limit; a torque limit in rpm beside a map in rad/s too.
+TEST_CASE("machine maps with speeds in rpm are refused, naming the row", "[hev][units]") {
+  const auto in_rpm = [](CsvTable t) {
+    for (auto& r : t.rows) r[0] *= 30.0 / 3.141592653589793;
+    return t;
+  };
+  const CsvTable engine = read_csv(data + "/parallel_hev/engine.csv");
+  const CsvTable map = read_csv(data + "/parallel_hev/motor_efficiency.csv");
+  const CsvTable limit = read_csv(data + "/parallel_hev/motor_max_torque.csv");
+  // the reference maps load (their top speeds: 503 and 600 rad/s)
+  CHECK_NOTHROW(Engine::from_table(engine));
+  CHECK_NOTHROW(Motor::from_tables(map, limit));
+  // the engine's 503 rad/s is 4803 rpm: refused at the first row above 2000
+  CHECK_THROWS_WITH(Engine::from_table(in_rpm(engine)),
+                    Contains("engine.csv:") && Contains("column w_rad_s") &&
+                        Contains("rad/s of at most 2000 (19099 rpm)") && Contains("not rpm") &&
+                        Contains("4803 rpm is 503") && Contains("highest: 4803.3"));
+  // the motor's 600 rad/s is 5730 rpm, in the map and in the limit
+  CHECK_THROWS_WITH(Motor::from_tables(in_rpm(map), in_rpm(limit)),
+                    Contains("motor_efficiency.csv:") && Contains("rad/s of at most 4000") &&
+                        Contains("5730 rpm is 600"));
+  CHECK_THROWS_WITH(Motor::from_tables(map, in_rpm(limit)),
+                    Contains("motor_max_torque.csv:") && Contains("torque limit"));
+  // within the limits, but one table in rpm and the other in rad/s: 9.55 times apart
+  CsvTable slow = map, slow_limit = limit;
+  for (auto* t : {&slow, &slow_limit})
+    for (auto& r : t->rows) r[0] *= 0.5;  // top speed 300 rad/s
+  CHECK_NOTHROW(Motor::from_tables(slow, slow_limit));
+  CHECK_THROWS_WITH(Motor::from_tables(slow, in_rpm(slow_limit)),
+                    Contains("motor_max_torque.csv w_rad_s") && Contains("up to 300 rad/s") &&
+                        Contains("9.55 times higher") && Contains("other units"));
+  CHECK_THROWS_WITH(Motor::from_tables(in_rpm(slow), slow_limit), Contains("9.55 times lower"));
+}

@@ -185,6 +185,26 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
   CHECK_THAT(message_of("\"max_torque\": \"../parallel_hev/motor_max_torque.csv\"",
                         "\"max_torque\": {\"w_rad_s\": [0, 600], \"T_max_Nm\": [0, 0]}"),
              Catch::Contains("expected a torque limit > 0 N m at some speed"));
+  // swapped drag and full-load columns; speeds in rpm; a torque limit in rpm beside a map in
+  // rad/s (each gave an `optimal` result or blamed the battery before)
+  CHECK_THAT(message_of(engine, engine_map("[100, 150, 140]", "[5, 10, 20]")),
+             Catch::Contains("/engine/map, row 2 column T_drag_Nm: expected drag torques below "
+                             "the full-load torques (the largest T_max_Nm is 20 N m") &&
+                 Catch::Contains("got 150 N m") && Catch::Contains("check the column order"));
+  CHECK_THAT(message_of(engine,
+                        "\"map\": {\"w_rad_s\": [1000, 3000, 5000], \"T_drag_Nm\": "
+                        "[5, 10, 20], \"eta_internal\": [0.3, 0.4, 0.38], \"T_max_Nm\": "
+                        "[100, 150, 140]}"),
+             Catch::Contains("/engine/map, row 2 column w_rad_s: expected speeds in rad/s of at "
+                             "most 2000") &&
+                 Catch::Contains("5000 rpm is 523.6 rad/s"));
+  CHECK_THAT(
+      message_of("\"max_torque\": \"../parallel_hev/motor_max_torque.csv\"",
+                 "\"max_torque\": {\"w_rad_s\": [0, 3000], \"T_max_Nm\": [130, 40]}"),
+      Catch::Contains("/motor/max_torque w_rad_s: expected a torque limit over about the "
+                      "speeds of the efficiency map") &&
+          Catch::Contains("(up to 600 rad/s), got speeds up to 3000 rad/s, 5 times higher") &&
+          Catch::Contains("rpm times pi/30"));
   // a cell capacity in mAh: a pack far heavier than the vehicle
   CHECK_THAT(message_of("\"capacity_Ah\": 6", "\"capacity_Ah\": 6000"),
              Catch::Contains("/battery/capacity_Ah: expected a pack lighter than the vehicle: "
@@ -214,6 +234,15 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
                              "0,3.6,0.002,0.002\n0.5,3.7,-0.0025,0.002\n1,4.1,0.002,0.002\n"),
              Catch::Contains("negative_r.csv:3 r_dis_ohm: expected positive resistances, got "
                              "-0.0025"));
+  // the reference pack with its voltage and resistance columns swapped, or R in milliohm
+  CHECK_THAT(with_pack_table("swapped.csv", "0,1.75,230,0.35\n0.6,0.30,250,1.00\n1,0.3,260,1\n"),
+             Catch::Contains("/battery/tables: expected a pack that can deliver at least 1 kW") &&
+                 Catch::Contains("swapped.csv:") && Catch::Contains("check the column order"));
+  CHECK_THAT(with_pack_table("milliohm.csv", "0,230,1750,350\n0.6,250,300,1000\n1,260,300,1000\n"),
+             Catch::Contains("56.3 W at most, at") && Catch::Contains("milliohm.csv:4") &&
+                 Catch::Contains("not milliohm"));
+  CHECK(with_pack_table("ohm.csv", "0,230,1.75,0.35\n0.6,250,0.3,1.0\n1,260,0.3,1.0\n") ==
+        "no error");
   // a SOC column in percent, a cell table in kelvin, a battery mass in g
   CHECK_THAT(with_pack_table("soc_percent.csv",
                              "0,3.6,0.002,0.002\n50,3.7,0.002,0.002\n100,4.1,0.002,0.002\n"),

@@ -4,9 +4,11 @@
 /// Equations and default values: docs/hev.md, after the reference parallel HEV (the Mercedes
 /// A-class based hybrid of Guzzella & Sciarretta, "Vehicle Propulsion Systems").
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -77,6 +79,30 @@ inline void require_some_torque(const Table1D& t, const std::string& name) {
                             "give the machine's largest torque per speed");
 }
 
+/// The highest speeds a machine map may list, in rad/s: an engine's (19,099 rpm; racing
+/// engines stay below 2000 rad/s) and an electric machine's (38,197 rpm). A map in rpm lists
+/// ten times the speed in rad/s, and would be read as a machine that runs that fast.
+inline constexpr double max_engine_map_rad_s = 2000.0;
+inline constexpr double max_motor_map_rad_s = 4000.0;
+
+/// Refuses speeds above `limit` rad/s: `speeds` are row `i`'s values of the table `t`
+/// (column `column`) of a `machine` map. A map in rpm is the usual cause.
+inline void check_map_speeds(const CsvTable& t, const std::vector<double>& speeds,
+                             const std::string& column, double limit, const std::string& machine) {
+  using dpems::detail::num;
+  for (std::size_t i = 0; i < speeds.size(); ++i)
+    if (speeds[i] > limit) {
+      const double top = *std::max_element(speeds.begin(), speeds.end());
+      dpems::detail::fail_input(t.where(i) + " column " + column,
+                                "speeds in rad/s of at most " + num(limit) + " (" +
+                                    num(limit * 30.0 / std::numbers::pi, 5) + " rpm) in " + machine,
+                                num(speeds[i], 6) + " (the highest: " + num(top, 6) + ")",
+                                "the speeds are in rad/s, not rpm: " + num(top, 4) + " rpm is " +
+                                    num(top * std::numbers::pi / 30.0, 4) +
+                                    " rad/s (multiply rpm by pi/30)");
+    }
+}
+
 /// Willans-type engine: internal efficiency, drag torque and full-load torque over speed.
 struct Engine {
   Table1D drag_Nm;        ///< T_drag(w), clamped to the table's speed range
@@ -110,6 +136,27 @@ struct Engine {
     return T_Nm <= max_torque_Nm(w_rad_s);
   }
 
+  /// Refuses a map whose largest drag torque reaches its largest full-load torque: an engine
+  /// drags far less than it delivers (the reference: 30 against 163 N m), and such a map has
+  /// the two columns swapped.
+  static void check_drag_below_full_load(const CsvTable& t) {
+    using dpems::detail::num;
+    const auto drag = t.values("T_drag_Nm"), full = t.values("T_max_Nm");
+    std::size_t id = 0, im = 0;
+    for (std::size_t i = 0; i < drag.size(); ++i) {
+      if (drag[i] > drag[id]) id = i;
+      if (full[i] > full[im]) im = i;
+    }
+    if (full.empty() || full[im] > drag[id]) return;
+    dpems::detail::fail_input(
+        t.where(id) + " column T_drag_Nm",
+        "drag torques below the full-load torques (the largest T_max_Nm is " + num(full[im], 6) +
+            " N m, at " + t.where(im) + ")",
+        num(drag[id], 6) + " N m",
+        "check the column order: w_rad_s, T_drag_Nm, eta_internal, T_max_Nm (the drag is the "
+        "small torque that turns the unfired engine)");
+  }
+
   /// Reads `w_rad_s,T_drag_Nm,eta_internal,T_max_Nm`.
   static Engine from_csv(const std::string& path) { return from_table(read_csv(path)); }
   /// The same from a parsed table (its `source` names it in messages).
@@ -117,6 +164,7 @@ struct Engine {
     const std::string& path = t.source;
     const auto w = t.values("w_rad_s");
     (void)detail::named_axis(w, path + " w_rad_s");  // the axis column named in its errors
+    check_map_speeds(t, w, "w_rad_s", max_engine_map_rad_s, "an engine map");
     t.require(
         "eta_internal", [](double v) { return v > 0 && v <= 1; }, "efficiencies in (0, 1]",
         "efficiency is a ratio, not a percentage");
@@ -132,6 +180,7 @@ struct Engine {
     e.efficiency = Table1D(w, t.values("eta_internal"), path + " eta_internal");
     e.max_torque_Nm = Table1D(w, t.values("T_max_Nm"), path + " T_max_Nm");
     require_some_torque(e.max_torque_Nm, path + " T_max_Nm");
+    check_drag_below_full_load(t);
     return e;
   }
 };
@@ -193,11 +242,32 @@ struct Motor {
     l.require(
         "T_max_Nm", [](double v) { return v >= 0; }, "torque limits >= 0 N m",
         "give the largest torque magnitude, a positive number (it is symmetric for generating)");
+    check_map_speeds(m, speeds, m.header[0], max_motor_map_rad_s,
+                     "an electric machine's efficiency map");
+    const auto lw = l.values("w_rad_s");
+    check_map_speeds(l, lw, "w_rad_s", max_motor_map_rad_s, "an electric machine's torque limit");
     Motor mo;
     mo.efficiency = Table2D(speeds, torques, eta, map_path);
-    mo.max_torque_Nm = Table1D(l.values("w_rad_s"), l.values("T_max_Nm"), l.source);
+    mo.max_torque_Nm = Table1D(lw, l.values("T_max_Nm"), l.source);
     require_some_torque(mo.max_torque_Nm, l.source + " T_max_Nm");
+    check_same_speed_range(mo, map_path, l.source);
     return mo;
+  }
+
+  /// Refuses an efficiency map and a torque limit whose highest speeds differ by more than 4x:
+  /// one of the two is in other units (rpm against rad/s gives 9.55x).
+  static void check_same_speed_range(const Motor& m, const std::string& map,
+                                     const std::string& limit) {
+    const double wm = m.efficiency.x_axis().hi(), wl = m.max_torque_Nm.x_max();
+    if (wm > 0 && wl > 0 && wm <= 4 * wl && wl <= 4 * wm) return;
+    dpems::detail::fail_input(
+        limit + " w_rad_s",
+        "a torque limit over about the speeds of the efficiency map " + map + " (up to " +
+            dpems::detail::num(wm) + " rad/s)",
+        "speeds up to " + dpems::detail::num(wl) + " rad/s, " +
+            dpems::detail::num(wl > wm ? wl / wm : wm / wl, 3) + " times " +
+            (wl > wm ? "higher" : "lower"),
+        "one of the two tables is in other units: give both in rad/s (rpm times pi/30)");
   }
 };
 

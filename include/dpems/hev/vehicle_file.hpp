@@ -531,6 +531,26 @@ inline Engine read_engine(const Node& n, bool with_inertia) {
   return e;
 }
 
+/// A traction pack delivers kilowatts: its largest power V_oc^2 / (4 R_dis) over the rows of
+/// table `t` (pack values `voc`, `rd`) is at least 1 kW (the reference pack: 52 kW). Below,
+/// the voltage and resistance columns are swapped or the resistance is in milliohm.
+inline void check_pack_power(const Node& n, const CsvTable& t, const std::vector<double>& voc,
+                             const std::vector<double>& rd, const std::string& columns) {
+  using dpems::detail::num;
+  std::size_t ib = 0;
+  double best = -1;
+  for (std::size_t i = 0; i < voc.size(); ++i) {
+    const double w = voc[i] * voc[i] / (4 * rd[i]);
+    if (w > best) best = w, ib = i;
+  }
+  if (voc.empty() || best >= 1000) return;
+  n.fail(
+      "a pack that can deliver at least 1 kW at some SOC (V_oc^2 / (4 R_dis) of the pack)",
+      num(best, 3) + " W at most, at " + t.where(ib) + " (V_oc " + num(voc[ib], 4) + " V, R_dis " +
+          num(rd[ib], 4) + " ohm)",
+      "check the column order (" + columns + "): voltages in V, resistances in ohm (not milliohm)");
+}
+
 inline BatteryElectric read_battery(const Node& n) {
   n.object({"cells_in_series", "cells_in_parallel", "capacity_Ah", "charge_efficiency",
             "max_discharge_A", "max_charge_A", "tables"});
@@ -555,6 +575,8 @@ inline BatteryElectric read_battery(const Node& n) {
     }
   }
   BatteryElectric b = BatteryElectric::from_table(t);
+  check_pack_power(n.at("tables"), t, t.values("voc_V"), t.values("r_dis_ohm"),
+                   "soc, voc_V, r_dis_ohm, r_chg_ohm");
   // a traction pack has at most a few hundred cells of at most ~5 V: above 2 kV the table is in
   // mV, or a pack's table was multiplied by cells_in_series again
   for (double v : b.open_circuit_V.values())
@@ -620,6 +642,11 @@ inline BatteryElectricByTemp read_temp_pack(const Node& n) {
       "SOC values as fractions (0 to 1, a table reaching a little beyond)",
       "the SOC is a fraction, not a percentage");
   BatteryElectricByTemp b = BatteryElectricByTemp::from_table(ct, cells, rd, rc);
+  {
+    std::vector<double> voc = ct.values("voc_V"), r = ct.values(rd);
+    for (std::size_t i = 0; i < voc.size(); ++i) voc[i] *= cells, r[i] *= cells;
+    check_pack_power(n.at("cell_table"), ct, voc, r, "temp_C, soc, voc_V, " + rd + ", " + rc);
+  }
   b.capacity_As = n.at("capacity_Ah").number(0, 1e4, "Ah", true, "the capacity is in Ah") * 3600.0;
   b.charge_efficiency = n.at("charge_efficiency").number(0, 1, "", true, "a ratio");
   b.max_discharge_A = n.at("max_discharge_A").number(0, 1e5, "A", true);
