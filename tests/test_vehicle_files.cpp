@@ -269,6 +269,12 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
                         "\"ratios\": [3.5, 3.7, 4.6, 6.3, 9.6, 17.0],"),
              Catch::Contains("/transmission/ratios/1: expected ratios that decrease from gear 1 "
                              "up (gear 2 below gear 1's 3.5), got 3.7"));
+  // ratios written wheel turns per engine turn (1 / 17 ...): named before the gear order
+  CHECK_THAT(message_of("\"ratios\": [17.0, 9.6, 6.3, 4.6, 3.7, 3.5],",
+                        "\"ratios\": [0.0588, 0.104, 0.159, 0.217, 0.27, 0.286],"),
+             Catch::Contains("/transmission/ratios: expected ratios as engine speed / wheel "
+                             "speed, above 1 in the lowest gear") &&
+                 Catch::Contains("at most 0.286") && Catch::Contains("1 / 0.286 = 3.497"));
   CHECK_THAT(message_of("9.72, 13.9", "9.72, 9.0"),
              Catch::Contains("/upshift_mps/2: expected speeds > 0 that increase") &&
                  Catch::Contains("Hint: the n-th speed is where gear n shifts up"));

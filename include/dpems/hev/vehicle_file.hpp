@@ -892,6 +892,18 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
       const double f = t.at("final_drive_ratio").number(0, 100, "", true, "");
       for (double& r : h.transmission.ratios) r *= f;
     }
+    // a road vehicle's engine turns faster than its wheels in first gear (the reference: 17):
+    // ratios all below 1 were written wheel turns per engine turn
+    const double top =
+        *std::max_element(h.transmission.ratios.begin(), h.transmission.ratios.end());
+    if (!(top >= 1))
+      t.at("ratios").fail(
+          "ratios as engine speed / wheel speed, above 1 in the lowest gear (the reference: 17 "
+          "down to 3.5)",
+          std::string("every total ratio below 1, at most ") + dpems::detail::num(top, 4) +
+              (t.has("final_drive_ratio") ? " (with final_drive_ratio)" : ""),
+          "give engine turns per wheel turn, the inverse of each: 1 / " +
+              dpems::detail::num(top, 4) + " = " + dpems::detail::num(1 / top, 4));
     h.transmission.efficiency =
         t.at("efficiency").number(0, 1, "", true, "a ratio, not a percentage");
     v.shift_rule = read_shift_rule(t, h.transmission.ratios, h.vehicle.wheel_radius_m);
