@@ -290,6 +290,12 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
                         series_file),
              Catch::Contains("/genset/fuel_table: expected a genset that delivers at least 1000 W "
                              "at its largest power_W, got 50 W. Hint: power_W is in W, not kW"));
+  CHECK_THAT(message_of(sv.substr(g0, g1 - g0),
+                        "\"genset\": {\"fuel_table\": {\"power_W\": [4e-4, 3e-3], "
+                        "\"fuel_rate_kg_s\": [5000, 50000]}},\n  ",
+                        series_file),
+             Catch::Contains("got 0.003 W. Hint: these look like fuel rates: check the column "
+                             "order"));
   CHECK_THAT(message_of("\"min_power_W\": 1000", "\"min_power_W\": 2", series_file),
              Catch::Contains("/genset/operating_line/min_power_W: expected a number in [100, "
                              "10000000] W, got 2. Hint: min_power_W is in W, not kW"));

@@ -733,7 +733,10 @@ inline GenSet read_genset(const Node& n) {
     if (!(top >= 1000))  // a traction genset delivers kW
       n.at("fuel_table")
           .fail("a genset that delivers at least 1000 W at its largest power_W",
-                dpems::detail::num(top) + " W", "power_W is in W, not kW");
+                dpems::detail::num(top) + " W",
+                top < 1 ? "these look like fuel rates: check the column order, power_W then "
+                          "fuel_rate_kg_s"
+                        : "power_W is in W, not kW");
     const std::vector<double> f = t.values("fuel_rate_kg_s");
     // fuel against power as a hydrocarbon fuel allows it (lower heating values 27-50 MJ/kg:
     // ethanol to methane): more power takes more fuel, at an efficiency below 100 %, and the
