@@ -13,6 +13,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
@@ -81,18 +82,23 @@ bool paper_setup(const Args& a, const dpems::hev::DriveCycle& cyc) {
 }
 
 void print_table(std::FILE* f, const std::vector<dpems::hev::StudyResult>& rs, bool paper) {
-  std::fprintf(f, "\n%-10s %-9s %13s %7s %9s %8s %7s %8s %7s %7s %8s\n", "study", "status",
+  const auto status = [](const dpems::hev::StudyResult& r) {
+    return r.status == dpems::Status::optimal ? std::string("ok") : dpems::to_string(r.status);
+  };
+  int sw = 9;  // the status column: as wide as its longest entry (target_unreachable: 18)
+  for (const auto& r : rs) sw = std::max(sw, static_cast<int>(status(r).size()));
+  std::fprintf(f, "\n%-10s %-*s %13s %7s %9s %8s %7s %8s %7s %7s %8s\n", "study", sw, "status",
                "fuel L/100km", "paper", "fuel kg", "SOC_N", "peak C", "paper", "final C", "paper",
                "wall s");
   for (const auto& r : rs) {
     const char* pf = !paper ? "-" : r.study == "A" ? "4.3" : (r.study == "C" ? "5.1" : "");
     const char* pp = !paper ? "-" : r.study == "B" ? "57.2" : "";
     const char* pn = !paper ? "-" : r.study == "C" ? "25.45" : "";
-    std::fprintf(f, "%-10s %-9s %13s %7s %9s %8s %7s %8s %7s %7s %8.2f\n", r.study.c_str(),
-                 r.status == dpems::Status::optimal ? "ok" : dpems::to_string(r.status),
-                 fixed(r.fuel_l_per_100km, 3).c_str(), pf, fixed(r.fuel_kg, 4).c_str(),
-                 fixed(r.final_soc, 4).c_str(), fixed(r.peak_temp_C, 2).c_str(), pp,
-                 fixed(r.final_temp_C, 2).c_str(), pn, r.wall_s);
+    std::fprintf(f, "%-10s %-*s %13s %7s %9s %8s %7s %8s %7s %7s %8.2f\n", r.study.c_str(), sw,
+                 status(r).c_str(), fixed(r.fuel_l_per_100km, 3).c_str(), pf,
+                 fixed(r.fuel_kg, 4).c_str(), fixed(r.final_soc, 4).c_str(),
+                 fixed(r.peak_temp_C, 2).c_str(), pp, fixed(r.final_temp_C, 2).c_str(), pn,
+                 r.wall_s);
   }
   std::fprintf(f, "\nfuel density %.3f kg/L (assumed); %s\n",
                rs.empty() ? 0.745 : rs[0].fuel_density_kg_per_l,
