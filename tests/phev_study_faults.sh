@@ -370,7 +370,13 @@ validate-first)
   earlier "$out"
   big=(--soc-points 200001 --control-points 21 --quiet --no-plots --out "$out")
   run 2 timeout 20 "$exe" "${big[@]}" --temp-final 40,50
-  expect_msg "Problem::target: expected a target that overlaps the grid on state 1"
+  expect_msg "temp_final: expected a final temperature target that overlaps the temperature grid \\[10, 30\\], got \\[40, 50\\]. Hint: the target is --temp-final"
+  run 2 timeout 20 "$exe" "${big[@]}" --soc-final 0.85,0.9
+  expect_msg "soc_final: expected a final SOC target that overlaps the SOC grid"
+  run 2 timeout 20 "$exe" "${big[@]}" --soc-final 55,56
+  expect_msg "soc_final: .*got \\[55, 56\\]. Hint: the SOC is a fraction \\(0.55\\), not a percentage"
+  run 2 timeout 20 "$exe" "${big[@]}" --soc0 0.95
+  expect_msg "soc0: expected a start inside the SOC grid \\[0.4, 0.7\\], got 0.95. Hint: the start is --soc0"
   run 2 timeout 20 "$exe" "${big[@]}" --final-state boundary-line
   expect_msg "study C: final-state method: expected boundary-line only for one state"
   run 2 timeout 20 "$exe" "${big[@]}" --temp-points 1000000

@@ -223,7 +223,10 @@ TEST_CASE("every study's settings are checked before a solve (issue 13)", "[stud
   // a temperature target outside the grid
   st.temp_final_lo_C = 40;
   st.temp_final_hi_C = 50;
-  CHECK_THROWS_WITH(check_study_c(f.hev, f.cycle, st), Catch::Contains("Problem::target"));
+  CHECK_THROWS_WITH(check_study_c(f.hev, f.cycle, st),
+                    Catch::Contains("temp_final: expected a final temperature target that "
+                                    "overlaps the temperature grid [10, 30], got [40, 50]") &&
+                        Catch::Contains("--temp-final or a vehicle file's /targets/temperature_C"));
   // the boundary line with two states
   st = f.st;
   st.accurate_final_state = false;

@@ -76,15 +76,36 @@ struct StudySettings {
     need(soc0 >= soc_lo && soc0 <= soc_hi, "soc0",
          "a start inside the SOC grid [" + dpems::detail::num(soc_lo) + ", " +
              dpems::detail::num(soc_hi) + "]",
-         dpems::detail::num(soc0), "");
+         dpems::detail::num(soc0),
+         soc0 > 1 ? "the SOC is a fraction (0.55), not a percentage"
+                  : "the start is --soc0 or a vehicle file's /initial/soc, the grid its /grids/soc "
+                    "(min, max): move the one or widen the other");
     need(temp0_C >= temp_lo_C && temp0_C <= temp_hi_C, "temp0",
          "a start inside the temperature grid [" + dpems::detail::num(temp_lo_C) + ", " +
              dpems::detail::num(temp_hi_C) + "]",
-         dpems::detail::num(temp0_C), "");
+         dpems::detail::num(temp0_C),
+         "the start is --temp0 or a vehicle file's /initial/temperature_C, the grid its "
+         "/grids/temperature_C (min, max): move the one or widen the other");
     need(soc_final_lo <= soc_final_hi, "soc_final", "lo <= hi",
          dpems::detail::num(soc_final_lo) + ", " + dpems::detail::num(soc_final_hi), "");
     need(temp_final_lo_C <= temp_final_hi_C, "temp_final", "lo <= hi",
          dpems::detail::num(temp_final_lo_C) + ", " + dpems::detail::num(temp_final_hi_C), "");
+    // a target outside the grid: named here in the study's terms (the engine would say
+    // "state 0" and not where the values came from)
+    need(soc_final_hi >= soc_lo && soc_final_lo <= soc_hi, "soc_final",
+         "a final SOC target that overlaps the SOC grid [" + dpems::detail::num(soc_lo) + ", " +
+             dpems::detail::num(soc_hi) + "]",
+         "[" + dpems::detail::num(soc_final_lo) + ", " + dpems::detail::num(soc_final_hi) + "]",
+         soc_final_hi > 1 ? "the SOC is a fraction (0.55), not a percentage"
+                          : "the target is --soc-final or a vehicle file's /targets/soc, the grid "
+                            "its /grids/soc (min, max): move the one or widen the other");
+    need(temp_final_hi_C >= temp_lo_C && temp_final_lo_C <= temp_hi_C, "temp_final",
+         "a final temperature target that overlaps the temperature grid [" +
+             dpems::detail::num(temp_lo_C) + ", " + dpems::detail::num(temp_hi_C) + "]",
+         "[" + dpems::detail::num(temp_final_lo_C) + ", " + dpems::detail::num(temp_final_hi_C) +
+             "]",
+         "the target is --temp-final or a vehicle file's /targets/temperature_C, the grid its "
+         "/grids/temperature_C (min, max): move the one or widen the other");
     need(fuel_density_kg_per_l > 0, "fuel_density", "a positive density",
          dpems::detail::num(fuel_density_kg_per_l), "gasoline is about 0.745 kg/L");
     options.validate();

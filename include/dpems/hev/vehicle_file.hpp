@@ -249,19 +249,21 @@ class Node {
     return j_->get<std::string>();
   }
   /// An array of finite numbers (at least `min_size`), each in [lo, hi].
-  std::vector<double> numbers(std::size_t min_size, double lo, double hi,
-                              const std::string& unit) const {
+  std::vector<double> numbers(std::size_t min_size, double lo, double hi, const std::string& unit,
+                              const std::string& hint = "") const {
     if (!j_->is_array()) fail("an array of numbers", shown_json(*j_), "");
     if (j_->size() < min_size)
       fail("an array of at least " + std::to_string(min_size) + " numbers",
            std::to_string(j_->size()) + " entries", "");
     std::vector<double> v;
-    for (std::size_t i = 0; i < j_->size(); ++i) v.push_back((*this)[i].number(lo, hi, unit));
+    for (std::size_t i = 0; i < j_->size(); ++i)
+      v.push_back((*this)[i].number(lo, hi, unit, false, hint));
     return v;
   }
   /// [lo, hi] with lo <= hi.
-  std::pair<double, double> range(double lo, double hi, const std::string& unit) const {
-    const auto v = numbers(2, lo, hi, unit);
+  std::pair<double, double> range(double lo, double hi, const std::string& unit,
+                                  const std::string& hint = "") const {
+    const auto v = numbers(2, lo, hi, unit, hint);
     if (v.size() != 2) fail("[lo, hi]", std::to_string(v.size()) + " numbers", "");
     if (v[0] > v[1])
       fail("lo <= hi", dpems::detail::num(v[0]) + " > " + dpems::detail::num(v[1]), "");
@@ -691,10 +693,10 @@ inline BatteryThermal read_thermal(const Node& n) {
 }
 
 inline void read_axis(const Node& n, double lo, double hi, const std::string& unit, double& a,
-                      double& b, std::size_t& points) {
+                      double& b, std::size_t& points, const std::string& hint = "") {
   n.object({"min", "max", "points"});
-  a = n.at("min").number(lo, hi, unit);
-  b = n.at("max").number(lo, hi, unit);
+  a = n.at("min").number(lo, hi, unit, false, hint);
+  b = n.at("max").number(lo, hi, unit, false, hint);
   if (!(b > a))
     n.at("max").fail("max > min (" + dpems::detail::num(a) + ")", dpems::detail::num(b), "");
   points = n.at("points").count(2, 1'000'000);
@@ -704,18 +706,19 @@ inline VehicleSettings read_settings(const Node& root, bool thermal) {
   VehicleSettings s;
   const Node g = root.at("grids");
   g.object({"soc", "temperature_C", "control_points"});
-  read_axis(g.at("soc"), 0, 1, "", s.soc_lo, s.soc_hi, s.soc_points);
+  const std::string fraction = "the SOC is a fraction (0.55), not a percentage";
+  read_axis(g.at("soc"), 0, 1, "", s.soc_lo, s.soc_hi, s.soc_points, fraction);
   if (thermal || g.has("temperature_C"))
     read_axis(g.at("temperature_C"), -100, 200, "deg C", s.temp_lo_C, s.temp_hi_C, s.temp_points);
   s.control_points = g.at("control_points").count(2, 1'000'000);
   const Node i = root.at("initial");
   i.object({"soc", "temperature_C"});
-  s.soc0 = i.at("soc").number(0, 1, "");
+  s.soc0 = i.at("soc").number(0, 1, "", false, fraction);
   if (thermal || i.has("temperature_C"))
     s.temp0_C = i.at("temperature_C").number(-100, 200, "deg C");
   const Node t = root.at("targets");
   t.object({"soc", "temperature_C"});
-  std::tie(s.soc_final_lo, s.soc_final_hi) = t.at("soc").range(0, 1, "");
+  std::tie(s.soc_final_lo, s.soc_final_hi) = t.at("soc").range(0, 1, "", fraction);
   if (thermal || t.has("temperature_C"))
     std::tie(s.temp_final_lo_C, s.temp_final_hi_C) =
         t.at("temperature_C").range(-100, 200, "deg C");
