@@ -71,6 +71,31 @@ TEST_CASE("the reference vehicle file gives the built-in reference vehicle exact
     }
 }
 
+// A trial's pack of two strings: the temperature-dependent pack had no cells_in_parallel, so
+// its resistance was twice the real one, silently (C-coupled +4 %).
+TEST_CASE("the temperature-dependent pack takes strings in parallel: R / p, capacity x p") {
+  std::string t = slurp(ref_file);
+  const std::string from = "\"cells_in_series\": 70,";
+  const auto pos = t.find(from);
+  REQUIRE(pos != std::string::npos);
+  t.replace(pos, from.size(), from + " \"cells_in_parallel\": 2,");
+  const VehicleFile two = parse_vehicle_file(t, ref_file), one = load_vehicle_file(ref_file);
+  REQUIRE(two.temperature_dependent_pack.has_value());
+  const BatteryElectricByTemp &b2 = *two.temperature_dependent_pack,
+                              &b1 = *one.temperature_dependent_pack;
+  CHECK(b2.capacity_As == 2 * b1.capacity_As);
+  for (double theta : {10.0, 25.0, 40.0})
+    for (double soc : {0.2, 0.55, 0.8}) {
+      CHECK(b2.open_circuit_V(theta, soc) == b1.open_circuit_V(theta, soc));
+      CHECK(b2.r_discharge_ohm(theta, soc) == Approx(b1.r_discharge_ohm(theta, soc) / 2));
+      CHECK(b2.r_charge_ohm(theta, soc) == Approx(b1.r_charge_ohm(theta, soc) / 2));
+    }
+  CHECK_THAT(
+      message_of("\"cells_in_series\": 70,", "\"cells_in_series\": 70, \"cells_in_parallel\": 0,"),
+      Catch::Contains("/battery_temperature_dependent/cells_in_parallel: expected a whole "
+                      "number from 1 to 10000, got 0"));
+}
+
 TEST_CASE("the shift rule: the file's own, or made from the ratios, wrong counts refused") {
   const VehicleFile ref = load_vehicle_file(ref_file);
   const ShiftRule d{};

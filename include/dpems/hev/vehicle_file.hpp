@@ -621,12 +621,12 @@ inline void check_pack_energy(const Node& n, double capacity_As, double max_voc_
         .fail("a pack lighter than the vehicle: at most " + dpems::detail::num(max_kwh) +
                   " kWh for its " + dpems::detail::num(vehicle_kg) + " kg (at 250 Wh/kg)",
               dpems::detail::num(kwh) + " kWh (capacity_Ah x cells_in_parallel x the highest V_oc)",
-              "capacity_Ah is the capacity of one cell in Ah, not mAh");
+              "capacity_Ah is the capacity of one cell in Ah, not mAh or Wh");
 }
 
 inline BatteryElectricByTemp read_temp_pack(const Node& n) {
-  n.object({"cell_table", "cells_in_series", "capacity_Ah", "charge_efficiency", "max_discharge_A",
-            "max_charge_A", "resistance_columns"});
+  n.object({"cell_table", "cells_in_series", "cells_in_parallel", "capacity_Ah",
+            "charge_efficiency", "max_discharge_A", "max_charge_A", "resistance_columns"});
   std::string rd = "r_dis_15Ah_ohm", rc = "r_chg_15Ah_ohm";
   if (n.has("resistance_columns")) {
     const Node r = n.at("resistance_columns");
@@ -635,7 +635,11 @@ inline BatteryElectricByTemp read_temp_pack(const Node& n) {
     rc = r.at("charge").string();
   }
   const int cells = static_cast<int>(n.at("cells_in_series").count(1, 10000));
-  const CsvTable ct = columns_table(n.at("cell_table"), {"temp_C", "soc", "voc_V", rd, rc});
+  // strings in parallel, as the reference pack's `cells_in_parallel`: R / p, capacity x p
+  const double par = n.has("cells_in_parallel")
+                         ? static_cast<double>(n.at("cells_in_parallel").count(1, 10000))
+                         : 1.0;
+  CsvTable ct = columns_table(n.at("cell_table"), {"temp_C", "soc", "voc_V", rd, rc});
   ct.require(
       "temp_C", [](double v) { return v >= -80 && v <= 150; },
       "cell temperatures in deg C (-80 to 150)", "the temperature is in deg C, not K");
@@ -643,13 +647,18 @@ inline BatteryElectricByTemp read_temp_pack(const Node& n) {
       "soc", [](double v) { return v >= -0.5 && v <= 1.5; },
       "SOC values as fractions (0 to 1, a table reaching a little beyond)",
       "the SOC is a fraction, not a percentage");
+  if (par != 1.0) {
+    const std::size_t cd = ct.column(rd), cc = ct.column(rc);
+    for (auto& r : ct.rows) r[cd] /= par, r[cc] /= par;
+  }
   BatteryElectricByTemp b = BatteryElectricByTemp::from_table(ct, cells, rd, rc);
   {
     std::vector<double> voc = ct.values("voc_V"), r = ct.values(rd);
     for (std::size_t i = 0; i < voc.size(); ++i) voc[i] *= cells, r[i] *= cells;
     check_pack_power(n.at("cell_table"), ct, voc, r, "temp_C, soc, voc_V, " + rd + ", " + rc);
   }
-  b.capacity_As = n.at("capacity_Ah").number(0, 1e4, "Ah", true, "the capacity is in Ah") * 3600.0;
+  b.capacity_As =
+      n.at("capacity_Ah").number(0, 1e4, "Ah", true, "the capacity is in Ah") * par * 3600.0;
   b.charge_efficiency = n.at("charge_efficiency").number(0, 1, "", true, "a ratio");
   b.max_discharge_A = n.at("max_discharge_A").number(0, 1e5, "A", true);
   b.max_charge_A = n.at("max_charge_A").number(0, 1e5, "A", true);
@@ -800,15 +809,15 @@ inline GenSet read_genset(const Node& n) {
 inline ShiftRule read_shift_rule(const detail::Node& t, const std::vector<double>& ratios,
                                  double wheel_radius_m) {
   const std::size_t gears = ratios.size();
-  // a rule made from the ratios needs them from the lowest gear (largest ratio) up
-  if (!t.has("shift_rule") || t.at("shift_rule").has("upshift_engine_rad_s"))
-    for (std::size_t g = 1; g < gears; ++g)
-      if (!(ratios[g] < ratios[g - 1]))  // (the values as written, without the final drive)
-        t.at("ratios")[g].fail(
-            "ratios that decrease from gear 1 up (gear " + std::to_string(g + 1) + " below gear " +
-                std::to_string(g) + "'s " + detail::shown_json(t.at("ratios")[g - 1].value()) + ")",
-            detail::shown_json(t.at("ratios")[g].value()),
-            "list the gears from the lowest (largest ratio) up, or give shift_rule/upshift_mps");
+  // gear 1 is the lowest (largest ratio), in every shift rule: a list from the top down, given
+  // with upshift speeds, drove off in the tallest gear and blamed the torque limits
+  for (std::size_t g = 1; g < gears; ++g)
+    if (!(ratios[g] < ratios[g - 1]))  // (the values as written, without the final drive)
+      t.at("ratios")[g].fail("ratios that decrease from gear 1 up (gear " + std::to_string(g + 1) +
+                                 " below gear " + std::to_string(g) + "'s " +
+                                 detail::shown_json(t.at("ratios")[g - 1].value()) + ")",
+                             detail::shown_json(t.at("ratios")[g].value()),
+                             "list the gears from the lowest (largest ratio) up: gear 1 first");
   if (!t.has("shift_rule")) return ShiftRule::from_ratios(ratios, wheel_radius_m);
   const detail::Node n = t.at("shift_rule");
   n.object({"upshift_mps", "upshift_engine_rad_s", "downshift_factor"});
