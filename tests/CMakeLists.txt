@@ -145,6 +145,21 @@ if(TARGET phev_study)
                    --cycle ${CMAKE_CURRENT_SOURCE_DIR}/data/kmh-trace.csv --out ${out}-kmh)
   set_tests_properties("phev_study: a cycle in km/h is warned about" PROPERTIES
     PASS_REGULAR_EXPRESSION "the cycle's top speed is 120 m/s \\(432 km/h, stage 53\\)")
+  # an urban trace in km/h tops at 50 "m/s" (180 km/h): its 3.75 m/s^2 accelerations tell it
+  add_test(NAME "phev_study: an urban cycle in km/h is warned about"
+           COMMAND phev_study --study A --soc-points 21 --no-plots --quiet
+                   --cycle ${CMAKE_CURRENT_SOURCE_DIR}/data/kmh-urban-trace.csv
+                   --out ${out}-kmh-urban)
+  set_tests_properties("phev_study: an urban cycle in km/h is warned about" PROPERTIES
+    PASS_REGULAR_EXPRESSION
+    "the cycle's top speed is 50 m/s \\(180 km/h, stage [0-9]+\\), with accelerations up to 3.[0-9]+ m/s\\^2")
+  # an engine map that starts far above idle: extrapolated down to idle, warned about
+  add_test(NAME "phev_study: an engine map far above idle is warned about"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/idle-below-map.json
+                   --study A --no-plots --quiet --out ${out}-idle)
+  set_tests_properties("phev_study: an engine map far above idle is warned about" PROPERTIES
+    PASS_REGULAR_EXPRESSION
+    "warning: the engine map starts at 112 rad/s, above the idle speed 60 rad/s.*add map rows down to the idle speed")
   # a target one cell of the SOC grid wide: study C ends optimal, 5 % from the cost-to-go its
   # grid gave the start, and the run says so with the grid that widens the target
   add_test(NAME "phev_study: a fuel far from the grid's estimate is warned about"

@@ -447,4 +447,11 @@ TEST_CASE("machine maps with speeds in rpm are refused, naming the row", "[hev][
                     Contains("motor_max_torque.csv w_rad_s") && Contains("up to 300 rad/s") &&
                         Contains("9.55 times higher") && Contains("other units"));
   CHECK_THROWS_WITH(Motor::from_tables(in_rpm(slow), slow_limit), Contains("9.55 times lower"));
+  // a torque limit written as the power (30 kW as 30000): refused at its row
+  CsvTable power = limit;
+  for (auto& r : power.rows) r[1] = 30000;
+  CHECK_THROWS_WITH(Motor::from_tables(map, power),
+                    Contains("motor_max_torque.csv:2 column T_max_Nm: expected torque limits "
+                             "within about the efficiency map's torques (up to 160 N m") &&
+                        Contains("got 30000 N m") && Contains("not a power in W"));
 }

@@ -122,12 +122,18 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
   std::size_t top_k = 0;
   for (std::size_t k = 0; k < cyc.size(); ++k)
     if (cyc.stages[k].speed_mps > top) top = cyc.stages[k].speed_mps, top_k = k;
-  if (top > 200 / 3.6)
-    std::fprintf(stderr,
-                 "phev_study: warning: the cycle's top speed is %s m/s (%s km/h, stage %zu); "
-                 "a cycle's speeds are in m/s. Hint: if the file gives km/h, divide the speeds "
-                 "by 3.6\n",
-                 dpems::detail::num(top).c_str(), dpems::detail::num(top * 3.6).c_str(), top_k);
+  double peak_a = 0;  // km/h read as m/s also makes the accelerations 3.6 times as steep
+  for (const auto& w : cyc.stages) peak_a = std::max(peak_a, std::abs(w.accel_mps2));
+  if (top > 200 / 3.6 || (top > 140 / 3.6 && peak_a > 3.0))
+    std::fprintf(
+        stderr,
+        "phev_study: warning: the cycle's top speed is %s m/s (%s km/h, stage %zu)%s; "
+        "a cycle's speeds are in m/s. Hint: if the file gives km/h, divide the speeds "
+        "by 3.6\n",
+        dpems::detail::num(top).c_str(), dpems::detail::num(top * 3.6).c_str(), top_k,
+        top > 200 / 3.6
+            ? ""
+            : (", with accelerations up to " + dpems::detail::num(peak_a, 3) + " m/s^2").c_str());
   if (!series && !a.st.gear_control) {
     const dpems::hev::detail::OverSpeed o = dpems::hev::detail::engine_over_speed(cyc, hev);
     if (o.stages > 0)
@@ -141,6 +147,16 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
                    o.stages, dpems::detail::num(hev.engine.max_speed_rad_s()).c_str(),
                    dpems::detail::num(o.w_rad_s).c_str(), o.stage, o.gear);
   }
+  // (the reference map starts at 112 rad/s, 12 % above its idle speed: a short extrapolation)
+  if (!series && hev.engine.idle_speed_rad_s < 0.8 * hev.engine.efficiency.x_min())
+    std::fprintf(stderr,
+                 "phev_study: warning: the engine map starts at %s rad/s, above the idle speed "
+                 "%s rad/s: between them the engine's efficiency and full-load torque are "
+                 "extrapolated from the map's first segment (efficiency %s at idle). Hint: add "
+                 "map rows down to the idle speed\n",
+                 dpems::detail::num(hev.engine.efficiency.x_min()).c_str(),
+                 dpems::detail::num(hev.engine.idle_speed_rad_s).c_str(),
+                 dpems::detail::num(hev.engine.efficiency(hev.engine.idle_speed_rad_s), 3).c_str());
   const double bound =
       series ? vf->series.genset.fuel_kg_s(vf->series.genset.max_power_W()) * cyc.duration_s()
              : dpems::hev::fuel_cost_bound_kg(hev, cyc);

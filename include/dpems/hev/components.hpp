@@ -251,6 +251,18 @@ struct Motor {
     mo.max_torque_Nm = Table1D(lw, l.values("T_max_Nm"), l.source);
     require_some_torque(mo.max_torque_Nm, l.source + " T_max_Nm");
     check_same_speed_range(mo, map_path, l.source);
+    // a limit far above the map's torques (the map makes them infeasible anyway) is a power
+    const double tmap = mo.efficiency.y_axis().hi();
+    for (std::size_t i = 0; i < l.rows.size(); ++i) {
+      const double v = mo.max_torque_Nm.values()[i];
+      if (v > 4 * tmap)
+        dpems::detail::fail_input(
+            l.where(i) + " column T_max_Nm",
+            "torque limits within about the efficiency map's torques (up to " +
+                dpems::detail::num(tmap) + " N m, in " + map_path + ")",
+            dpems::detail::num(v, 6) + " N m",
+            "the limit is a torque in N m, not a power in W (torque = power / speed)");
+    }
     return mo;
   }
 
