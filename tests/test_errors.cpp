@@ -29,6 +29,7 @@ TEST_CASE("axis construction is validated", "[errors]") {
   CHECK_THROWS_WITH(Axis::breakpoints({0.0, kNaN}), Contains("finite breakpoints"));
   CHECK_THROWS_WITH(Axis::uniform(1, 0, 5), Contains("expected lo < hi"));
   CHECK_THROWS_WITH(Axis::uniform(0, 1, 0), Contains("at least 1 point"));
+  CHECK_THROWS_WITH(Axis::uniform(0, 1, 1), Contains("expected lo == hi for a one-point axis"));
   CHECK_THROWS_WITH(Axis::uniform(0, kNaN, 3), Contains("finite bounds"));
   CHECK_THROWS_WITH(Axis::with_step(0, 1, 0.3), Contains("whole multiple of step"));
   CHECK_THROWS_AS(Axis::uniform(1, 0, 5), dpems::InvalidInput);
@@ -66,6 +67,44 @@ TEST_CASE("problem validation names the broken part", "[errors]") {
                     Contains("target that overlaps the grid") && Contains("extend the state grid"));
   p.target = {{0.9}, {0.1}};
   CHECK_THROWS_WITH(dpems::solve(p, {0.0}), Contains("swap the target bounds"));
+  // a NaN bound is not a swap: the hint names the infinities that leave a state free
+  p.target = {{kNaN}, {1.0}};
+  CHECK_THROWS_WITH(dpems::solve(p, {0.0}),
+                    Contains("lo = nan, hi = 1") && Contains("-inf and +inf") && !Contains("swap"));
+  // inside the grid but outside the final stage's bounds: out of reach on every grid
+  p = good();
+  p.bounds = {{{0.0}, {1.0}}, {{0.0}, {1.0}}, {{0.0}, {0.5}}};
+  p.target = {{0.8}, {0.9}};
+  CHECK_THROWS_WITH(dpems::solve(p, {0.0}),
+                    Contains("Problem::target: expected a target that overlaps the final stage's "
+                             "bounds on state 0, got [0.8, 0.9] vs bounds [0, 0.5] at stage 2"));
+  p.target = {{0.4}, {0.9}};  // overlapping them: fine
+  CHECK(dpems::solve(p, {0.0}).status == dpems::Status::optimal);
+}
+
+namespace {
+/// A terminal cost that is infinite beyond x = 0.5, where the final bounds end.
+struct CappedEnd : Integrator {
+  double terminal_cost(const dpems::State<1>& x) const {
+    return x[0] > 0.5 ? std::numeric_limits<double>::infinity() : x[0];
+  }
+};
+}  // namespace
+
+TEST_CASE("the terminal cost is asked only inside the final bounds", "[errors]") {
+  dpems::Problem<CappedEnd> p{.states = dpems::Grid<1>(Axis::uniform(0, 1, 11)),
+                              .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 11)),
+                              .exogenous = std::vector<None>(2),
+                              .bounds = {{{0.0}, {1.0}}, {{0.0}, {1.0}}, {{0.0}, {0.5}}},
+                              .target = {{0.0}, {1.0}}};
+  const auto s = dpems::solve(p, {0.0});
+  CHECK(s.status == dpems::Status::optimal);
+  CHECK(s.total_cost == Approx(0.0));  // stay at 0: no stage cost, terminal cost 0
+  // without the bounds the infinite terminal cost is reached on the grid: refused
+  p.bounds.clear();
+  CHECK_THROWS_WITH(dpems::solve(p, {0.0}),
+                    Contains("expected a finite terminal cost, got inf at state (0.6)") &&
+                        Contains("inside the final bounds"));
 }
 
 TEST_CASE("x0 outside the grid or non-finite is rejected before the backward pass", "[errors]") {
@@ -166,4 +205,32 @@ TEST_CASE("a set cancel flag stops the backward pass", "[errors]") {
   const auto p = good();
   std::atomic<bool> stop{true};
   CHECK_THROWS_AS(dpems::solve(p, {0.0}, {.cancel = &stop}), dpems::Cancelled);
+}
+
+// A trial's penalty below the cost of reaching the target: the grid drops every path, and
+// the message now says which setting drops them; a coarse grid's lost path gets its own hint.
+TEST_CASE("an unreachable target says what to try, per final-state method", "[errors]") {
+  auto p = good();  // from 0 to the target 1 in two steps: at least 0.5 (two steps of 0.5)
+  // the forward still finds a path (0.6 + 0.4): suboptimal, and the penalty is named
+  const auto s = dpems::solve(
+      p, {0.0}, {.final_state = dpems::FinalStateMethod::penalty, .infeasible_cost = 0.1});
+  CHECK(s.status == dpems::Status::suboptimal);
+  CHECK_THAT(s.message, Contains("the penalty method's infeasible cost (0.1) is below this "
+                                 "path's cost: raise Options::infeasible_cost"));
+  const auto ok = dpems::solve(
+      p, {0.0}, {.final_state = dpems::FinalStateMethod::penalty, .infeasible_cost = 10});
+  CHECK(ok.status == dpems::Status::optimal);
+  CHECK(ok.total_cost == Approx(0.5));
+  // the level set: the target lies beyond what two steps of at most 0.2 reach
+  p.controls = dpems::ControlGrid<1>(Axis::uniform(0, 0.2, 3));
+  const auto far = dpems::solve(p, {0.0});
+  CHECK(far.status == dpems::Status::target_unreachable);
+  CHECK_THAT(far.message, Contains("refine the grid there") &&
+                              Contains("try FinalStateMethod::penalty") &&
+                              Contains("the level set loses"));
+  const auto farp = dpems::solve(
+      p, {0.0}, {.final_state = dpems::FinalStateMethod::penalty, .infeasible_cost = 0.1});
+  CHECK(farp.status == dpems::Status::target_unreachable);
+  CHECK_THAT(farp.message, Contains("infeasible cost (0.1): raise Options::infeasible_cost") &&
+                               Contains("if both fail, the target is out of reach"));
 }

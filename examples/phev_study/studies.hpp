@@ -528,12 +528,21 @@ inline void explain_grid_failure(StudyResult& r, const StudySettings& st) {
         "meets targets the policy-based one misses: --forward value (or auto)";
 }
 
+/// The engine's generic hint for an unreachable target names C++ options; phev_study gives
+/// its own, in its options' terms.
+inline void strip_engine_hint(StudyResult& r) {
+  if (r.status != Status::target_unreachable) return;
+  const auto h = r.message.find(". Hint: ");
+  if (h != std::string::npos) r.message.resize(h);
+}
+
 /// A study that found no optimum: its message gains the first stage the powertrain cannot
 /// follow at all, if there is one (otherwise the battery, its limits or the target are the
 /// cause, and the engine's message stands alone).
 inline void explain_failure(StudyResult& r, const ParallelHev& hev, const DriveCycle& cyc,
                             const StudySettings& st, const StudyResult* a = nullptr) {
   if (explain_suboptimal(r, st, a)) return;
+  strip_engine_hint(r);
   const std::string why = cycle_infeasibility(hev, cyc, st.gear_control, st.soc_lo, st.soc_hi);
   if (!why.empty())
     r.message += "; the first stage the vehicle cannot follow at any SOC: " + why;
@@ -909,6 +918,7 @@ inline std::string series_energy_shortfall(const SeriesHev& hev, const DriveCycl
 inline void explain_series_failure(StudyResult& r, const SeriesHev& hev, const DriveCycle& cyc,
                                    const StudySettings& st, const StudyResult* a = nullptr) {
   if (explain_suboptimal(r, st, a)) return;
+  strip_engine_hint(r);
   for (std::size_t k = 0; k < cyc.size(); ++k) {
     const std::string why = series_stage_infeasibility(hev, cyc, k, st.soc_lo, st.soc_hi);
     if (!why.empty()) {

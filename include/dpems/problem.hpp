@@ -175,7 +175,10 @@ struct Problem {
       if (std::isnan(lo) || std::isnan(hi) || lo > hi)
         detail::fail_input("Problem::target", std::string("lo <= hi on state ") + std::to_string(i),
                            std::string("lo = ") + detail::num(lo) + ", hi = " + detail::num(hi),
-                           "swap the target bounds");
+                           std::isnan(lo) || std::isnan(hi)
+                               ? "give numbers; for no bound on this state, -inf and +inf "
+                                 "(std::numeric_limits<double>::infinity())"
+                               : "swap the target bounds");
       if (hi < states.axis(i).lo() || lo > states.axis(i).hi())
         detail::fail_input(
             "Problem::target",
@@ -183,6 +186,18 @@ struct Problem {
             std::string("[") + detail::num(lo) + ", " + detail::num(hi) + "] vs grid [" +
                 detail::num(states.axis(i).lo()) + ", " + detail::num(states.axis(i).hi()) + "]",
             "extend the state grid to cover the final-state target");
+      // the final stage's bounds cut the target too: a target outside them is out of reach
+      // on every grid (before, this ended target_unreachable as if the model were at fault)
+      const Box<N> bN = bounds_at(stages());
+      if (hi < bN.lo[i] || lo > bN.hi[i])
+        detail::fail_input(
+            "Problem::target",
+            std::string("a target that overlaps the final stage's bounds on state ") +
+                std::to_string(i),
+            std::string("[") + detail::num(lo) + ", " + detail::num(hi) + "] vs bounds [" +
+                detail::num(bN.lo[i]) + ", " + detail::num(bN.hi[i]) + "] at stage " +
+                std::to_string(stages()),
+            "move the target inside Problem::bounds of the last stage, or widen those bounds");
     }
   }
 };

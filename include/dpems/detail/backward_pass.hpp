@@ -155,14 +155,18 @@ class BackwardPass {
     if constexpr (requires { m_.start(p_); }) m_.start(p_);
     for (std::size_t q = 0; q < P(); ++q) {
       const State<N> x = g_.point(q);
+      const bool in = inside(x, bN, m_.s.slack);
+      // asked only inside the final bounds: every method gives the points outside them the
+      // infeasible cost, whatever the terminal cost (the step is not called there either)
       double tc = 0.0;
-      if constexpr (HasTerminalCost<M>) tc = static_cast<double>(p_.model.terminal_cost(x));
+      if constexpr (HasTerminalCost<M>)
+        if (in) tc = static_cast<double>(p_.model.terminal_cost(x));
       if (!std::isfinite(tc))
-        throw RuntimeFailure(message("terminal_cost", "a finite terminal cost",
-                                     num(tc) + " at state " + state_str(x),
-                                     "return a finite value everywhere on the grid"));
+        throw RuntimeFailure(message(
+            "terminal_cost", "a finite terminal cost", num(tc) + " at state " + state_str(x),
+            "return a finite value at every grid point inside the final bounds"));
       double L = 0.0;
-      m_.terminal(x, tc, inside(x, bN, m_.s.slack), Jn_[q], Method::level ? Ln_[q] : L);
+      m_.terminal(x, tc, in, Jn_[q], Method::level ? Ln_[q] : L);
     }
     record(K());
   }

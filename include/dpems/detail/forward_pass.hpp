@@ -170,7 +170,7 @@ class ForwardPass {
           " to the target, so the controls were chosen to reach it, not for the least cost: "
           "the cost " +
           num(s.total_cost) +
-          " is an upper bound and can be far above the optimum. Hint: " + narrow_target_hint();
+          " is an upper bound and can be far above the optimum. Hint: " + suboptimal_hint(s);
       return s;
     }
     return unreachable(x0, s);
@@ -339,9 +339,39 @@ class ForwardPass {
                 " (the best-effort path " +
                 (broke ? "breaks at stage " + std::to_string(tried.lost_at_stage)
                        : "ends at " + state_str(tried.states.back())) +
-                ")";
+                "). Hint: " + unreachable_hint();
     init_signals<M>(s, 0);
     return s;
+  }
+
+  /// A penalty below the path's own cost hid the path from the grid; else the target's width.
+  std::string suboptimal_hint(const SolutionOf<M>& s) const {
+    if constexpr (Method::id == FinalStateMethod::penalty)
+      if (s.total_cost >= m_.s.inf_cost)
+        return "the penalty method's infeasible cost (" + num(m_.s.inf_cost) +
+               ") is below this path's cost: raise Options::infeasible_cost above it (0 sets it "
+               "automatically)";
+    return narrow_target_hint();
+  }
+
+  /// What to try when the grid saw no path: the penalty's cost may be too low (a path that
+  /// costs more than it is dropped); any method can lose a path on a coarse grid.
+  std::string unreachable_hint() const {
+    const std::string grid =
+        "a grid too coarse for the target and the bounds (their edges between grid points) can "
+        "lose a path a finer one keeps: refine the grid there";
+    if constexpr (Method::id == FinalStateMethod::penalty)
+      return "the penalty method drops every path that costs more than the infeasible cost (" +
+             num(m_.s.inf_cost) +
+             "): raise Options::infeasible_cost above the cost of reaching the target (0 sets it "
+             "automatically); else " +
+             grid + "; if both fail, the target is out of reach";
+    else
+      return grid +
+             ", or try FinalStateMethod::penalty with a large infeasible_cost (it keeps paths "
+             "the " +
+             (Method::id == FinalStateMethod::level_set ? "level set" : "boundary line") +
+             " loses on coarse grids); if a finer grid fails too, the target is out of reach";
   }
 
   const Problem<M>& p_;
