@@ -234,3 +234,27 @@ TEST_CASE("an unreachable target says what to try, per final-state method", "[er
   CHECK_THAT(farp.message, Contains("infeasible cost (0.1): raise Options::infeasible_cost") &&
                                Contains("if both fail, the target is out of reach"));
 }
+
+// A trial's level set on a coarse grid reported `optimal` 30 % above the exact optimum, its
+// only sign an 8 % gap between total_cost and start_cost. The message now says so.
+TEST_CASE("an optimum far from its grid's cost-to-go says the grid is coarse", "[errors]") {
+  const auto lq = [](std::size_t points) {
+    return dpems::Problem<LinearQuadratic>{
+        .states = dpems::Grid<1>(Axis::uniform(-1, 1, points)),
+        .controls = dpems::ControlGrid<1>(Axis::uniform(-1, 1, 21)),
+        .exogenous = std::vector<None>(10)};
+  };
+  const auto coarse = dpems::solve(lq(5), {0.7});
+  const auto fine = dpems::solve(lq(401), {0.7});
+  REQUIRE(coarse.status == dpems::Status::optimal);
+  REQUIRE(fine.status == dpems::Status::optimal);
+  const double gap = std::abs(coarse.total_cost - coarse.diagnostics.start_cost) /
+                     std::max(coarse.total_cost, coarse.diagnostics.start_cost);
+  INFO("coarse " << coarse.total_cost << " start " << coarse.diagnostics.start_cost << " fine "
+                 << fine.total_cost << " gap " << gap);
+  CHECK(gap > 0.03);
+  CHECK_THAT(coarse.message, Contains("optimal on this grid, but its cost") &&
+                                 Contains("the grid is coarse for this problem"));
+  CHECK(fine.message == "optimal");                   // 401 points: the two agree to 0.01 %
+  CHECK(coarse.total_cost > fine.total_cost * 1.05);  // and the coarse optimum was 6.5 % high
+}

@@ -156,7 +156,10 @@ class ForwardPass {
     if (b_.cost0.size() == b_.states.size() && reach_score(b_, 0, x0) == 1.0)
       s.diagnostics.start_cost = interpolate(b_.states, b_.cost0.data(), x0);
     simulate_from(x0, s);
-    if (reachable) return s;
+    if (reachable) {
+      note_grid_gap(s);
+      return s;
+    }
     // The grid said "unreachable" (the interpolated level or cost at x0), but a simulated
     // trajectory that meets every constraint is a proof of the opposite (the level set diffuses
     // under interpolation): it is reported, not discarded, and not called optimal, as the
@@ -342,6 +345,22 @@ class ForwardPass {
                 "). Hint: " + unreachable_hint();
     init_signals<M>(s, 0);
     return s;
+  }
+
+  /// An optimum whose cost departs from the cost-to-go the grid gave x0 by more than 3 %: the
+  /// grid is coarse for the problem (a trial's level set on 36 x 29 points: 8 % apart, and 30 %
+  /// above the exact optimum). The status stays optimal (on this grid); the message says so.
+  void note_grid_gap(SolutionOf<M>& s) const {
+    const double j0 = s.diagnostics.start_cost, c = s.total_cost;
+    if (s.status != Status::optimal || !std::isfinite(j0) || !std::isfinite(c)) return;
+    const double scale = std::max(std::abs(c), std::abs(j0));
+    if (!(scale > 0) || !(std::abs(c - j0) > 0.03 * scale)) return;
+    s.message = "optimal on this grid, but its cost " + num(c, 6) + " differs by " +
+                num(100 * std::abs(c - j0) / scale, 2) +
+                " % from the cost-to-go the grid gave x0 (" + num(j0, 6) +
+                "): the grid is coarse for this problem, and the cost can be well above the "
+                "true optimum. Hint: refine the grid (targets and bounds several cells wide) "
+                "until the two agree";
   }
 
   /// A penalty below the path's own cost hid the path from the grid; else the target's width.
