@@ -152,7 +152,7 @@ if(TARGET phev_study)
                    --out ${out}-kmh-urban)
   set_tests_properties("phev_study: an urban cycle in km/h is warned about" PROPERTIES
     PASS_REGULAR_EXPRESSION
-    "the cycle's top speed is 50 m/s \\(180 km/h, stage [0-9]+\\), with accelerations up to 3.[0-9]+ m/s\\^2")
+    "the cycle's top speed is 50 m/s \\(180 km/h, stage [0-9]+\\), with accelerations up to 3.[0-9]+ m/s\\^2.*or the cycle's speed unit: 3.75 m/s\\^2 is steeper than most test cycles'")
   # an engine map that starts far above idle: extrapolated down to idle, warned about
   add_test(NAME "phev_study: an engine map far above idle is warned about"
            COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/idle-below-map.json

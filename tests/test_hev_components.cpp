@@ -447,6 +447,13 @@ TEST_CASE("machine maps with speeds in rpm are refused, naming the row", "[hev][
                     Contains("motor_max_torque.csv w_rad_s") && Contains("up to 300 rad/s") &&
                         Contains("9.55 times higher") && Contains("other units"));
   CHECK_THROWS_WITH(Motor::from_tables(in_rpm(slow), slow_limit), Contains("9.55 times lower"));
+  // an efficiency in percent is named by its speed row and its torque (the column "0" read
+  // as "column 0" before)
+  CsvTable percent = map;
+  percent.rows[2][1] = 70;
+  CHECK_THROWS_WITH(Motor::from_tables(percent, limit),
+                    Contains("motor_efficiency.csv:4 at torque 0 N m: expected efficiencies in "
+                             "(0, 1], got 70. Hint: efficiency is a ratio, not a percentage"));
   // a torque limit written as the power (30 kW as 30000): refused at its row
   CsvTable power = limit;
   for (auto& r : power.rows) r[1] = 30000;

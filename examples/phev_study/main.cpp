@@ -83,7 +83,7 @@ bool paper_setup(const Args& a, const dpems::hev::DriveCycle& cyc) {
 
 void print_table(std::FILE* f, const std::vector<dpems::hev::StudyResult>& rs, bool paper) {
   const auto status = [](const dpems::hev::StudyResult& r) {
-    return r.status == dpems::Status::optimal ? std::string("ok") : dpems::to_string(r.status);
+    return std::string(dpems::to_string(r.status));  // as summary.json says it
   };
   int sw = 9;  // the status column: as wide as its longest entry (target_unreachable: 18)
   for (const auto& r : rs) sw = std::max(sw, static_cast<int>(status(r).size()));

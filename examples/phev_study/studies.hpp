@@ -320,6 +320,15 @@ inline OverSpeed engine_over_speed(const DriveCycle& cyc, const ParallelHev& hev
   return o;
 }
 
+/// A stage steeper than any test cycle's (US06 peaks at 3.8 m/s^2, urban cycles below 2): a
+/// cycle in km/h read as m/s is 3.6 times as steep, so the unit is named beside the hint.
+inline std::string kmh_note(const CycleStage& w) {
+  if (!(std::abs(w.accel_mps2) > 2.5)) return "";
+  return "; or the cycle's speed unit: " + dpems::detail::num(w.accel_mps2, 3) +
+         " m/s^2 is steeper than most test cycles' (urban ones stay below 2), and a cycle in "
+         "km/h read as m/s is 3.6 times as steep (divide its speeds by 3.6)";
+}
+
 /// Why no torque split follows stage k of the cycle, or "" when one does (a scan of 401 splits
 /// u in [-1, 1], in the stage's gear or, with gear control, in every gear, and of 41 SOC values
 /// over [soc_lo, soc_hi]): the demand at the crankshaft against what the engine and the motor
@@ -369,7 +378,8 @@ inline std::string stage_infeasibility(const ParallelHev& hev, const DriveCycle&
            dpems::detail::num(hev.battery.max_charge_A) + " A charging) over the SOC grid [" +
            dpems::detail::num(soc_lo) + ", " + dpems::detail::num(soc_hi) + "]" + over_speed +
            (over_speed.empty() ? ". Hint: check the battery's current limits, cells and capacity "
-                                 "units"
+                                 "units" +
+                                     kmh_note(w)
                                : ". Hint: add engine map rows up to the engine's maximum speed, "
                                  "or check the gears; else the battery's current limits");
   }
@@ -403,7 +413,8 @@ inline std::string stage_infeasibility(const ParallelHev& hev, const DriveCycle&
         ". Hint: the crank speed is beyond the motor map: check the gear ratios, the wheel "
         "radius and the cycle's speed unit (m/s)";
   else if (T > 0)
-    why += ". Hint: check the cycle's accelerations and the vehicle's mass and torque limits";
+    why += ". Hint: check the cycle's accelerations and the vehicle's mass and torque limits" +
+           kmh_note(w);
   return why;
 }
 

@@ -233,8 +233,8 @@ struct Motor {
       speeds.push_back(r[0]);
       for (std::size_t i = 1; i < r.size(); ++i) {
         if (!(r[i] > 0 && r[i] <= 1))
-          dpems::detail::fail_input(m.where(j) + " column " + m.header[i], "efficiencies in (0, 1]",
-                                    dpems::detail::num(r[i]),
+          dpems::detail::fail_input(m.where(j) + " at torque " + m.header[i] + " N m",
+                                    "efficiencies in (0, 1]", dpems::detail::num(r[i]),
                                     "efficiency is a ratio, not a percentage");
         eta.push_back(r[i]);
       }
