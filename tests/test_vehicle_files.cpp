@@ -1,6 +1,8 @@
 // Vehicle files (JSON), MATLAB files (libmatio) and the series hybrid (issue 14).
 #include <catch2/catch.hpp>
 
+#include <array>
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -295,12 +297,12 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
              Catch::Contains("/transmission/ratios/1: expected ratios that decrease from gear 1 "
                              "up (gear 2 below gear 1's 3.5), got 3.7"));
   // a SOC in percent where a fraction is asked (the key's name has no unit to check)
-  CHECK_THAT(message_of("\"soc\": [0.55, 0.56]", "\"soc\": [55, 56]"),
-             Catch::Contains("/targets/soc/0: expected a number in [0, 1], got 55. Hint: the SOC "
-                             "is a fraction (0.55), not a percentage"));
-  CHECK_THAT(message_of("\"initial\": { \"soc\": 0.55", "\"initial\": { \"soc\": 55"),
-             Catch::Contains("/initial/soc: expected a number in [0, 1], got 55. Hint: the SOC "
-                             "is a fraction"));
+  for (const auto& [from, to, where] :
+       {std::array<std::string, 3>{"\"soc\": [0.55, 0.56]", "\"soc\": [55, 56]", "/targets/soc/0"},
+        {"\"initial\": { \"soc\": 0.55", "\"initial\": { \"soc\": 55", "/initial/soc"}})
+    CHECK_THAT(message_of(from, to),
+               Catch::Contains(where + ": expected a number in [0, 1], got 55. Hint: the SOC is "
+                                       "a fraction (0.55), not a percentage"));
   // ratios written wheel turns per engine turn (1 / 17 ...): named before the gear order
   CHECK_THAT(message_of("\"ratios\": [17.0, 9.6, 6.3, 4.6, 3.7, 3.5],",
                         "\"ratios\": [0.0588, 0.104, 0.159, 0.217, 0.27, 0.286],"),
