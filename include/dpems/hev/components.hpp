@@ -79,10 +79,11 @@ inline void require_some_torque(const Table1D& t, const std::string& name) {
                             "give the machine's largest torque per speed");
 }
 
-/// The highest speeds a machine map may list, in rad/s: an engine's (19,099 rpm; racing
-/// engines stay below 2000 rad/s) and an electric machine's (38,197 rpm). A map in rpm lists
-/// ten times the speed in rad/s, and would be read as a machine that runs that fast.
+/// The highest speed an engine map may list, in rad/s (19,099 rpm; racing engines stay below
+/// it). A map in rpm lists about ten times the speed in rad/s, and would be read as an engine
+/// that runs that fast.
 inline constexpr double max_engine_map_rad_s = 2000.0;
+/// The highest speed an electric machine's map or torque limit may list, in rad/s (38,197 rpm).
 inline constexpr double max_motor_map_rad_s = 4000.0;
 
 /// Refuses speeds above `limit` rad/s: `speeds` are row `i`'s values of the table `t`
