@@ -227,7 +227,7 @@ TEST_CASE("an unreachable target says what to try, per final-state method", "[er
   CHECK(far.status == dpems::Status::target_unreachable);
   CHECK_THAT(far.message, Contains("refine the grid there") &&
                               Contains("try FinalStateMethod::penalty") &&
-                              Contains("the level set loses"));
+                              Contains("the level set lost"));
   const auto farp = dpems::solve(
       p, {0.0}, {.final_state = dpems::FinalStateMethod::penalty, .infeasible_cost = 0.1});
   CHECK(farp.status == dpems::Status::target_unreachable);

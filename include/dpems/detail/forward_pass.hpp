@@ -385,12 +385,13 @@ class ForwardPass {
              "): raise Options::infeasible_cost above the cost of reaching the target (0 sets it "
              "automatically); else " +
              grid + "; if both fail, the target is out of reach";
-    else
+    else if constexpr (Method::id == FinalStateMethod::level_set)
       return grid +
-             ", or try FinalStateMethod::penalty with a large infeasible_cost (it keeps paths "
-             "the " +
-             (Method::id == FinalStateMethod::level_set ? "level set" : "boundary line") +
-             " loses on coarse grids); if a finer grid fails too, the target is out of reach";
+             ", or try FinalStateMethod::penalty with a large infeasible_cost (a trial's "
+             "coarse grid kept a path with it that the level set lost); if a finer grid fails "
+             "too, the target is out of reach";
+    else
+      return grid + "; if a finer grid fails too, the target is out of reach";
   }
 
   const Problem<M>& p_;
