@@ -802,6 +802,32 @@ inline GenSet read_genset(const Node& n) {
 }
 }  // namespace detail
 
+/// The total ratio of each gear (engine speed / wheel speed): `ratios`, times the optional
+/// `final_drive_ratio`, each > 0 and the lowest gear's at least 1.
+inline std::vector<double> read_ratios(const detail::Node& t) {
+  std::vector<double> ratios = t.at("ratios").numbers(1, 0, 1000, "");
+  for (std::size_t i = 0; i < ratios.size(); ++i)
+    if (!(ratios[i] > 0))
+      t.at("ratios")[i].fail("a ratio > 0", "0", "gear 0 (clutch open) is implicit");
+  // optional: gearbox ratios and a final drive given apart (total = ratio x final drive)
+  if (t.has("final_drive_ratio")) {
+    const double f = t.at("final_drive_ratio").number(0, 100, "", true, "");
+    for (double& r : ratios) r *= f;
+  }
+  // a road vehicle's engine turns faster than its wheels in first gear (the reference: 17):
+  // ratios all below 1 were written wheel turns per engine turn
+  const double top = *std::max_element(ratios.begin(), ratios.end());
+  if (!(top >= 1))
+    t.at("ratios").fail(
+        "ratios as engine speed / wheel speed, above 1 in the lowest gear (the reference: 17 "
+        "down to 3.5)",
+        std::string("every total ratio below 1, at most ") + dpems::detail::num(top, 4) +
+            (t.has("final_drive_ratio") ? " (with final_drive_ratio)" : ""),
+        "give engine turns per wheel turn, the inverse of each: 1 / " + dpems::detail::num(top, 4) +
+            " = " + dpems::detail::num(1 / top, 4));
+  return ratios;
+}
+
 /// The gears of cycles without them: `shift_rule` of the transmission node `t`, either
 /// `upshift_mps` (one speed per upshift, increasing) or `upshift_engine_rad_s` (the rule made
 /// from the ratios at that engine speed), and an optional `downshift_factor`; without it,
@@ -898,27 +924,7 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     h.vehicle = read_vehicle(root.at("vehicle"));
     const Node t = root.at("transmission");
     t.object({"ratios", "efficiency", "final_drive_ratio", "shift_rule"});
-    h.transmission.ratios = t.at("ratios").numbers(1, 0, 1000, "");
-    for (std::size_t i = 0; i < h.transmission.ratios.size(); ++i)
-      if (!(h.transmission.ratios[i] > 0))
-        t.at("ratios")[i].fail("a ratio > 0", "0", "gear 0 (clutch open) is implicit");
-    // optional: gearbox ratios and a final drive given apart (total = ratio x final drive)
-    if (t.has("final_drive_ratio")) {
-      const double f = t.at("final_drive_ratio").number(0, 100, "", true, "");
-      for (double& r : h.transmission.ratios) r *= f;
-    }
-    // a road vehicle's engine turns faster than its wheels in first gear (the reference: 17):
-    // ratios all below 1 were written wheel turns per engine turn
-    const double top =
-        *std::max_element(h.transmission.ratios.begin(), h.transmission.ratios.end());
-    if (!(top >= 1))
-      t.at("ratios").fail(
-          "ratios as engine speed / wheel speed, above 1 in the lowest gear (the reference: 17 "
-          "down to 3.5)",
-          std::string("every total ratio below 1, at most ") + dpems::detail::num(top, 4) +
-              (t.has("final_drive_ratio") ? " (with final_drive_ratio)" : ""),
-          "give engine turns per wheel turn, the inverse of each: 1 / " +
-              dpems::detail::num(top, 4) + " = " + dpems::detail::num(1 / top, 4));
+    h.transmission.ratios = read_ratios(t);
     h.transmission.efficiency =
         t.at("efficiency").number(0, 1, "", true, "a ratio, not a percentage");
     v.shift_rule = read_shift_rule(t, h.transmission.ratios, h.vehicle.wheel_radius_m);
