@@ -462,3 +462,87 @@ TEST_CASE("machine maps with speeds in rpm are refused, naming the row", "[hev][
                              "within about the efficiency map's torques (up to 160 N m") &&
                         Contains("got 30000 N m") && Contains("not a power in W"));
 }
+
+TEST_CASE("csv from spreadsheets and other systems: quotes, CR lines, separators, UTF-16",
+          "[csv][session14]") {
+  // a quoted header and quoted cells (standard CSV) read as their text
+  const auto q = parse_csv("\"time_s\",\"speed_mps\"\n\"0\",1\n1,2\n", "q.csv");
+  CHECK(q.values("time_s") == std::vector<double>{0, 1});
+  // classic Mac OS line ends (CR only) end lines, as LF and CRLF do
+  const auto cr = parse_csv("time_s,speed_mps\r0,1\r1,2\r", "cr.csv");
+  CHECK(cr.values("speed_mps") == std::vector<double>{1, 2});
+  CHECK(cr.line == std::vector<std::size_t>{2, 3});
+  // a German spreadsheet's ';' and decimal commas, and tabs, are named
+  CHECK_THROWS_WITH(parse_csv("time_s;speed_mps\n0;1,5\n", "de.csv"),
+                    Contains("de.csv:1: expected column names separated by commas, got names "
+                             "separated by semicolons") &&
+                        Contains("'.' as the decimal point"));
+  CHECK_THROWS_WITH(parse_csv("time_s\tspeed_mps\n0\t1\n", "tab.csv"),
+                    Contains("separated by tabs"));
+  CHECK_THROWS_WITH(
+      parse_csv("time_s,speed_mps\n0,13,9\n", "dc.csv"),
+      Contains("expected 2 comma-separated values, got 3") && Contains("a decimal comma (13,9)"));
+  // UTF-16 (Notepad's "Unicode") is refused as such, not as a missing column
+  const std::string u16("\xFF\xFEt\0i\0m\0e\0", 10);
+  CHECK_THROWS_WITH(parse_csv(u16, "u.csv"),
+                    Contains("expected a text file in UTF-8 or ASCII, got a UTF-16 file"));
+  CHECK_THROWS_WITH(parse_csv(std::string("a,b\n1,\0\n", 8), "n.csv"), Contains("NUL bytes"));
+}
+
+TEST_CASE("cycle files: unit and column slips are refused", "[cycle][session14]") {
+  // times in milliseconds: a 1000 s step
+  CHECK_THROWS_WITH(
+      cycle_from_table(parse_csv("time_s,speed_mps\n0,0\n1000,1\n2000,2\n", "ms.csv")),
+      Contains("expected a time step of at most 60 s, got 1000 s") &&
+          Contains("divide them by 1000"));
+  CHECK_NOTHROW(cycle_from_table(parse_csv("time_s,speed_mps\n0,0\n60,1\n", "slow.csv")));
+  // a column the reader would ignore: a road grade the models do not have
+  CHECK_THROWS_WITH(
+      cycle_from_table(parse_csv("time_s,speed_mps,grade_pct\n0,0,6\n1,1,6\n", "g.csv")),
+      Contains("expected only the columns time_s, speed_mps, got the column 'grade_pct'") &&
+          Contains("no road grade"));
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv("time_s,speed_mps,note\n0,0,1\n1,1,1\n", "n.csv")),
+                    Contains("'note'") && Contains("misnamed"));
+  // two rows swapped: times that fall, not an uneven step
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv("time_s,speed_mps\n0,0\n2,1\n1,1\n3,1\n", "sw.csv")),
+                    Contains("expected strictly increasing times, got 2 then 1"));
+  // a stage table whose accelerations do not match its speeds (left at 0, or in km/h/s)
+  std::string st = "stage,speed_mps,accel_mps2,gear\n";
+  std::string kmh = st, ok = st;
+  for (int k = 0; k < 20; ++k) {
+    const double v = k < 10 ? k : 20 - k, a = k == 0 ? 0 : (k < 10 ? 1 : -1);
+    st += std::to_string(k) + "," + std::to_string(v) + ",0,1\n";
+    kmh += std::to_string(k) + "," + std::to_string(v) + "," + std::to_string(3.6 * a) + ",1\n";
+    ok += std::to_string(k) + "," + std::to_string(v) + "," + std::to_string(a) + ",1\n";
+  }
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv(st, "z.csv")),
+                    Contains("accelerations that match the changes of the speeds") &&
+                        Contains("got 0 m/s") && Contains("fill the accel_mps2 column"));
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv(kmh, "k.csv")), Contains("unit (m/s^2)"));
+  CHECK(cycle_from_table(parse_csv(ok, "ok.csv")).size() == 20);
+}
+
+TEST_CASE("motor tables: a transposed map and swapped limit values are named",
+          "[motor][session14]") {
+  const std::string map = "w_rad_s,0,100,250\n0,0.8,0.9,0.9\n500,0.8,0.9,0.9\n1100,0.8,0.9,0.9\n";
+  const std::string lim = "w_rad_s,T_max_Nm\n0,250\n360,250\n1100,82\n";
+  CHECK_NOTHROW(Motor::from_tables(parse_csv(map, "m.csv"), parse_csv(lim, "l.csv")));
+  // the same map written with speeds in the header row and torques down the first column
+  const std::string tr = "T_Nm,0,500,1100\n0,0.8,0.8,0.8\n100,0.9,0.9,0.9\n250,0.9,0.9,0.9\n";
+  CHECK_THROWS_WITH(Motor::from_tables(parse_csv(tr, "m.csv"), parse_csv(lim, "l.csv")),
+                    Contains("m.csv: expected an efficiency map with speeds down the first "
+                             "column") &&
+                        Contains("the map looks transposed"));
+  // the limit's values swapped under its header
+  const std::string sw = "w_rad_s,T_max_Nm\n250,0\n250,360\n82,1100\n";
+  CHECK_THROWS_WITH(Motor::from_tables(parse_csv(map, "m.csv"), parse_csv(sw, "l.csv")),
+                    Contains("l.csv w_rad_s: expected speeds that rise from row to row") &&
+                        Contains("look swapped"));
+  // an efficiency of 0 at zero torque (as some published maps have) and a loss map in W
+  const std::string z = "w_rad_s,0,100,250\n0,0,0.9,0.9\n1100,0.8,0.9,0.9\n";
+  CHECK_THROWS_WITH(Motor::from_tables(parse_csv(z, "z.csv"), parse_csv(lim, "l.csv")),
+                    Contains("got 0") && Contains("give the value of the neighbouring point"));
+  const std::string w = "w_rad_s,0,100,250\n0,300,400,900\n1100,300,900,1900\n";
+  CHECK_THROWS_WITH(Motor::from_tables(parse_csv(w, "w.csv"), parse_csv(lim, "l.csv")),
+                    Contains("a loss map in W needs converting"));
+}

@@ -234,9 +234,14 @@ struct Motor {
       speeds.push_back(r[0]);
       for (std::size_t i = 1; i < r.size(); ++i) {
         if (!(r[i] > 0 && r[i] <= 1))
-          dpems::detail::fail_input(m.where(j) + " at torque " + m.header[i] + " N m",
-                                    "efficiencies in (0, 1]", dpems::detail::num(r[i]),
-                                    "efficiency is a ratio, not a percentage");
+          dpems::detail::fail_input(
+              m.where(j) + " at torque " + m.header[i] + " N m", "efficiencies in (0, 1]",
+              dpems::detail::num(r[i]),
+              r[i] == 0    ? "an efficiency of 0 (undefined at zero torque or speed, where the map "
+                             "is read only at its edge): give the value of the neighbouring point"
+              : r[i] > 100 ? "efficiency is a ratio, not a percentage; a loss map in W needs "
+                             "converting: eta = P_out / (P_out + losses)"
+                           : "efficiency is a ratio, not a percentage");
         eta.push_back(r[i]);
       }
     }
@@ -246,6 +251,20 @@ struct Motor {
     check_map_speeds(m, speeds, m.header[0], max_motor_map_rad_s,
                      "an electric machine's efficiency map");
     const auto lw = l.values("w_rad_s");
+    {
+      // speeds that do not rise beside torques that do: the two columns' values are swapped
+      const auto lt = l.values("T_max_Nm");
+      bool w_up = true, t_up = lt.size() > 1;
+      for (std::size_t i = 1; i < lw.size(); ++i) {
+        w_up = w_up && lw[i] > lw[i - 1];
+        t_up = t_up && lt[i] > lt[i - 1];
+      }
+      if (!w_up && t_up)
+        dpems::detail::fail_input(l.source + " w_rad_s", "speeds that rise from row to row",
+                                  "speeds that do not, beside torques that do",
+                                  "the values of the two columns look swapped: w_rad_s first, "
+                                  "T_max_Nm second, as the header says");
+    }
     check_map_speeds(l, lw, "w_rad_s", max_motor_map_rad_s, "an electric machine's torque limit");
     Motor mo;
     mo.efficiency = Table2D(speeds, torques, eta, map_path);
@@ -273,6 +292,22 @@ struct Motor {
                                      const std::string& limit) {
     const double wm = m.efficiency.x_axis().hi(), wl = m.max_torque_Nm.x_max();
     if (wm > 0 && wl > 0 && wm <= 4 * wl && wl <= 4 * wm) return;
+    // a transposed map: its speeds are about the limit's torques, its torques the limit's speeds
+    const double tm = m.efficiency.y_axis().hi();
+    double tl = 0;
+    for (const double v : m.max_torque_Nm.values()) tl = std::max(tl, v);
+    const auto near = [](double a, double b) {
+      return a > 0 && b > 0 && a <= 1.5 * b && b <= 1.5 * a;
+    };
+    if (near(wm, tl) && near(tm, wl))
+      dpems::detail::fail_input(
+          map, "an efficiency map with speeds down the first column and torques in the header row",
+          "one whose speeds (up to " + dpems::detail::num(wm) +
+              ") look like the torque limit's torques (up to " + dpems::detail::num(tl) +
+              " N m in " + limit + ") and whose torques (up to " + dpems::detail::num(tm) +
+              ") like its speeds (up to " + dpems::detail::num(wl) + " rad/s)",
+          "the map looks transposed: write one row per speed (w_rad_s first), one column per "
+          "torque");
     dpems::detail::fail_input(
         limit + " w_rad_s",
         "a torque limit over about the speeds of the efficiency map " + map + " (up to " +

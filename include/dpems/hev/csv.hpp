@@ -134,8 +134,12 @@ inline std::vector<std::string> split(std::string_view line) {
   std::size_t start = 0;
   for (;;) {
     const std::size_t comma = line.find(',', start);
-    out.push_back(trim(line.substr(
-        start, comma == std::string_view::npos ? std::string_view::npos : comma - start)));
+    std::string cell = trim(line.substr(
+        start, comma == std::string_view::npos ? std::string_view::npos : comma - start));
+    // a quoted cell ("soc", as many spreadsheet programs write the header) is its text
+    if (cell.size() >= 2 && cell.front() == '"' && cell.back() == '"')
+      cell = trim(std::string_view(cell).substr(1, cell.size() - 2));
+    out.push_back(std::move(cell));
     if (comma == std::string_view::npos) break;
     start = comma + 1;
   }
@@ -151,8 +155,17 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
   bool have_header = false;
   // a UTF-8 byte order mark (as spreadsheet programs write) is not part of the first name
   if (text.substr(0, 3) == "\xEF\xBB\xBF") pos = 3;
+  if (text.substr(0, 2) == "\xFF\xFE" || text.substr(0, 2) == "\xFE\xFF" ||
+      text.substr(0, 256).find('\0') != std::string_view::npos)
+    dpems::detail::fail_input(source, "a text file in UTF-8 or ASCII",
+                              text.substr(0, 2) == "\xFE\xFF" || text.substr(0, 2) == "\xFF\xFE"
+                                  ? "a UTF-16 file (its byte order mark)"
+                                  : "a file with NUL bytes (UTF-16 or binary)",
+                              "save the file as UTF-8 (\"CSV UTF-8\" in spreadsheet programs)");
+  // lines end in LF or CRLF; a file with CRs only (classic Mac OS) ends its lines in CR
+  const char eol = text.find('\n') == std::string_view::npos ? '\r' : '\n';
   while (pos <= text.size()) {
-    const std::size_t nl = text.find('\n', pos);
+    const std::size_t nl = text.find(eol, pos);
     const std::string_view raw =
         text.substr(pos, nl == std::string_view::npos ? std::string_view::npos : nl - pos);
     pos = nl == std::string_view::npos ? text.size() + 1 : nl + 1;
@@ -162,6 +175,15 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
     const auto cells = detail::split(line);
     if (!have_header) {
       t.header = cells;
+      for (const char sep : {';', '\t'})
+        for (std::size_t i = 0; i < cells.size(); ++i)
+          if (cells[i].find(sep) != std::string::npos)
+            dpems::detail::fail_input(
+                source + ":" + std::to_string(lineno), "column names separated by commas",
+                std::string("names separated by ") + (sep == ';' ? "semicolons" : "tabs") + ": '" +
+                    detail::shown(cells[i]) + "'",
+                "save the file as CSV with commas between the columns and '.' as the decimal "
+                "point (a spreadsheet in a German or French locale writes ';' and ',')");
       for (std::size_t i = 0; i < cells.size(); ++i)
         if (cells[i].empty())
           dpems::detail::fail_input(source + ":" + std::to_string(lineno),
@@ -180,10 +202,13 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
       continue;
     }
     if (cells.size() != t.header.size())
-      dpems::detail::fail_input(source + ":" + std::to_string(lineno),
-                                std::to_string(t.header.size()) + " comma-separated values",
-                                std::to_string(cells.size()),
-                                "every row needs one value per header column");
+      dpems::detail::fail_input(
+          source + ":" + std::to_string(lineno),
+          std::to_string(t.header.size()) + " comma-separated values", std::to_string(cells.size()),
+          cells.size() > t.header.size() ? "every row needs one value per header column; a decimal "
+                                           "comma (13,9) splits a number in two: use '.' as the "
+                                           "decimal point"
+                                         : "every row needs one value per header column");
     std::vector<double> row(cells.size());
     for (std::size_t i = 0; i < cells.size(); ++i) {
       const std::string& c = cells[i];
@@ -195,7 +220,10 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
         dpems::detail::fail_input(source + ":" + std::to_string(lineno),
                                   "a number in column '" + detail::shown(t.header[i]) + "'",
                                   "'" + detail::shown(c) + "'",
-                                  "use plain decimal numbers such as 12.5 or 1e-3");
+                                  c.find_first_of(";\t") != std::string::npos
+                                      ? "separate the columns with commas (not semicolons or "
+                                        "tabs) and use '.' as the decimal point"
+                                      : "use plain decimal numbers such as 12.5 or 1e-3");
       errno = 0;
       const double v = std::strtod(c.c_str(), nullptr);
       // ERANGE also flags results below the smallest normal double, which are kept (subnormal

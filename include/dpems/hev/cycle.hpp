@@ -12,7 +12,9 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <initializer_list>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "dpems/error.hpp"
@@ -24,6 +26,35 @@ namespace dpems::hev {
 /// (a 5.9e301 N m brake torque is not an optimum). Both loaders reject them.
 inline constexpr double cycle_max_speed_mps = 150.0;  ///< 540 km/h
 inline constexpr double cycle_max_accel_mps2 = 20.0;  ///< about 2 g
+/// The longest time step a cycle may have (s): road cycles are sampled at 1 Hz or faster, and
+/// a step of 1000 s is a trace in milliseconds read as seconds.
+inline constexpr double cycle_max_step_s = 60.0;
+
+namespace detail {
+/// Refuses a column of a cycle table that the reader does not use: a `grade_pct` or
+/// `temperature_C` column would otherwise look taken into account.
+inline void check_cycle_columns(const CsvTable& t, std::initializer_list<std::string_view> known) {
+  for (const auto& h : t.header) {
+    bool ok = false;
+    for (const auto k : known) ok = ok || h == k;
+    if (ok) continue;
+    std::string names;
+    for (const auto k : known) names += (names.empty() ? "" : ", ") + std::string(k);
+    std::string lower = h;
+    for (auto& ch : lower) ch = static_cast<char>(ch >= 'A' && ch <= 'Z' ? ch - 'A' + 'a' : ch);
+    const bool road =
+        lower.find("grade") != std::string::npos || lower.find("slope") != std::string::npos ||
+        lower.find("alt") != std::string::npos || lower.find("elev") != std::string::npos;
+    dpems::detail::fail_input(
+        t.source, "only the columns " + names,
+        "the column '" + shown(h) + "', which the cycle reader would ignore",
+        road ? "the vehicle models have no road grade: a flat road is all they drive; remove "
+               "the column to run the cycle flat"
+             : "remove the column (unknown columns are refused, so that a misnamed one is not "
+               "silently ignored)");
+  }
+}
+}  // namespace detail
 
 /// One stage of a drive cycle (the exogenous input of the HEV models).
 struct CycleStage {
@@ -92,7 +123,24 @@ inline DriveCycle from_speed_trace(const std::vector<double>& time_s,
   if (time_s.size() < 2)
     dpems::detail::fail_input(name, "a speed trace of at least 2 samples",
                               std::to_string(time_s.size()), "check the file");
+  for (std::size_t i = 0; i < time_s.size(); ++i)
+    if (!std::isfinite(time_s[i]))
+      dpems::detail::fail_input(name, "finite times", "a non-finite value" + at(i),
+                                "replace NaN/inf entries");
+  // (sorted before the step is checked: two rows swapped are not an uneven step)
+  for (std::size_t i = 1; i < time_s.size(); ++i)
+    if (!(time_s[i] > time_s[i - 1]))
+      dpems::detail::fail_input(
+          name, "strictly increasing times",
+          dpems::detail::num(time_s[i - 1]) + " then " + dpems::detail::num(time_s[i]) + at(i),
+          "sort the trace and remove duplicate times");
   const double dt = time_s[1] - time_s[0];
+  if (dt > cycle_max_step_s)
+    dpems::detail::fail_input(
+        name, "a time step of at most " + dpems::detail::num(cycle_max_step_s) + " s",
+        dpems::detail::num(dt) + " s (" + dpems::detail::num(time_s[0]) + " then " +
+            dpems::detail::num(time_s[1]) + at(1) + ")",
+        "times are in s: if the file gives milliseconds, divide them by 1000");
   for (std::size_t i = 0; i < time_s.size(); ++i) {
     if (!std::isfinite(time_s[i]) || !std::isfinite(speed_mps[i]))
       dpems::detail::fail_input(name, "finite times and speeds", "a non-finite value" + at(i),
@@ -108,11 +156,6 @@ inline DriveCycle from_speed_trace(const std::vector<double>& time_s,
                                 "check the unit: speeds are in m/s (km/h / 3.6)");
     if (i > 0) {
       const double d = time_s[i] - time_s[i - 1];
-      if (!(d > 0))
-        dpems::detail::fail_input(
-            name, "strictly increasing times",
-            dpems::detail::num(time_s[i - 1]) + " then " + dpems::detail::num(time_s[i]) + at(i),
-            "sort the trace and remove duplicate times");
       if (std::abs(d - dt) > 1e-6 * std::max(1.0, dt))
         dpems::detail::fail_input(name, "a constant time step of " + dpems::detail::num(dt) + " s",
                                   "a step of " + dpems::detail::num(d) + " s" + at(i),
@@ -143,6 +186,7 @@ inline DriveCycle from_speed_trace(const std::vector<double>& time_s,
 inline DriveCycle speed_trace_from_table(const CsvTable& t) {
   const std::string& path = t.source;
   const std::string name = path.substr(path.find_last_of('/') + 1);
+  detail::check_cycle_columns(t, {"time_s", "speed_mps"});
   return from_speed_trace(t.values("time_s"), t.values("speed_mps"), name, t.line);
 }
 
@@ -154,6 +198,7 @@ inline DriveCycle load_speed_trace(const std::string& path) {
 /// Builds a cycle from a parsed per-stage table `stage,speed_mps,accel_mps2,gear`.
 inline DriveCycle stage_table_from_table(const CsvTable& t, double dt_s = 1.0) {
   const std::string& path = t.source;
+  detail::check_cycle_columns(t, {"stage", "speed_mps", "accel_mps2", "gear"});
   const std::size_t cs = t.column("stage"), cv = t.column("speed_mps"), ca = t.column("accel_mps2"),
                     cg = t.column("gear");
   DriveCycle c;
@@ -183,6 +228,23 @@ inline DriveCycle stage_table_from_table(const CsvTable& t, double dt_s = 1.0) {
                                 "gears are 1-based integers, 0 = clutch open");
     c.stages.push_back({r[cv], r[ca], static_cast<int>(r[cg])});
   }
+  // the accelerations say how the speeds change: both sums agree within rounding and the
+  // convention of the stage speeds (mean or end of the stage); all zeros, or km/h/s, do not
+  double dv = 0, adt = 0;
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    if (k > 0) dv += std::abs(c.stages[k].speed_mps - c.stages[k - 1].speed_mps);
+    adt += std::abs(c.stages[k].accel_mps2) * dt_s;
+  }
+  if (dv > 1.0 && !(adt > dv / 3 && adt < 3 * dv))
+    dpems::detail::fail_input(
+        path + " accel_mps2",
+        "accelerations that match the changes of the speeds (sum of |a| dt about the sum of "
+        "|speed changes|, " +
+            dpems::detail::num(dv) + " m/s, at a stage duration of " + dpems::detail::num(dt_s) +
+            " s)",
+        dpems::detail::num(adt) + " m/s",
+        adt == 0 ? "fill the accel_mps2 column: (v_k - v_{k-1}) / dt"
+                 : "check the column's unit (m/s^2) and the stage duration");
   return c;
 }
 
