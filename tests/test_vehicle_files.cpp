@@ -717,3 +717,92 @@ TEST_CASE("series hybrid: energy balance along the optimum") {
   }
   CHECK(total == Approx(r.fuel_kg).epsilon(1e-12));
 }
+
+using Catch::Matchers::Contains;
+
+TEST_CASE("vehicle files: air flow in m^3/h and an inverted final drive are refused",
+          "[vehicle][session14]") {
+  CHECK_THROWS_WITH(
+      (void)parse_vehicle_file(
+          [&] {
+            std::string t = slurp(series_file);
+            t.replace(t.find("[0.01, 0.01]"), 12, "[36, 36]");
+            return t;
+          }(),
+          series_file),
+      Contains("/thermal/air_flow_m3_s/0: expected a number in [0, 10] m^3/s, got 36") &&
+          Contains("not m^3/h"));
+  CHECK_THROWS_WITH(
+      (void)parse_vehicle_file(
+          [&] {
+            std::string t = slurp(series_file);
+            t.replace(t.find("\"ratio\": 4.5"), 12, "\"ratio\": 0.2");
+            return t;
+          }(),
+          series_file),
+      Contains("/final_drive/ratio: expected a ratio of motor speed to wheel speed, at least 1, "
+               "got 0.2") &&
+          Contains("1 / 0.2 = 5"));
+  // a UTF-16 file and a cycle passed as the vehicle
+  CHECK_THROWS_WITH(parse_vehicle_file(std::string("\xFF\xFE{\0", 4), "u.json"),
+                    Contains("expected a JSON document in UTF-8 or ASCII"));
+  CHECK_THROWS_WITH(parse_vehicle_file("time_s,speed_mps\n0,0\n", "c.json"),
+                    Contains("reads as a CSV header: pass a cycle with --cycle"));
+}
+
+TEST_CASE("series hybrid: the friction brake takes recuperation beyond the charge limit",
+          "[series][session14]") {
+  VehicleFile v = load_vehicle_file(series_file);
+  const DriveCycle c = load_cycle(data + "/cycles/jn1015_with_gears.csv");
+  // the hardest braking stage of the cycle, and what the motor recuperates there
+  std::size_t kb = 0;
+  for (std::size_t k = 0; k < c.size(); ++k)
+    if (c.stages[k].accel_mps2 < c.stages[kb].accel_mps2) kb = k;
+  const SeriesHev::Traction t = v.series.traction(c.stages[kb]);
+  REQUIRE(t.motor_power_W < -5000);
+  const Stage s{kb, c.size(), c.dt_s};
+  const double soc = 0.6;
+  auto next_soc = [&](const SeriesHev& h, double Pg) {
+    const SeriesSocModel m{h};
+    return m.step({soc}, {Pg}, c.stages[kb], s);
+  };
+  // a limit that does not bind: the arc as the pack's own current gives it
+  const auto free = next_soc(v.series, 0.0);
+  REQUIRE(free.feasible);
+  const double I_free = (free.next[0] - soc) * v.series.battery.capacity_As / c.dt_s;  // > 0
+  REQUIRE(I_free > 10);
+  // a limit at half that current: the arc stays feasible, the pack charges at the limit
+  SeriesHev lim = v.series;
+  lim.battery.max_charge_A = 0.5 * I_free;
+  const auto half = next_soc(lim, 0.0);
+  REQUIRE(half.feasible);
+  CHECK((half.next[0] - soc) * lim.battery.capacity_As / c.dt_s ==
+        Approx(lim.battery.max_charge_A).epsilon(1e-9));
+  CHECK(half.cost == free.cost);
+  // the signals: the brake takes the rest (>= 0), the bus balances, the current is the limit
+  const auto sig = hev::detail::signals(lim, soc, 0.0, c.stages[kb], lim.battery);
+  CHECK(sig[3] > 0);                                                       // brake torque
+  CHECK(sig[4] > t.motor_power_W);                                         // less recuperated
+  CHECK(sig[6] == Approx(sig[4] + lim.auxiliary_power_W).epsilon(1e-12));  // bus
+  CHECK(sig[8] == Approx(-lim.battery.max_charge_A).epsilon(1e-9));        // SOC current
+  // the genset's power on top cannot be braked away: beyond the recuperation it is infeasible
+  const auto genset_on = next_soc(lim, v.series.genset.max_power_W());
+  const double I_genset = v.series.genset.max_power_W() / v.series.battery.open_circuit_V(soc);
+  if (I_genset > lim.battery.max_charge_A) CHECK_FALSE(genset_on.feasible);
+  // and the study follows the cycle at a limit it used to fail on
+  StudySettings st;
+  st.soc_points = 101;
+  st.control_points = 21;
+  SeriesHev tight = v.series;
+  tight.battery.max_charge_A = 0.3 * I_free;
+  const auto r = run_series_a(tight, c, st);
+  REQUIRE(r.status == Status::optimal);
+  for (const auto& col : r.columns)
+    if (col.name == "battery_soc_current_A")
+      for (const double x : col.values)
+        if (std::isfinite(x)) CHECK(x >= -tight.battery.max_charge_A * (1 + 1e-9));
+  for (const auto& col : r.columns)
+    if (col.name == "brake_torque_Nm")
+      for (const double x : col.values)
+        if (std::isfinite(x)) CHECK(x >= 0);
+}

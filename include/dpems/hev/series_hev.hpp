@@ -181,8 +181,9 @@ struct SeriesHev {
   double auxiliary_power_W = 0.0;  ///< constant electric load on the battery (W)
 
   /// The traction chain at a stage: motor torque, speed and electric power. Regeneration is
-  /// limited by the motor's torque limit (the friction brake takes the rest); a traction demand
-  /// above the limit, or a motor speed outside the map, is infeasible.
+  /// limited by the motor's torque limit (the friction brake takes the rest) and, per point, by
+  /// the pack's charge limit (`detail::charge_limit`); a traction demand above the limit, or a
+  /// motor speed outside the map, is infeasible.
   struct Traction {
     /// False: the point is infeasible.
     bool feasible = true;
@@ -231,7 +232,35 @@ struct Prepared {
   bool feasible = true;          ///< false: the control is vetoed for every state of the stage
   double battery_power_W = 0.0;  ///< P_b = P_m + P_aux - P_g
   double fuel_kg = 0.0;          ///< stage cost: genset fuel rate x dt
+  double regen_W = 0.0;          ///< electric power the motor recuperates (-P_m when < 0)
 };
+
+/// The pack's charge-current limit with the friction brake: where recuperation would charge
+/// the pack beyond `max_charge_A`, the brake takes what the pack cannot, down to no
+/// recuperation at all; the pack then charges at the limit. The terminal power at the limit is
+/// V I - R I^2 = I (V - R I) with I = -max_charge_A / charge_efficiency; a power below it is a
+/// current beyond the limit.
+struct ChargeLimit {
+  bool blended = false;        ///< the brake took some of the recuperation
+  double battery_power_W = 0;  ///< the pack's power (the limit's when blended)
+};
+inline ChargeLimit charge_limit(const BatteryPointData& d, const Prepared& p,
+                                const BatteryElectric& e) noexcept {
+  const double i = -e.max_charge_A / e.charge_efficiency;
+  const double p_lim = i * (d.open_circuit_V - d.r_charge_ohm * i);
+  const bool blended = (p.battery_power_W < p_lim) & (p_lim - p.battery_power_W <= p.regen_W);
+  return {blended, blended ? p_lim : p.battery_power_W};
+}
+
+/// The battery flow of a prepared control at a point, the friction brake taking recuperation
+/// beyond the pack's charge limit (`charge_limit`). One flow computation at the power the pack
+/// takes, its current then at the limit to rounding (which the limit's check allows for).
+inline BatteryFlow series_flow(const BatteryPointData& d, const Prepared& p,
+                               const BatteryElectric& e) noexcept {
+  const ChargeLimit c = charge_limit(d, p, e);
+  return battery_at(d, c.battery_power_W, e.charge_efficiency, e.max_discharge_A,
+                    c.blended ? e.max_charge_A * (1 + 1e-9) : e.max_charge_A);
+}
 
 inline Prepared prepare(const SeriesHev& h, double P_g, const CycleStage& w,
                         const Stage& s) noexcept {
@@ -240,17 +269,36 @@ inline Prepared prepare(const SeriesHev& h, double P_g, const CycleStage& w,
   p.feasible = t.feasible & h.genset.feasible(P_g);
   p.battery_power_W = t.motor_power_W + h.auxiliary_power_W - (P_g > 0 ? P_g : 0.0);
   p.fuel_kg = p.feasible ? h.genset.fuel_kg_s(P_g) * s.dt_s : 0.0;
+  p.regen_W = t.motor_power_W < 0 ? -t.motor_power_W : 0.0;
   return p;
 }
 
 inline std::array<double, 12> signals(const SeriesHev& h, double soc, double P_g,
                                       const CycleStage& w, const BatteryElectric& pack) {
-  const SeriesHev::Traction t = h.traction(w);
-  const double Pb = t.motor_power_W + h.auxiliary_power_W - (P_g > 0 ? P_g : 0.0);
+  SeriesHev::Traction t = h.traction(w);
+  double Pb = t.motor_power_W + h.auxiliary_power_W - (P_g > 0 ? P_g : 0.0);
   BatteryPoint b;
   b.open_circuit_V = pack.open_circuit_V(soc);
   b.resistance_ohm = Pb > 0 ? pack.r_discharge_ohm(soc) : pack.r_charge_ohm(soc);
   b = ParallelHev::finish(b, Pb, pack.charge_efficiency, pack.max_discharge_A, pack.max_charge_A);
+  Prepared p;
+  p.battery_power_W = Pb;
+  p.regen_W = t.motor_power_W < 0 ? -t.motor_power_W : 0.0;
+  const BatteryPointData d =
+      battery_point_data(b.open_circuit_V, pack.r_discharge_ohm(soc), pack.r_charge_ohm(soc), 0.0);
+  const ChargeLimit c = charge_limit(d, p, pack);
+  if (c.blended) {
+    // the brake takes the recuperation the pack cannot: the motor's electric power rises by
+    // the difference, its torque scaled with it (at the map's efficiency of the full torque)
+    const double motor_W = t.motor_power_W + (c.battery_power_W - Pb);
+    const double T = t.motor_torque_Nm * (t.motor_power_W < 0 ? motor_W / t.motor_power_W : 0.0);
+    t.brake_torque_Nm += T - t.motor_torque_Nm;  // the brake takes the rest, >= 0
+    t.motor_torque_Nm = T;
+    t.motor_power_W = motor_W;
+    Pb = c.battery_power_W;
+    b = ParallelHev::finish(b, Pb, pack.charge_efficiency, pack.max_discharge_A,
+                            pack.max_charge_A * (1 + 1e-9));
+  }
   return {t.wheel_torque_Nm,
           t.motor_speed_rad_s,
           t.motor_torque_Nm,
@@ -291,8 +339,7 @@ struct SeriesSocModel {
   StepResult<1> step_point(const State<1>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
     const BatteryElectric& e = hev.battery;
-    const detail::BatteryFlow b = detail::battery_at(d, p.battery_power_W, e.charge_efficiency,
-                                                     e.max_discharge_A, e.max_charge_A);
+    const detail::BatteryFlow b = detail::series_flow(d, p, e);
     StepResult<1> r;
     r.feasible = p.feasible & b.feasible;
     r.next[0] = x[0] - b.soc_current_A * (s.dt_s / e.capacity_As);
@@ -341,8 +388,7 @@ struct SeriesSocTempModel {
   StepResult<2> step_point(const State<2>& x, const PointData& d, const Prepared& p,
                            const Stage& s) const noexcept {
     const BatteryElectric& e = hev.battery;
-    const detail::BatteryFlow b = detail::battery_at(d, p.battery_power_W, e.charge_efficiency,
-                                                     e.max_discharge_A, e.max_charge_A);
+    const detail::BatteryFlow b = detail::series_flow(d, p, e);
     StepResult<2> r;
     r.feasible = p.feasible & b.feasible;
     r.next[0] = x[0] - b.soc_current_A * (s.dt_s / e.capacity_As);

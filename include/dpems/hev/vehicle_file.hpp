@@ -88,7 +88,20 @@ using json = nlohmann::json;
 inline std::string json_error_text(const std::exception& e) {
   const std::string m = e.what();
   const auto p = m.find("] ");
-  return m.rfind("[json.exception.", 0) == 0 && p != std::string::npos ? m.substr(p + 2) : m;
+  const std::string t =
+      m.rfind("[json.exception.", 0) == 0 && p != std::string::npos ? m.substr(p + 2) : m;
+  std::string o;  // the bytes it quotes from the file, control and non-ASCII ones as \xNN
+  for (const char ch : t) {
+    const auto b = static_cast<unsigned char>(ch);
+    if (b >= 0x20 && b < 0x7f) {
+      o += ch;
+      continue;
+    }
+    char x[8];
+    std::snprintf(x, sizeof x, "\\x%02X", static_cast<unsigned>(b));
+    o += x;
+  }
+  return o;
 }
 /// The hint of a JSON document that does not parse.
 inline constexpr const char* json_error_hint =
@@ -684,7 +697,11 @@ inline BatteryThermal read_thermal(const Node& n) {
       n.at("specific_heat_J_per_kgK").number(100, 1e5, "J/(kg K)", false, kJ);
   t.heat_transfer_W_per_m2K = n.at("heat_transfer_W_per_m2K").number(0, 1e5, "W/(m^2 K)", true);
   t.channel_area_m2 = n.at("channel_area_m2").number(0, 100, "m^2", true);
-  const auto q = n.at("air_flow_m3_s").numbers(2, 0, 100, "m^3/s");
+  // (the reference pack's channels take 0.002 m^3/s each; 72 is m^3/h read as m^3/s)
+  const auto q = n.at("air_flow_m3_s")
+                     .numbers(2, 0, 10, "m^3/s",
+                              "the flows are in m^3/s, not m^3/h (divide by 3600) or l/s "
+                              "(divide by 1000)");
   if (q.size() != 2)
     n.at("air_flow_m3_s").fail("2 flows (one per channel)", std::to_string(q.size()), "");
   for (std::size_t i = 0; i < 2; ++i)
@@ -766,7 +783,9 @@ inline GenSet read_genset(const Node& n) {
                       dpems::detail::num(p[order[i - 1]]) + " W)",
                   dpems::detail::num(f[r]) + " kg/s at " + dpems::detail::num(p[r]) + " W (" +
                       t.where(r) + ")",
-                  "check the column order: power_W, fuel_rate_kg_s");
+                  "check that each power_W pairs with the fuel_rate_kg_s at its position (the "
+                  "rows are read sorted by power), and the column order: power_W, "
+                  "fuel_rate_kg_s");
       if (p[r] > 0 && !(f[r] * 50e6 >= p[r]))
         n.at("fuel_table")
             .fail("a fuel rate of at least power / 50 MJ/kg (an efficiency below 100 %)",
@@ -884,11 +903,24 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
   const auto slash = path.find_last_of('/');
   c.dir = slash == std::string::npos ? "" : path.substr(0, slash);
   c.reader = &mat;
+  if (text.substr(0, 2) == "\xFF\xFE" || text.substr(0, 2) == "\xFE\xFF" ||
+      text.substr(0, 256).find('\0') != std::string_view::npos)
+    dpems::detail::fail_input(path, "a JSON document in UTF-8 or ASCII",
+                              "a UTF-16 or binary file (NUL bytes or a UTF-16 byte order mark)",
+                              "save the file as UTF-8");
   json j;
   try {
     j = parse_json_unique_keys<json>(text, path);
   } catch (const json::exception& e) {  // a syntax error, or a number beyond a double's range
-    dpems::detail::fail_input(path, "a JSON document", json_error_text(e), json_error_hint);
+    const auto first = text.find_first_not_of(" \t\r\n");
+    const bool csv =
+        first != std::string_view::npos && text[first] != '{' &&
+        text.substr(first, text.find('\n', first) - first).find(',') != std::string_view::npos;
+    dpems::detail::fail_input(
+        path, "a JSON document", json_error_text(e),
+        csv ? "a vehicle file is a JSON object, {...}; this file's first line reads as a CSV "
+              "header: pass a cycle with --cycle, a vehicle file with --vehicle"
+            : json_error_hint);
   }
   if (!j.is_object())
     dpems::detail::fail_input(path + ": /", "a JSON object (the vehicle's keys)", type_name(j),
@@ -947,6 +979,13 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     const Node fd = root.at("final_drive");
     fd.object({"ratio", "efficiency"});
     h.final_drive_ratio = fd.at("ratio").number(0, 1000, "", true);
+    // (a reduction gear: the motor turns faster than the wheels, as every traction drive does)
+    if (h.final_drive_ratio < 1)
+      fd.at("ratio").fail("a ratio of motor speed to wheel speed, at least 1",
+                          dpems::detail::num(h.final_drive_ratio),
+                          "written the other way round (wheel turns per motor turn)? 1 / " +
+                              dpems::detail::num(h.final_drive_ratio) + " = " +
+                              dpems::detail::num(1 / h.final_drive_ratio, 4));
     h.final_drive_efficiency = fd.at("efficiency").number(0, 1, "", true, "a ratio");
     h.motor = read_motor(root.at("motor"));
     h.genset = read_genset(root.at("genset"));
