@@ -153,6 +153,20 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: an urban cycle in km/h is warned about" PROPERTIES
     PASS_REGULAR_EXPRESSION
     "the cycle's top speed is 50 m/s \\(180 km/h, stage [0-9]+\\), with accelerations up to 3.[0-9]+ m/s\\^2.*or the cycle's speed unit: 3.75 m/s\\^2 is steeper than most test cycles'")
+  # a motor torque limit cut short of its map: extended from its last segment, warned about
+  add_test(NAME "phev_study: a motor torque limit short of its map is warned about"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/short-motor-limit.json
+                   --study A --soc-points 21 --no-plots --quiet --out ${out}-short-limit)
+  set_tests_properties("phev_study: a motor torque limit short of its map is warned about"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "warning: the motor's torque limit ends at 300 rad/s, below its efficiency map's highest speed, 600 rad/s")
+  # 11 SOC points widen the target [0.55, 0.56] to [0.54, 0.57]: the path ends at 0.54, below
+  # the target as given, with less fuel than a charge-sustaining one; the run says so
+  add_test(NAME "phev_study: a final SOC outside the target is warned about"
+           COMMAND phev_study --study A --soc-points 11 --no-plots --quiet --out ${out}-widened)
+  set_tests_properties("phev_study: a final SOC outside the target is warned about" PROPERTIES
+    PASS_REGULAR_EXPRESSION
+    "study A: its final SOC 0.54 lies outside the target \\[0.55, 0.56\\] \\(the grid widened it to one cell")
   # an engine map that starts far above idle: extrapolated down to idle, warned about
   add_test(NAME "phev_study: an engine map far above idle is warned about"
            COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/idle-below-map.json

@@ -377,9 +377,12 @@ int run(int argc, char** argv) {
                    "phev_study: warning: study %s ran on %u of the %u threads asked for: the "
                    "system refused to start more (a process limit, ulimit -u?)\n",
                    r.study.c_str(), r.diagnostics.threads, r.diagnostics.threads_requested);
-  for (const auto& r : rs)
+  for (const auto& r : rs) {
+    if (const std::string w = dpems::hev::detail::target_met_warning(r, st); !w.empty())
+      std::fprintf(stderr, "phev_study: warning: %s\n", w.c_str());
     if (const std::string w = dpems::hev::detail::grid_gap_warning(r, st); !w.empty())
       std::fprintf(stderr, "phev_study: warning: %s\n", w.c_str());
+  }
   phase("writing");
   for (const auto& r : rs)
     if (!r.columns.empty()) {

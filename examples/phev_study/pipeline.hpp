@@ -157,6 +157,22 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
                  dpems::detail::num(hev.engine.efficiency.x_min()).c_str(),
                  dpems::detail::num(hev.engine.idle_speed_rad_s).c_str(),
                  dpems::detail::num(hev.engine.efficiency(hev.engine.idle_speed_rad_s), 3).c_str());
+  {
+    // a torque limit that stops short of the efficiency map is extended from its last segment
+    // (a flat 250 N m to 1100 rad/s turns a 90 kW motor into a 275 kW one)
+    const dpems::hev::Motor& m = series ? vf->series.motor : hev.motor;
+    const double wl = m.max_torque_Nm.x_max(), wm = m.efficiency.x_axis().hi();
+    if (wl < 0.9 * wm)
+      std::fprintf(stderr,
+                   "phev_study: warning: the %smotor's torque limit ends at %s rad/s, below its "
+                   "efficiency map's highest speed, %s rad/s: above it the limit is extended "
+                   "from its last segment (at %s rad/s: %s N m, %s kW). Hint: give the torque "
+                   "limit up to the map's highest speed\n",
+                   series ? "traction " : "", dpems::detail::num(wl).c_str(),
+                   dpems::detail::num(wm).c_str(), dpems::detail::num(wm).c_str(),
+                   dpems::detail::num(m.max_torque_Nm(wm), 4).c_str(),
+                   dpems::detail::num(m.max_torque_Nm(wm) * wm / 1e3, 4).c_str());
+  }
   const double bound =
       series ? vf->series.genset.fuel_kg_s(vf->series.genset.max_power_W()) * cyc.duration_s()
              : dpems::hev::fuel_cost_bound_kg(hev, cyc);

@@ -646,6 +646,8 @@ inline constexpr double grid_gap_warn = 0.03;
 inline std::string grid_gap_warning(const StudyResult& r, const StudySettings& st) {
   const double j0 = r.diagnostics.start_cost, f = r.fuel_kg;
   if (r.status != Status::optimal || !std::isfinite(j0) || !std::isfinite(f) || !(f > 0)) return "";
+  // (a start whose cost-to-go mixes in the infeasible cost's marker has nothing to compare)
+  if (j0 >= 0.1 * r.diagnostics.infeasible_cost) return "";
   const double gap = std::abs(j0 - f) / f;
   if (!(gap > grid_gap_warn)) return "";
   const bool temp = r.study.rfind('C', 0) == 0;
@@ -662,8 +664,33 @@ inline std::string grid_gap_warning(const StudyResult& r, const StudySettings& s
          dpems::detail::num(100 * gap, 2) + " % from the cost-to-go its grid gave the start (" +
          dpems::detail::num(j0, 4) +
          " kg): the grid is coarse for this problem, and the fuel can be several per cent "
-         "above the optimum. Hint: " +
+         "from a finer grid's (above it; or below, where the grid widened the target). Hint: " +
          hint;
+}
+
+/// The warning for an optimal study whose final SOC or temperature lies outside the target as
+/// the user gave it (the grid widened it to a cell, docs/theory.md, "Targets"): the fuel is then
+/// that of a path that ends elsewhere, below the target's optimum when it ends lower.
+inline std::string target_met_warning(const StudyResult& r, const StudySettings& st) {
+  if (r.status != Status::optimal) return "";
+  const double tol = 1e-9;
+  std::string out;
+  const auto check = [&](const char* what, double x, double lo, double hi, const char* unit,
+                         const char* option) {
+    if (!std::isfinite(x) || (x >= lo - tol && x <= hi + tol)) return;
+    out += std::string(out.empty() ? "" : "; ") + "its final " + what + " " +
+           dpems::detail::num(x, 4) + unit + " lies outside the target [" + dpems::detail::num(lo) +
+           ", " + dpems::detail::num(hi) + "]" + unit +
+           " (the grid widened it to one cell: use more " + option + ")";
+  };
+  check("SOC", r.final_soc, st.soc_final_lo, st.soc_final_hi, "", "--soc-points");
+  if (r.study.rfind('C', 0) == 0)
+    check("temperature", r.final_temp_C, st.temp_final_lo_C, st.temp_final_hi_C, " degC",
+          "--temp-points");
+  if (out.empty()) return "";
+  return "study " + r.study + ": " + out +
+         "; its fuel is that of a path ending there, not of one that meets the target (lower "
+         "when the SOC ends below it)";
 }
 }  // namespace detail
 
@@ -875,21 +902,32 @@ inline std::string series_stage_infeasibility(const SeriesHev& hev, const DriveC
            dpems::detail::num(hev.genset.max_power_W(), 4) + " W and the battery's " +
            dpems::detail::num(pb, 4) +
            " W at most together. Hint: check auxiliary_power_W (in W, not kW) and the genset's "
-           "and the battery's power";
+           "and the battery's power" +
+           (b.open_circuit_V(soc_hi) < 60
+                ? " (the pack's open-circuit voltage is at most " +
+                      dpems::detail::num(
+                          std::max(b.open_circuit_V(soc_lo), b.open_circuit_V(soc_hi)), 4) +
+                      " V: a table of one cell needs battery/cells_in_series)"
+                : std::string());
   }
   const double wm = t.motor_speed_rad_s;
   const Axis& mx = hev.motor.efficiency.x_axis();
   const double limit = std::min(hev.motor.max_torque_Nm(wm), hev.motor.efficiency.y_axis().hi());
-  std::string why =
-      "stage " + std::to_string(k) + " (v = " + dpems::detail::num(w.speed_mps * 3.6) +
-      " km/h, a = " + dpems::detail::num(w.accel_mps2) +
-      " m/s^2): the traction motor cannot follow the cycle; it needs " +
-      dpems::detail::num(t.motor_torque_Nm) + " N m at " + dpems::detail::num(wm) +
-      " rad/s, and gives at most " + dpems::detail::num(limit) + " N m there (its map covers " +
-      dpems::detail::num(mx.lo()) + ".." + dpems::detail::num(mx.hi()) + " rad/s)";
-  return why + (wm > mx.hi() ? ". Hint: the motor speed is beyond its map: check the final "
-                               "drive, the wheel radius and the cycle's speed unit (m/s)"
-                             : ". Hint: check the motor's torque limit and the vehicle's mass");
+  const std::string where = "stage " + std::to_string(k) +
+                            " (v = " + dpems::detail::num(w.speed_mps * 3.6) +
+                            " km/h, a = " + dpems::detail::num(w.accel_mps2) +
+                            " m/s^2): the traction motor cannot follow the cycle; ";
+  if (wm > mx.hi())
+    return where + "it turns at " + dpems::detail::num(wm) +
+           " rad/s, beyond its efficiency map's speeds (" + dpems::detail::num(mx.lo()) + ".." +
+           dpems::detail::num(mx.hi()) +
+           " rad/s). Hint: check the final drive, the wheel radius, the cycle's speed unit (m/s) "
+           "and that the map's rows are speeds (its header row the torques)";
+  return where + "it needs " + dpems::detail::num(t.motor_torque_Nm) + " N m at " +
+         dpems::detail::num(wm) + " rad/s, and gives at most " + dpems::detail::num(limit) +
+         " N m there (its map covers " + dpems::detail::num(mx.lo()) + ".." +
+         dpems::detail::num(mx.hi()) +
+         " rad/s). Hint: check the motor's torque limit and the vehicle's mass" + kmh_note(w);
 }
 
 /// The series hybrid's energy over the cycle: what the bus needs beyond the genset at its
