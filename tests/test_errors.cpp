@@ -258,3 +258,76 @@ TEST_CASE("an optimum far from its grid's cost-to-go says the grid is coarse", "
   CHECK(fine.message == "optimal");                   // 401 points: the two agree to 0.01 %
   CHECK(coarse.total_cost > fine.total_cost * 1.05);  // and the coarse optimum was 6.5 % high
 }
+
+namespace {
+// a split model whose plain step charges twice the cost of its split form (a user's slip:
+// the engine runs only the split form, so the two would never be compared)
+struct TwiceInStep {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  struct Exogenous {
+    double price = 1;
+  };
+  bool consistent = false;
+  struct Prepared {
+    double u, price;
+  };
+  Prepared prepare(const dpems::Control<1>& u, const Exogenous& w, const dpems::Stage&) const {
+    return {u[0], w.price};
+  }
+  dpems::StepResult<1> step_prepared(const dpems::State<1>& x, const Prepared& p,
+                                     const dpems::Stage&) const {
+    return {.next = {x[0] + p.u}, .cost = p.price * p.u * p.u, .feasible = true};
+  }
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u,
+                            const Exogenous& w, const dpems::Stage& s) const {
+    auto r = step_prepared(x, prepare(u, w, s), s);
+    if (!consistent) r.cost *= 2;
+    return r;
+  }
+};
+dpems::Problem<TwiceInStep> twice_problem(bool consistent, double price) {
+  return {.model = {consistent},
+          .states = dpems::Grid<1>(Axis::uniform(0, 1, 21)),
+          .controls = dpems::ControlGrid<1>(Axis::uniform(0, 0.5, 11)),
+          .exogenous = std::vector<TwiceInStep::Exogenous>(4, {price}),
+          .target = {.lo = {1.0}, .hi = {1.0}}};
+}
+}  // namespace
+
+TEST_CASE("a split model whose step and split form disagree is refused", "[errors][session14]") {
+  CHECK(dpems::solve(twice_problem(true, 1), {0.0}).ok());
+  CHECK_THROWS_WITH(dpems::solve(twice_problem(false, 1), {0.0}),
+                    Contains("model: expected step() and the split form to give the same arc") &&
+                        Contains("at stage 0, state (0), control (0.25): step() cost 0.125") &&
+                        Contains("the split form cost 0.0625") &&
+                        Contains("Options::use_split = false"));
+  // with use_split = false only step runs: nothing to compare
+  dpems::Options o;
+  o.use_split = false;
+  CHECK(dpems::solve(twice_problem(false, 1), {0.0}, o).ok());
+}
+
+TEST_CASE("forward refuses a backward result of other exogenous data of the same size",
+          "[errors][session14]") {
+  const auto cheap = twice_problem(true, 1), dear = twice_problem(true, 3);
+  dpems::Options o;
+  o.keep_cost_to_go = true;
+  const auto b = dpems::backward(dear, o);
+  CHECK_NOTHROW(dpems::forward(dear, b, {0.0}, o));
+  CHECK_THROWS_WITH(dpems::forward(cheap, b, {0.0}, o),
+                    Contains("forward: expected a backward result of this problem") &&
+                        Contains("model gives other arcs") && Contains("run backward() again"));
+  // another target with the same sizes
+  auto other = dear;
+  other.target = {.lo = {0.9}, .hi = {1.0}};
+  CHECK_THROWS_WITH(dpems::forward(other, b, {0.0}, o), Contains("target differ"));
+}
+
+TEST_CASE("an infeasible start names the state and its bounds", "[errors][session14]") {
+  auto p = twice_problem(true, 1);
+  p.bounds = {dpems::Box<1>{{0.2}, {1.0}}};
+  const auto s = dpems::solve(p, {0.1});
+  CHECK(s.status == dpems::Status::infeasible_start);
+  CHECK_THAT(s.message,
+             Contains("state 0 0.1 outside [0.2, 1]") && Contains("widen the stage-0 bounds"));
+}

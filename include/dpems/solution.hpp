@@ -320,6 +320,10 @@ struct BackwardResult {
   StageTables level;                   ///< level-set function of every stage (if kept)
   std::vector<BoundaryLine> boundary;  ///< boundary lines, stage 0..N (boundary line)
   Diagnostics diagnostics;             ///< what the backward pass measured
+  /// The model's arcs at a few fixed (stage, grid point, control) triples, as the backward pass
+  /// evaluated them (feasible, cost, next state each): `forward()` evaluates them again and
+  /// refuses a result whose problem gives other arcs (other exogenous data or parameters).
+  std::vector<double> arc_samples;
 
   /// Optimal control index at stage k and grid point `point`.
   std::uint32_t control_index(std::size_t k, std::size_t point) const noexcept {

@@ -69,8 +69,12 @@ MemoryEstimate check_backward_inputs(const Problem<M>& p, const Options& opt) {
         std::to_string(mem.total()) + " bytes (control maps " + std::to_string(mem.control_maps) +
             ", cost tables " + std::to_string(mem.cost_tables) + ", per-stage records " +
             std::to_string(mem.per_stage) + ")",
-        "use fewer state points, controls or stages, do not keep every cost-to-go table "
-        "(keep_cost_to_go = false, forward = policy), or raise Options::memory_limit_bytes"));
+        mem.total() - mem.cost_tables > limit
+            ? "use fewer state points, controls or stages (the control maps and records alone "
+              "exceed the limit), or raise Options::memory_limit_bytes"
+            : "use fewer state points, controls or stages, do not keep every cost-to-go table "
+              "(keep_cost_to_go = false, forward = policy), or raise "
+              "Options::memory_limit_bytes"));
   return mem;
 }
 
@@ -89,6 +93,87 @@ MethodSetting<N> setting_of(const BackwardResult<N, Mc>& b) {
   return {&b.states, b.target, b.target_tolerance, b.infeasible_cost, bound_slack(b.states)};
 }
 
+/// The (stage, grid point, control) triples of `arc_samples`: the first, middle and last of
+/// each, 27 arcs at most.
+template <class M, class F>
+void for_sample_arcs(const Problem<M>& p, F&& f) {
+  const std::size_t K = p.stages(), P = p.states.size(), C = p.controls.size();
+  if (K == 0 || P == 0 || C == 0) return;
+  const std::size_t ks[3] = {0, K / 2, K - 1}, qs[3] = {0, P / 2, P - 1}, cs[3] = {0, C / 2, C - 1};
+  for (std::size_t i = 0; i < 3; ++i)
+    for (std::size_t j = 0; j < 3; ++j)
+      for (std::size_t l = 0; l < 3; ++l) {
+        // (each triple once: a one-stage or one-point problem repeats them)
+        if ((i && ks[i] == ks[i - 1]) || (j && qs[j] == qs[j - 1]) || (l && cs[l] == cs[l - 1]))
+          continue;
+        f(ks[i], p.states.point(qs[j]), p.controls.control(cs[l]));
+      }
+}
+
+/// The model's arcs at the sample triples, in the form the engine runs (see
+/// BackwardResult::arc_samples).
+template <class M>
+std::vector<double> arc_samples(const Problem<M>& p, ModelForm form) {
+  std::vector<double> out;
+  for_sample_arcs(p, [&](std::size_t k, const auto& x, const auto& u) {
+    const auto r = evaluate_arc(p.model, form, x, u, p.exogenous[k], p.stage(k));
+    out.push_back(r.feasible ? 1.0 : 0.0);
+    out.push_back(r.feasible ? r.cost : 0.0);
+    for (std::size_t d = 0; d < M::state_dim; ++d) out.push_back(r.feasible ? r.next[d] : 0.0);
+  });
+  return out;
+}
+
+/// A split or point-split model's `step` and the form the engine runs give the same arcs
+/// (docs/concepts.md requires it; the engine calls `step` only with `use_split = false`):
+/// checked at the sample triples, to rounding. A `step` that throws is not compared.
+template <class M>
+void check_forms_agree(const Problem<M>& p, ModelForm form) {
+  if constexpr (form_of<M>() != ModelForm::plain) {
+    if (form == ModelForm::plain) return;
+    const auto close = [](double a, double b) {
+      return a == b || (std::isnan(a) && std::isnan(b)) ||
+             std::abs(a - b) <= 1e-9 * std::max({std::abs(a), std::abs(b), 1e-12});
+    };
+    for_sample_arcs(p, [&](std::size_t k, const auto& x, const auto& u) {
+      const Stage st = p.stage(k);
+      const auto prep = p.model.prepare(u, p.exogenous[k], st);
+      if (vetoed(prep)) return;  // a veto overrides step (docs/concepts.md)
+      StepResult<M::state_dim> plain;
+      try {
+        plain = p.model.step(x, u, p.exogenous[k], st);
+      } catch (...) {
+        return;
+      }
+      const auto r = evaluate_prepared(p.model, form, x, u, p.exogenous[k], st, prep);
+      bool same = plain.feasible == r.feasible;
+      if (same && r.feasible) {
+        same = close(plain.cost, r.cost);
+        for (std::size_t d = 0; d < M::state_dim; ++d)
+          same = same && close(plain.next[d], r.next[d]);
+      }
+      if (same) return;
+      const auto arc = [](const StepResult<M::state_dim>& a) {
+        if (!a.feasible) return std::string("infeasible");
+        std::string t = "cost " + num(a.cost) + ", next (";
+        for (std::size_t d = 0; d < M::state_dim; ++d) t += (d ? ", " : "") + num(a.next[d]);
+        return t + ")";
+      };
+      std::string at = "stage " + std::to_string(k) + ", state (";
+      for (std::size_t d = 0; d < M::state_dim; ++d) at += (d ? ", " : "") + num(x[d]);
+      at += "), control (";
+      for (std::size_t d = 0; d < M::control_dim; ++d) at += (d ? ", " : "") + num(u[d]);
+      fail_input(
+          "model",
+          std::string("step() and the ") + to_string(form) +
+              " form to give the same arc (docs/concepts.md)",
+          "at " + at + "): step() " + arc(plain) + ", the " + to_string(form) + " form " + arc(r),
+          "make the two compute the same arc; Options::use_split = false runs step() "
+          "only");
+    });
+  }
+}
+
 template <class M>
 void check_backward_matches(const Problem<M>& p, const BackwardOf<M>& b) {
   if (b.stages != p.stages() || b.states.size() != p.states.size() ||
@@ -100,6 +185,23 @@ void check_backward_matches(const Problem<M>& p, const BackwardOf<M>& b) {
                std::to_string(b.stages) + " stages, " + std::to_string(b.states.size()) +
                    " points, " + std::to_string(b.controls.size()) + " controls",
                "run backward() on the same problem first");
+  // the same arcs at the sample triples: other exogenous data or model parameters with the
+  // same sizes would otherwise give a trajectory of the old problem's policy
+  const std::vector<double> now = arc_samples(p, b.diagnostics.model_form);
+  bool same = now.size() == b.arc_samples.size() || b.arc_samples.empty();
+  for (std::size_t i = 0; same && i < b.arc_samples.size(); ++i)
+    same = now[i] == b.arc_samples[i] || (std::isnan(now[i]) && std::isnan(b.arc_samples[i]));
+  const Box<M::state_dim> band = target_band(p.target, p.states);
+  for (std::size_t d = 0; d < M::state_dim; ++d)
+    same = same && band.lo[d] == b.target.lo[d] && band.hi[d] == b.target.hi[d];
+  for (std::size_t d = 0; d < M::state_dim; ++d)
+    same = same && p.states.axis(d).lo() == b.states.axis(d).lo() &&
+           p.states.axis(d).hi() == b.states.axis(d).hi();
+  if (!same)
+    fail_input("forward", "a backward result of this problem",
+               "one whose model gives other arcs, or whose grid or target differ, with the same "
+               "sizes (other exogenous data, model parameters or stage durations)",
+               "run backward() again on this problem, or call solve()");
 }
 
 template <class M>
@@ -149,6 +251,8 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
                       : opt.final_state == FinalStateMethod::penalty
                           ? detail::automatic_infeasible_cost(p, form)
                           : 1e10;  // level set and boundary line: only a marker
+  detail::check_forms_agree(p, form);
+  r.arc_samples = detail::arc_samples(p, form);
   detail::with_method(opt.final_state, detail::setting_of(r), [&](auto method) {
     detail::BackwardPass<M, decltype(method)>(p, opt, method, r).run();
   });

@@ -146,7 +146,16 @@ class ForwardPass {
     init_signals<M>(s, K());
     if (!inside(x0, p_.bounds_at(0), m_.s.slack)) {
       s.status = Status::infeasible_start;
-      s.message = std::string("x0 = ") + state_str(x0) + " violates the state bounds of stage 0";
+      const Box<N> b0 = p_.bounds_at(0);
+      std::string where;
+      for (std::size_t d = 0; d < N; ++d)
+        if (!(x0[d] >= b0.lo[d] && x0[d] <= b0.hi[d]))
+          where += (where.empty() ? "" : "; ") + std::string("state ") + std::to_string(d) + " " +
+                   num(x0[d]) + " outside [" + num(b0.lo[d]) + ", " + num(b0.hi[d]) + "]";
+      s.message =
+          std::string("x0 = ") + state_str(x0) +
+          " violates the state bounds of stage 0 (Problem::bounds within the grid): " + where +
+          ". Hint: start inside the bounds, or widen the stage-0 bounds";
       s.signals.assign(s.signals.size(), {});
       return s;
     }
@@ -353,14 +362,17 @@ class ForwardPass {
   void note_grid_gap(SolutionOf<M>& s) const {
     const double j0 = s.diagnostics.start_cost, c = s.total_cost;
     if (s.status != Status::optimal || !std::isfinite(j0) || !std::isfinite(c)) return;
+    // (a cost-to-go that mixes in the level set's or boundary line's infeasible marker)
+    if (Method::id != FinalStateMethod::penalty && j0 >= 0.1 * b_.infeasible_cost) return;
     const double scale = std::max(std::abs(c), std::abs(j0));
     if (!(scale > 0) || !(std::abs(c - j0) > 0.03 * scale)) return;
     s.message = "optimal on this grid, but its cost " + num(c, 6) + " differs by " +
                 num(100 * std::abs(c - j0) / scale, 2) +
                 " % from the cost-to-go the grid gave x0 (" + num(j0, 6) +
                 "): the grid is coarse for this problem, and the cost can be well above the "
-                "true optimum. Hint: refine the grid (targets and bounds several cells wide) "
-                "until the two agree";
+                "true optimum (or below it, where the grid widened a narrow target to a cell). "
+                "Hint: refine the grid (targets and bounds several cells wide) until the two "
+                "agree";
   }
 
   /// A penalty below the path's own cost hid the path from the grid; else the target's width.
