@@ -18,7 +18,7 @@
 #      as many at once as there are cores.
 # Stages 2 and 3 build the suite once with clang, sanitized (which covers clang's warnings too),
 # instead of a full clang Release build and a full g++ ASan build: CI time is measured in
-# docs/performance.md ("Session 8").
+# docs/performance-log.md ("Session 8").
 # The gcc stage alone runs the sweep tests (ctest label "sweep", GNU parallel, and as root a
 # one-node Slurm cluster; issue 15).
 # The gcc stage runs the fault-injection suite of phev_study (ctest "phev_study faults: *"); its

@@ -6,11 +6,11 @@
 /// (`MADV_POPULATE_WRITE`): the first touch of fresh memory otherwise takes one page fault per
 /// 4 KiB, and on a virtual machine those faults cost as much as the DP itself on small grids
 /// (measured on this project's CI machine kind: 13 MB of tables, 26 ms of faults on 4 KiB
-/// pages, 1 ms so; docs/performance.md, "Session 8"). Both calls are hints: where they fail the
+/// pages, 1 ms so; docs/performance-log.md, "Session 8"). Both calls are hints: where they fail the
 /// memory is ordinary memory. The backward pass allocates its blocks unpopulated and touches
 /// them on all its threads at once (`touch_parallel`: the tables populated, the control map
 /// zeroed): the host's first touch of a virtual machine's memory costs about 1.5 ms per MiB on
-/// one thread and half that on two (docs/performance.md, "Session 12").
+/// one thread and half that on two (docs/performance-log.md, "Session 12").
 
 #include <algorithm>
 #include <cstddef>

@@ -82,7 +82,7 @@ class ThreadPool {
  private:
   /// How long a thread that ran out of work polls for the next before it sleeps: the back-to-back
   /// stages of a backward pass start again within microseconds, and a sleeping thread takes
-  /// tens of microseconds to wake (docs/performance.md, "Session 8").
+  /// tens of microseconds to wake (docs/performance-log.md, "Session 8").
   static constexpr std::chrono::microseconds spin_time{50};
 
   /// Polls `ready` for up to spin_time; true when it became true.
