@@ -281,3 +281,44 @@ TEST_CASE("reference HEV study A: boundary line within 1 % of the converged opti
   CHECK(pen < pen_1e10);
   CHECK((pen - ref) / ref > 0.03);
 }
+
+namespace {
+// x+ = min(x + u, 1), cost (v - 0.3)^2 + u: the control v moves nothing, so every v ties
+// exactly in level; from x < 0.5 the target x_K = 1 is out of reach in one stage
+struct TieModel {
+  static constexpr std::size_t state_dim = 1, control_dim = 2;
+  struct Exogenous {};
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<2>& u, const Exogenous&,
+                            const dpems::Stage&) const {
+    const double d = u[1] - 0.3;
+    return {.next = {std::min(x[0] + u[0], 1.0)}, .cost = d * d + u[0], .feasible = true};
+  }
+};
+}  // namespace
+
+TEST_CASE("level set: controls that tie in level are broken by cost, alike on every kernel",
+          "[final_state][session14]") {
+  const dpems::Problem<TieModel> p{
+      .states = dpems::Grid<1>(Axis::uniform(0, 1, 21)),
+      .controls = dpems::ControlGrid<2>(Axis::uniform(0, 0.5, 6), Axis::uniform(0, 1, 11)),
+      .exogenous = std::vector<TieModel::Exogenous>(1),
+      .target = {.lo = {1.0}, .hi = {1.0}}};
+  std::vector<dpems::Kernel> kernels{dpems::Kernel::portable};
+  if (dpems::detail::avx2_available()) kernels.push_back(dpems::Kernel::avx2);
+  if (dpems::detail::avx512_available()) kernels.push_back(dpems::Kernel::avx512);
+  for (const auto kernel : kernels) {
+    INFO("kernel " << static_cast<int>(kernel));
+    dpems::Options o;
+    o.kernel = kernel;
+    const auto b = dpems::backward(p, o);
+    for (std::size_t q = 0; q < 21; ++q) {
+      const double x = 0.05 * static_cast<double>(q);
+      INFO("x " << x);
+      // unreachable below 0.5: the largest u (level 0.5 - x) at the cheapest v, 0.3 (cost 0.5);
+      // from 0.5 on the cheapest u reaching 1 (1 - x, rounded up to the 0.1 grid), v 0.3 too
+      const double u = x < 0.5 - 1e-9 ? 0.5 : std::ceil((1 - x) * 10 - 1e-9) / 10;
+      CHECK(b.cost0[q] == Approx(u).margin(1e-12));
+      CHECK(b.controls.control(b.control_map.get(0, q))[1] == Approx(0.3).margin(1e-12));
+    }
+  }
+}

@@ -18,6 +18,13 @@ namespace dpems::detail {
 /// Points per task of the backward pass (a segment of the contiguous axis).
 inline constexpr std::size_t segment_length = 256;
 
+/// The level set's rule for a point that cannot reach the target takes the control of smallest
+/// level; levels within this much of the running smallest (normalised units, a few thousand
+/// ulps of 1) are a tie, which the cheaper control wins. Exact ties are common (a level that
+/// does not depend on the state the controls move, next states clamped to an edge), and rounding
+/// would break them differently in each kernel (docs/theory.md, "Ties under rounding").
+inline constexpr double level_tie = 1e-12;
+
 /// Stage-independent data of a control: the model's `Prepared` for split models, nothing else.
 template <class M>
 struct PreparedOf {

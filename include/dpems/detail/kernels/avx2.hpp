@@ -378,7 +378,15 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
     const __m256d l = avx2_interp<N>(ln, path, start, win, base, ok, kc, w);
     avx2_update(m.bJ, m.aJ, _mm256_and_pd(ok, _mm256_cmp_pd(l, zero, _CMP_LE_OQ)), j, cv);
     avx2_update(m.bJt, m.aJt, _mm256_and_pd(ok, _mm256_cmp_pd(l, tol, _CMP_LE_OQ)), j, cv);
-    m.jL = _mm256_blendv_pd(m.jL, j, avx2_update(m.bL, m.aL, ok, l, cv));
+    // a smaller level, or a tie (within level_tie) at a lower cost, as the portable pass
+    const __m256d dl = _mm256_sub_pd(l, m.bL);
+    const __m256d near = _mm256_and_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(level_tie), _CMP_LE_OQ),
+                                       _mm256_cmp_pd(j, m.jL, _CMP_LT_OQ));
+    const __m256d take = _mm256_and_pd(
+        ok, _mm256_or_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(-level_tie), _CMP_LT_OQ), near));
+    m.bL = _mm256_blendv_pd(m.bL, l, take);
+    m.aL = _mm256_blendv_pd(m.aL, cv, take);
+    m.jL = _mm256_blendv_pd(m.jL, j, take);
   } else {
     (void)ln;
     (void)tol;

@@ -404,7 +404,14 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
   if constexpr (Level) {
     avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(ok, l, zero, _CMP_LE_OQ), j, cv);
     avx512_update(m.bJt, m.aJt, _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ), j, cv);
-    m.jL = _mm512_mask_mov_pd(m.jL, avx512_update(m.bL, m.aL, ok, l, cv), j);
+    // a smaller level, or a tie (within level_tie) at a lower cost, as the portable pass
+    const __m512d dl = _mm512_sub_pd(l, m.bL);
+    const __mmask8 near = _mm512_mask_cmp_pd_mask(ok, dl, _mm512_set1_pd(level_tie), _CMP_LE_OQ);
+    const __mmask8 take = _mm512_mask_cmp_pd_mask(ok, dl, _mm512_set1_pd(-level_tie), _CMP_LT_OQ) |
+                          _mm512_mask_cmp_pd_mask(near, j, m.jL, _CMP_LT_OQ);
+    m.bL = _mm512_mask_mov_pd(m.bL, take, l);
+    m.aL = _mm512_mask_mov_pd(m.aL, take, cv);
+    m.jL = _mm512_mask_mov_pd(m.jL, take, j);
   } else {
     (void)ln;
     (void)tol;

@@ -257,9 +257,11 @@ template <std::size_t N, bool Level, bool Uniform>
       bJ[t] = std::min(o0, j0);
       aJt[t] = pick(aJt[t], j1 < o1);
       bJt[t] = std::min(o1, j1);
-      const bool lower = l < oL;
+      // a smaller level, or a tie (within level_tie) at a lower cost
+      const double dl = l - oL;
+      const bool lower = (dl < -level_tie) | ((dl <= level_tie) & (j < jL[t]));
       aL[t] = pick(aL[t], lower);
-      bL[t] = std::min(oL, l);
+      bL[t] = lower ? l : oL;
       jL[t] = lower ? j : jL[t];
     } else {
       (void)ln;

@@ -11,6 +11,7 @@
 #include <limits>
 
 #include "dpems/detail/admission.hpp"
+#include "dpems/detail/forms.hpp"
 #include "dpems/grid.hpp"
 #include "dpems/interpolation.hpp"
 #include "dpems/problem.hpp"
@@ -66,7 +67,9 @@ struct Minima {
   void offer_level(double j, double l, double c, double tol) noexcept {
     if (l <= 0.0 && j < bJ) bJ = j, aJ = c;
     if (l <= tol && j < bJt) bJt = j, aJt = c;
-    if (l < bL) bL = l, aL = c, jL = j;
+    // a smaller level, or a tie (within level_tie) at a lower cost, as the kernels
+    const double dl = l - bL;
+    if (dl < -level_tie || (dl <= level_tie && j < jL)) bL = l, aL = c, jL = j;
   }
   void offer(double j, double c) noexcept {
     if (j < bJ) bJ = j, aJ = c;
