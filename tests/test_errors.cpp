@@ -331,3 +331,34 @@ TEST_CASE("an infeasible start names the state and its bounds", "[errors][sessio
   CHECK_THAT(s.message,
              Contains("state 0 0.1 outside [0.2, 1]") && Contains("widen the stage-0 bounds"));
 }
+
+namespace {
+// a NaN from the state-independent part: prepare divides by zero for one control at stage 1
+struct NanPrepareModel : Integrator {
+  struct Prepared {
+    double u = 0, scale = 1;
+  };
+  Prepared prepare(const dpems::Control<1>& u, const None&, const dpems::Stage& s) const {
+    const double den = s.index == 1 && std::abs(u[0] - 0.3) < 1e-9 ? 0.0 : 1.0;
+    return {u[0], (0.0 * u[0]) / den + 1.0};  // 0 / 0 = NaN for that control
+  }
+  dpems::StepResult<1> step_prepared(const dpems::State<1>& x, const Prepared& p,
+                                     const dpems::Stage&) const {
+    return {.next = {x[0] + p.u}, .cost = p.scale * p.u * p.u, .feasible = true};
+  }
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u, const None& w,
+                            const dpems::Stage& s) const {
+    return step_prepared(x, prepare(u, w, s), s);
+  }
+};
+}  // namespace
+
+TEST_CASE("a NaN from a split model's prepare says so", "[errors][session14]") {
+  dpems::Problem<NanPrepareModel> p{.states = dpems::Grid<1>(Axis::uniform(0, 1, 601)),
+                                    .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 11)),
+                                    .exogenous = std::vector<None>(3)};
+  CHECK_THROWS_WITH(dpems::solve(p, {0.0}),
+                    Contains("stage 1, state (0), control (0.3)") && Contains("cost = nan") &&
+                        Contains("not finite at state (1) either: the state-independent part "
+                                 "(prepare)"));
+}

@@ -155,9 +155,9 @@ Admission<M::state_dim> admission_into(const Problem<M>& p, std::size_t k, OutOf
 
 /// The contract breach of a model that returned a non-finite result for a feasible arc.
 [[noreturn]] inline void fail_non_finite(const std::string& where, double cost,
-                                         const std::string& next) {
+                                         const std::string& next, const std::string& also = "") {
   throw RuntimeFailure(message(where, "a finite cost and next state for a feasible point",
-                               std::string("cost = ") + num(cost) + ", next = " + next,
+                               std::string("cost = ") + num(cost) + ", next = " + next + also,
                                "return feasible = false where the model is undefined (e.g. "
                                "outside its maps)"));
 }

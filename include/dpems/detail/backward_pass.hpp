@@ -531,9 +531,24 @@ class BackwardPass {
     const std::size_t n0 = g_.extent(0), per_row = (n0 + L - 1) / L;
     State<N> x = g_.point((worst->task / per_row) * n0);
     x[0] = g_.axis(0)[worst->i];
+    // the same control elsewhere on the grid: non-finite there too points at the model's
+    // state-independent part (its prepare) rather than at this state
+    std::string also;
+    if (form_ != ModelForm::plain) try {
+        const std::size_t qbad = (worst->task / per_row) * n0 + worst->i;
+        const State<N> y = g_.point(qbad + 1 == P() ? 0 : P() - 1);
+        const auto r2 =
+            evaluate_arc(p_.model, form_, y, cvals_[worst->c], p_.exogenous[k], p_.stage(k));
+        bool finite = std::isfinite(r2.cost);
+        for (std::size_t d = 0; d < N; ++d) finite = finite && std::isfinite(r2.next[d]);
+        if (r2.feasible && !finite)
+          also = "; this control's result is not finite at state " + state_str(y) +
+                 " either: the state-independent part (prepare) may be where it comes from";
+      } catch (...) {
+      }
     fail_non_finite(std::string("model step at stage ") + std::to_string(k) + ", state " +
                         state_str(x) + ", control " + vec_str(cvals_[worst->c].data(), Mc),
-                    worst->res.cost, state_str(worst->res.next));
+                    worst->res.cost, state_str(worst->res.next), also);
   }
 
   /// Reachability, its share and axis-0 range, and the kept tables of stage k (one pass; this

@@ -394,9 +394,15 @@ class ForwardPass {
     if constexpr (Method::id == FinalStateMethod::penalty)
       return "the penalty method drops every path that costs more than the infeasible cost (" +
              num(m_.s.inf_cost) +
-             "): raise Options::infeasible_cost above the cost of reaching the target (0 sets it "
-             "automatically); else " +
-             grid + "; if both fail, the target is out of reach";
+             (opt_.infeasible_cost > 0
+                  ? "): raise Options::infeasible_cost above the cost of reaching the target (0 "
+                    "sets it automatically); else "
+                  : ", set automatically to twice an estimate of any path's cost): if reaching "
+                    "the target costs more, set a larger Options::infeasible_cost; else ") +
+             grid +
+             "; if both fail, the target is out of reach (the penalty's best-effort path then "
+             "says little: FinalStateMethod::level_set's ends as close to the target as the "
+             "grid allows)";
     else if constexpr (Method::id == FinalStateMethod::level_set)
       return grid +
              ", or try FinalStateMethod::penalty with a large infeasible_cost (a trial's "
