@@ -268,6 +268,7 @@ struct TwiceInStep {
     double price = 1;
   };
   bool consistent = false;
+  std::size_t only_stage = 99;  // < 99: step differs at that stage only
   struct Prepared {
     double u, price;
   };
@@ -281,7 +282,7 @@ struct TwiceInStep {
   dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u,
                             const Exogenous& w, const dpems::Stage& s) const {
     auto r = step_prepared(x, prepare(u, w, s), s);
-    if (!consistent) r.cost *= 2;
+    if (!consistent && (only_stage == 99 || s.index == only_stage)) r.cost += 1;
     return r;
   }
 };
@@ -298,13 +299,18 @@ TEST_CASE("a split model whose step and split form disagree is refused", "[error
   CHECK(dpems::solve(twice_problem(true, 1), {0.0}).ok());
   CHECK_THROWS_WITH(dpems::solve(twice_problem(false, 1), {0.0}),
                     Contains("model: expected step() and the split form to give the same arc") &&
-                        Contains("at stage 0, state (0), control (0.25): step() cost 0.125") &&
-                        Contains("the split form cost 0.0625") &&
+                        Contains("at stage 0, state (0), control (0): step() cost 1") &&
+                        Contains("the split form cost 0") &&
                         Contains("Options::use_split = false"));
   // with use_split = false only step runs: nothing to compare
   dpems::Options o;
   o.use_split = false;
   CHECK(dpems::solve(twice_problem(false, 1), {0.0}, o).ok());
+  // a disagreement at one stage between the first, middle and last (stage 1 of 4) is seen
+  // through the arc sampled at every stage
+  auto one = twice_problem(false, 1);
+  one.model.only_stage = 1;
+  CHECK_THROWS_WITH(dpems::solve(one, {0.0}), Contains("at stage 1, state ("));
 }
 
 TEST_CASE("forward refuses a backward result of other exogenous data of the same size",
@@ -317,6 +323,10 @@ TEST_CASE("forward refuses a backward result of other exogenous data of the same
   CHECK_THROWS_WITH(dpems::forward(cheap, b, {0.0}, o),
                     Contains("forward: expected a backward result of this problem") &&
                         Contains("model gives other arcs") && Contains("run backward() again"));
+  // a price changed at one stage only (not the first, middle or last of 4)
+  auto one = dear;
+  one.exogenous[1].price = 2;
+  CHECK_THROWS_WITH(dpems::forward(one, b, {0.0}, o), Contains("model gives other arcs"));
   // another target with the same sizes
   auto other = dear;
   other.target = {.lo = {0.9}, .hi = {1.0}};

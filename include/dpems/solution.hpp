@@ -320,10 +320,11 @@ struct BackwardResult {
   StageTables level;                   ///< level-set function of every stage (if kept)
   std::vector<BoundaryLine> boundary;  ///< boundary lines, stage 0..N (boundary line)
   Diagnostics diagnostics;             ///< what the backward pass measured
-  /// The model's arcs at a few fixed (stage, grid point, control) triples, as the backward pass
-  /// evaluated them (feasible, cost, next state each): `forward()` evaluates them again and
-  /// refuses a result whose problem gives other arcs (other exogenous data or parameters).
-  std::vector<double> arc_samples;
+  /// A hash (64-bit FNV-1a) of the model's arcs at 27 fixed (stage, grid point, control)
+  /// triples and one per stage, as the backward pass evaluated them (feasible, cost, next
+  /// state): `forward()` evaluates them again and refuses a result whose problem gives other
+  /// arcs (other exogenous data or parameters). 0: not recorded (no check).
+  std::uint64_t arc_hash = 0;
 
   /// Optimal control index at stage k and grid point `point`.
   std::uint32_t control_index(std::size_t k, std::size_t point) const noexcept {

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <string>
 #include <vector>
@@ -93,8 +94,8 @@ MethodSetting<N> setting_of(const BackwardResult<N, Mc>& b) {
   return {&b.states, b.target, b.target_tolerance, b.infeasible_cost, bound_slack(b.states)};
 }
 
-/// The (stage, grid point, control) triples of `arc_samples`: the first, middle and last of
-/// each, 27 arcs at most.
+/// The (stage, grid point, control) triples of `arc_hash`: the first, middle and last of
+/// each (27 arcs at most), then one arc per stage.
 template <class M, class F>
 void for_sample_arcs(const Problem<M>& p, F&& f) {
   const std::size_t K = p.stages(), P = p.states.size(), C = p.controls.size();
@@ -108,25 +109,39 @@ void for_sample_arcs(const Problem<M>& p, F&& f) {
           continue;
         f(ks[i], p.states.point(qs[j]), p.controls.control(cs[l]));
       }
+  // and one arc per stage at a point and control that move from stage to stage (a
+  // Weyl sequence): a model or data that differ at any one stage show there
+  for (std::size_t k = 0; k < K; ++k) {
+    const auto mix = static_cast<std::uint64_t>(k + 1) * 0x9E3779B97F4A7C15ULL;
+    f(k, p.states.point(static_cast<std::size_t>((mix >> 17) % P)),
+      p.controls.control(static_cast<std::size_t>((mix >> 41) % C)));
+  }
 }
 
-/// The model's arcs at the sample triples, in the form the engine runs (see
-/// BackwardResult::arc_samples).
+/// A hash of the model's arcs at the sample triples, in the form the engine runs (see
+/// BackwardResult::arc_hash): 64-bit FNV-1a over the bits of each arc's feasibility, cost and
+/// next state (one word per value: no memory per stage, for horizons of 10^6 stages).
 template <class M>
-std::vector<double> arc_samples(const Problem<M>& p, ModelForm form) {
-  std::vector<double> out;
+std::uint64_t arc_hash(const Problem<M>& p, ModelForm form) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  const auto mix = [&h](double v) {
+    std::uint64_t b;
+    std::memcpy(&b, &v, sizeof b);
+    for (int i = 0; i < 8; ++i) h = (h ^ ((b >> (8 * i)) & 0xffU)) * 0x100000001b3ULL;
+  };
   for_sample_arcs(p, [&](std::size_t k, const auto& x, const auto& u) {
     const auto r = evaluate_arc(p.model, form, x, u, p.exogenous[k], p.stage(k));
-    out.push_back(r.feasible ? 1.0 : 0.0);
-    out.push_back(r.feasible ? r.cost : 0.0);
-    for (std::size_t d = 0; d < M::state_dim; ++d) out.push_back(r.feasible ? r.next[d] : 0.0);
+    mix(r.feasible ? 1.0 : 0.0);
+    mix(r.feasible ? r.cost : 0.0);
+    for (std::size_t d = 0; d < M::state_dim; ++d) mix(r.feasible ? r.next[d] : 0.0);
   });
-  return out;
+  return h == 0 ? 1 : h;  // (0 means "not recorded")
 }
 
 /// A split or point-split model's `step` and the form the engine runs give the same arcs
 /// (docs/concepts.md requires it; the engine calls `step` only with `use_split = false`):
-/// checked at the sample triples, to rounding. A `step` that throws is not compared.
+/// checked at the sample triples (27 + one per stage), to rounding. A `step` that throws is not
+/// compared.
 template <class M>
 void check_forms_agree(const Problem<M>& p, ModelForm form) {
   if constexpr (form_of<M>() != ModelForm::plain) {
@@ -187,10 +202,7 @@ void check_backward_matches(const Problem<M>& p, const BackwardOf<M>& b) {
                "run backward() on the same problem first");
   // the same arcs at the sample triples: other exogenous data or model parameters with the
   // same sizes would otherwise give a trajectory of the old problem's policy
-  const std::vector<double> now = arc_samples(p, b.diagnostics.model_form);
-  bool same = now.size() == b.arc_samples.size() || b.arc_samples.empty();
-  for (std::size_t i = 0; same && i < b.arc_samples.size(); ++i)
-    same = now[i] == b.arc_samples[i] || (std::isnan(now[i]) && std::isnan(b.arc_samples[i]));
+  bool same = b.arc_hash == 0 || arc_hash(p, b.diagnostics.model_form) == b.arc_hash;
   const Box<M::state_dim> band = target_band(p.target, p.states);
   for (std::size_t d = 0; d < M::state_dim; ++d)
     same = same && band.lo[d] == b.target.lo[d] && band.hi[d] == b.target.hi[d];
@@ -252,7 +264,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
                           ? detail::automatic_infeasible_cost(p, form)
                           : 1e10;  // level set and boundary line: only a marker
   detail::check_forms_agree(p, form);
-  r.arc_samples = detail::arc_samples(p, form);
+  r.arc_hash = detail::arc_hash(p, form);
   detail::with_method(opt.final_state, detail::setting_of(r), [&](auto method) {
     detail::BackwardPass<M, decltype(method)>(p, opt, method, r).run();
   });
