@@ -167,6 +167,13 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: a final SOC outside the target is warned about" PROPERTIES
     PASS_REGULAR_EXPRESSION
     "study A: its final SOC 0.54 lies outside the target \\[0.55, 0.56\\] \\(the grid widened it to one cell")
+  # a 50 Hz logger's trace with its times in ms: 20 "s" steps, hardly any acceleration
+  add_test(NAME "phev_study: a fast trace in milliseconds is warned about"
+           COMMAND phev_study --study A --soc-points 21 --no-plots --quiet
+                   --cycle ${CMAKE_CURRENT_SOURCE_DIR}/data/ms-50hz-trace.csv --out ${out}-ms)
+  set_tests_properties("phev_study: a fast trace in milliseconds is warned about" PROPERTIES
+    PASS_REGULAR_EXPRESSION
+    "warning: the cycle's time step is 20 s, over 1001 stages .* logged at 50 Hz with its times in milliseconds")
   # an engine map that starts far above idle: extrapolated down to idle, warned about
   add_test(NAME "phev_study: an engine map far above idle is warned about"
            COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/idle-below-map.json

@@ -501,6 +501,11 @@ TEST_CASE("cycle files: unit and column slips are refused", "[cycle][session14]"
       cycle_from_table(parse_csv("time_s,speed_mps,grade_pct\n0,0,6\n1,1,6\n", "g.csv")),
       Contains("expected only the columns time_s, speed_mps, got the column 'grade_pct'") &&
           Contains("no road grade"));
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv("time_ms,speed_mps\n0,0\n1000,1\n", "t.csv")),
+                    Contains("'time_ms'") && Contains("the time column is time_s, in seconds: "
+                                                      "rename it"));
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv("time_s,speed_kmh\n0,0\n1,1\n", "k.csv")),
+                    Contains("the speed column is speed_mps, in m/s: rename it"));
   CHECK_THROWS_WITH(cycle_from_table(parse_csv("time_s,speed_mps,note\n0,0,1\n1,1,1\n", "n.csv")),
                     Contains("'note'") && Contains("misnamed"));
   // two rows swapped: times that fall, not an uneven step

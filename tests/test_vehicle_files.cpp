@@ -722,27 +722,13 @@ using Catch::Matchers::Contains;
 
 TEST_CASE("vehicle files: air flow in m^3/h and an inverted final drive are refused",
           "[vehicle][session14]") {
-  CHECK_THROWS_WITH(
-      (void)parse_vehicle_file(
-          [&] {
-            std::string t = slurp(series_file);
-            t.replace(t.find("[0.01, 0.01]"), 12, "[36, 36]");
-            return t;
-          }(),
-          series_file),
-      Contains("/thermal/air_flow_m3_s/0: expected a number in [0, 10] m^3/s, got 36") &&
-          Contains("not m^3/h"));
-  CHECK_THROWS_WITH(
-      (void)parse_vehicle_file(
-          [&] {
-            std::string t = slurp(series_file);
-            t.replace(t.find("\"ratio\": 4.5"), 12, "\"ratio\": 0.2");
-            return t;
-          }(),
-          series_file),
-      Contains("/final_drive/ratio: expected a ratio of motor speed to wheel speed, at least 1, "
-               "got 0.2") &&
-          Contains("1 / 0.2 = 5"));
+  CHECK_THAT(message_of("[0.01, 0.01]", "[36, 36]", series_file),
+             Contains("/thermal/air_flow_m3_s/0: expected a number in [0, 10] m^3/s, got 36") &&
+                 Contains("not m^3/h"));
+  CHECK_THAT(message_of("\"ratio\": 4.5", "\"ratio\": 0.2", series_file),
+             Contains("/final_drive/ratio: expected a ratio of motor speed to wheel speed, at "
+                      "least 1, got 0.2") &&
+                 Contains("1 / 0.2 = 5"));
   // a UTF-16 file and a cycle passed as the vehicle
   CHECK_THROWS_WITH(parse_vehicle_file(std::string("\xFF\xFE{\0", 4), "u.json"),
                     Contains("expected a JSON document in UTF-8 or ASCII"));

@@ -129,11 +129,23 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
         stderr,
         "phev_study: warning: the cycle's top speed is %s m/s (%s km/h, stage %zu)%s; "
         "a cycle's speeds are in m/s. Hint: if the file gives km/h, divide the speeds "
-        "by 3.6\n",
+        "by 3.6 (mph: multiply them by 0.44704)\n",
         dpems::detail::num(top).c_str(), dpems::detail::num(top * 3.6).c_str(), top_k,
         top > 200 / 3.6
             ? ""
             : (", with accelerations up to " + dpems::detail::num(peak_a, 3) + " m/s^2").c_str());
+  // a fast logger's trace with its times in ms: steps of 10-50 "s" (100-20 Hz) between which
+  // the speed hardly changes (a real trace with 10 s steps changes by m/s in them)
+  if (cyc.dt_s >= 5 && top > 1 && peak_a < 0.1)
+    std::fprintf(stderr,
+                 "phev_study: warning: the cycle's time step is %s s, over %zu stages (%s h), "
+                 "with accelerations of at most %s m/s^2: a trace logged at %s Hz with its times "
+                 "in milliseconds reads like this. Hint: if the times are in ms, divide them by "
+                 "1000\n",
+                 dpems::detail::num(cyc.dt_s).c_str(), cyc.size(),
+                 dpems::detail::num(cyc.duration_s() / 3600, 3).c_str(),
+                 dpems::detail::num(peak_a, 2).c_str(),
+                 dpems::detail::num(1000 / cyc.dt_s, 3).c_str());
   if (!series && !a.st.gear_control) {
     const dpems::hev::detail::OverSpeed o = dpems::hev::detail::engine_over_speed(cyc, hev);
     if (o.stages > 0)

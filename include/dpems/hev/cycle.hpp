@@ -45,13 +45,19 @@ inline void check_cycle_columns(const CsvTable& t, std::initializer_list<std::st
     const bool road =
         lower.find("grade") != std::string::npos || lower.find("slope") != std::string::npos ||
         lower.find("alt") != std::string::npos || lower.find("elev") != std::string::npos;
+    const bool time = lower.rfind("time", 0) == 0 || lower == "t" || lower.rfind("t_", 0) == 0;
+    const bool speed = lower.rfind("speed", 0) == 0 || lower == "v" || lower.rfind("v_", 0) == 0;
     dpems::detail::fail_input(
         t.source, "only the columns " + names,
         "the column '" + shown(h) + "', which the cycle reader would ignore",
-        road ? "the vehicle models have no road grade: a flat road is all they drive; remove "
-               "the column to run the cycle flat"
-             : "remove the column (unknown columns are refused, so that a misnamed one is not "
-               "silently ignored)");
+        road    ? "the vehicle models have no road grade: a flat road is all they drive; remove "
+                  "the column to run the cycle flat"
+        : time  ? "the time column is time_s, in seconds: rename it (and convert its unit: "
+                  "milliseconds / 1000, minutes x 60)"
+        : speed ? "the speed column is speed_mps, in m/s: rename it (and convert its unit: "
+                  "km/h / 3.6, mph x 0.44704)"
+                : "remove the column (unknown columns are refused, so that a misnamed one is "
+                  "not silently ignored)");
   }
 }
 }  // namespace detail
@@ -185,9 +191,11 @@ inline DriveCycle from_speed_trace(const std::vector<double>& time_s,
 /// Builds a cycle from a parsed speed trace with columns `time_s,speed_mps`.
 inline DriveCycle speed_trace_from_table(const CsvTable& t) {
   const std::string& path = t.source;
-  const std::string name = path.substr(path.find_last_of('/') + 1);
   detail::check_cycle_columns(t, {"time_s", "speed_mps"});
-  return from_speed_trace(t.values("time_s"), t.values("speed_mps"), name, t.line);
+  // (messages name the file as given; the cycle's name for reports is its file name)
+  DriveCycle c = from_speed_trace(t.values("time_s"), t.values("speed_mps"), path, t.line);
+  c.name = path.substr(path.find_last_of('/') + 1);
+  return c;
 }
 
 /// Loads a speed trace with columns `time_s,speed_mps`.
