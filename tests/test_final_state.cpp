@@ -303,14 +303,18 @@ TEST_CASE("level set: controls that tie in level are broken by cost, alike on ev
       .controls = dpems::ControlGrid<2>(Axis::uniform(0, 0.5, 6), Axis::uniform(0, 1, 11)),
       .exogenous = std::vector<TieModel::Exogenous>(1),
       .target = {.lo = {1.0}, .hi = {1.0}}};
-  std::vector<dpems::Kernel> kernels{dpems::Kernel::portable};
-  if (dpems::detail::avx2_available()) kernels.push_back(dpems::Kernel::avx2);
-  if (dpems::detail::avx512_available()) kernels.push_back(dpems::Kernel::avx512);
-  for (const auto kernel : kernels) {
+  // every kernel this CPU and build run (the others refuse with InvalidInput: skipped)
+  for (const auto kernel : {dpems::Kernel::portable, dpems::Kernel::avx2, dpems::Kernel::avx512}) {
     INFO("kernel " << static_cast<int>(kernel));
     dpems::Options o;
     o.kernel = kernel;
-    const auto b = dpems::backward(p, o);
+    dpems::BackwardOf<TieModel> b;
+    try {
+      b = dpems::backward(p, o);
+    } catch (const dpems::InvalidInput&) {
+      REQUIRE(kernel != dpems::Kernel::portable);
+      continue;
+    }
     for (std::size_t q = 0; q < 21; ++q) {
       const double x = 0.05 * static_cast<double>(q);
       INFO("x " << x);
