@@ -893,16 +893,10 @@ inline ShiftRule read_shift_rule(const detail::Node& t, const std::vector<double
   return r;
 }
 
-/// Parses a vehicle description from JSON text; `path` names it in messages and is the base of
-/// relative map paths. `mat` reads maps from MATLAB files (may be empty).
-inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& path,
-                                      const ArrayReader& mat = {}) {
-  using namespace detail;
-  Context c;
-  c.file = path;
-  const auto slash = path.find_last_of('/');
-  c.dir = slash == std::string::npos ? "" : path.substr(0, slash);
-  c.reader = &mat;
+namespace detail {
+/// The JSON object of a vehicle file: refuses UTF-16 or binary text, a syntax error (naming a
+/// CSV passed in its place) and a document that is not an object.
+inline json vehicle_json(std::string_view text, const std::string& path) {
   if (text.substr(0, 2) == "\xFF\xFE" || text.substr(0, 2) == "\xFE\xFF" ||
       text.substr(0, 256).find('\0') != std::string_view::npos)
     dpems::detail::fail_input(path, "a JSON document in UTF-8 or ASCII",
@@ -926,6 +920,21 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     dpems::detail::fail_input(path + ": /", "a JSON object (the vehicle's keys)", type_name(j),
                               "a vehicle file is one object: {\"format\": ..., \"architecture\": "
                               "...}; start from data/vehicles/reference-parallel-hev.json");
+  return j;
+}
+}  // namespace detail
+
+/// Parses a vehicle description from JSON text; `path` names it in messages and is the base of
+/// relative map paths. `mat` reads maps from MATLAB files (may be empty).
+inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& path,
+                                      const ArrayReader& mat = {}) {
+  using namespace detail;
+  Context c;
+  c.file = path;
+  const auto slash = path.find_last_of('/');
+  c.dir = slash == std::string::npos ? "" : path.substr(0, slash);
+  c.reader = &mat;
+  const json j = detail::vehicle_json(text, path);
   const Node root(j, "", c);
   VehicleFile v;
   v.path = path;
