@@ -892,6 +892,8 @@ inline std::string series_stage_infeasibility(const SeriesHev& hev, const DriveC
       const double I = std::min(b.max_discharge_A, V / (2 * R));
       pb = std::max(pb, V * I - I * I * R);
     }
+    // the pack's highest open-circuit voltage on the grid (a single cell's table: a few V)
+    const double v_max = std::max(b.open_circuit_V(soc_lo), b.open_circuit_V(soc_hi));
     const double need = t.motor_power_W + hev.auxiliary_power_W,
                  supply = hev.genset.max_power_W() + pb;
     if (!(need > supply)) return "";
@@ -903,10 +905,8 @@ inline std::string series_stage_infeasibility(const SeriesHev& hev, const DriveC
            dpems::detail::num(pb, 4) +
            " W at most together. Hint: check auxiliary_power_W (in W, not kW) and the genset's "
            "and the battery's power" +
-           (b.open_circuit_V(soc_hi) < 60
-                ? " (the pack's open-circuit voltage is at most " +
-                      dpems::detail::num(
-                          std::max(b.open_circuit_V(soc_lo), b.open_circuit_V(soc_hi)), 4) +
+           (v_max < 60
+                ? " (the pack's open-circuit voltage is at most " + dpems::detail::num(v_max, 4) +
                       " V: a table of one cell needs battery/cells_in_series)"
                 : std::string());
   }
