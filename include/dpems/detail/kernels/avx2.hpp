@@ -30,6 +30,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 
 #include "dpems/concepts.hpp"
 #include "dpems/detail/forms.hpp"
@@ -62,6 +63,8 @@ struct Avx2Consts {
   __m128i row_offset[avx2_rows<N>];       ///< table offset of each corner row (bit d-1: axis d)
   std::int64_t row_start[avx2_rows<N>];   ///< the same as scalars
   std::int64_t span = 0;                  ///< the largest row offset
+  /// The last window start whose loads stay inside the table: consecutive, window paths.
+  std::int64_t consecutive_end = 0, window_end = 0;
   DPEMS_AVX2_TARGET explicit Avx2Consts(const SimdAxes<N>& ax) noexcept {
     for (std::size_t d = 0; d < N; ++d) {
       lo[d] = _mm256_set1_pd(ax.lo[d]);
@@ -89,6 +92,8 @@ struct Avx2Consts {
       row_offset[r] = _mm_set1_epi32(static_cast<int>(off));
       span = off > span ? off : span;
     }
+    consecutive_end = ax.table_size - span - 5;
+    window_end = ax.table_size - span - 8;
   }
 };
 
@@ -141,13 +146,27 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_nonfinite(__m256d x) noexcept
   return _mm256_cmp_pd(d, d, _CMP_UNORD_Q);
 }
 
+/// `m ? b : a` per lane, for masks whose lanes are all ones or all zeros. GCC 12 compiles
+/// `_mm256_blendv_pd` with a mask that is not a compare's own result (an AND of two) as a
+/// compare of the mask with zero and then the blend: one more instruction and a zeroed register
+/// per blend, three per control in pass 2. The instruction itself there; elsewhere the intrinsic.
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_blend(__m256d a, __m256d b, __m256d m) noexcept {
+#if defined(__GNUC__) && !defined(__clang__)
+  __m256d r;
+  __asm__("vblendvpd {%3, %2, %1, %0|%0, %1, %2, %3}" : "=x"(r) : "x"(a), "x"(b), "x"(m));
+  return r;
+#else
+  return _mm256_blendv_pd(a, b, m);
+#endif
+}
+
 /// Takes `val` (and control `cv` as argmin) where it is strictly below `best` in the lanes of
 /// `take`; returns those lanes.
 DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_update(__m256d& best, __m256d& arg, __m256d take,
                                                           __m256d val, __m256d cv) noexcept {
   const __m256d better = _mm256_and_pd(take, _mm256_cmp_pd(val, best, _CMP_LT_OQ));
-  best = _mm256_blendv_pd(best, val, better);
-  arg = _mm256_blendv_pd(arg, cv, better);
+  best = avx2_blend(best, val, better);
+  arg = avx2_blend(arg, cv, better);
   return better;
 }
 
@@ -195,11 +214,11 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_pick(__m256d lo, __m256d hi, 
 
 /// Multilinear interpolation of table `tb` at four points: their base offsets `base`, weights
 /// `w`, the lanes `ok`, read along `path` from `start` (see Avx2Path).
-template <std::size_t N>
+template <std::size_t N, Avx2Path path>
 DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_interp(const double* __restrict tb,
-                                                          Avx2Path path, std::int64_t start,
-                                                          const Avx2Window& win, __m128i base,
-                                                          __m256d ok, const Avx2Consts<N>& kc,
+                                                          std::int64_t start, const Avx2Window& win,
+                                                          __m128i base, __m256d ok,
+                                                          const Avx2Consts<N>& kc,
                                                           const __m256d* w) noexcept {
   constexpr std::size_t R = avx2_rows<N>;
   const __m256d zero = _mm256_setzero_pd();
@@ -208,10 +227,10 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_interp(const double* __restri
   for (std::size_t r = 0; r < R; ++r) {
     __m256d a0, a1;
     const double* p = tb + start + kc.row_start[r];
-    if (path == Avx2Path::consecutive) {
+    if constexpr (path == Avx2Path::consecutive) {
       a0 = _mm256_loadu_pd(p);
       a1 = _mm256_loadu_pd(p + 1);
-    } else if (path == Avx2Path::window) {
+    } else if constexpr (path == Avx2Path::window) {
       const __m256d lo = _mm256_loadu_pd(p), hi = _mm256_loadu_pd(p + 4);
       a0 = avx2_pick(lo, hi, win.i0, win.up0);
       a1 = avx2_pick(lo, hi, win.i1, win.up1);
@@ -237,8 +256,8 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_interp(const double* __restri
 template <std::size_t N, unsigned Clamp, std::size_t L>
 DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d
 avx2_admit(const Avx2Consts<N>& kc, const double* __restrict slot, std::size_t t, __m256d live,
-           __m256d (&v)[N], __m256d& ct, __m256i& reach, double* __restrict okv,
-           double* __restrict nfv, SimdPathCounts& paths) noexcept {
+           __m256d (&v)[N], __m256d& ct, double* __restrict okv, double* __restrict nfv,
+           SimdPathCounts& paths) noexcept {
   const __m256d zero = _mm256_setzero_pd();
   const double* cost = slot + N * L;
   const double* feas = slot + (N + 1) * L;
@@ -276,7 +295,6 @@ avx2_admit(const Avx2Consts<N>& kc, const double* __restrict slot, std::size_t t
     _mm256_maskstore_pd(okv + t, lanes, _mm256_and_pd(ok, one));
     _mm256_maskstore_pd(nfv + t, lanes, _mm256_and_pd(nf, one));
   }
-  reach = _mm256_sub_epi64(reach, _mm256_castpd_si256(ok));  // ok lanes are -1
   return ok;
 }
 
@@ -314,15 +332,17 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_lookup(const SimdAxes<N>& ax,
 
 /// One control for one block of 4 points (lanes `live`): admission (avx2_admit), cells,
 /// corners, blend, and the update of the running minima `m`, as `avx512_block` does for 8.
-template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
+template <std::size_t N, bool Level, unsigned Clamp, std::size_t L, bool Uniform = false>
 DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
     const SimdAxes<N>& ax, const Avx2Consts<N>& kc, const double* __restrict slot, std::size_t t,
     __m256d live, const double* __restrict jn, const double* __restrict ln, __m256d tol, __m256d cv,
-    Avx2Block& m, __m256i& reach, double* __restrict okv, double* __restrict nfv,
-    SimdPathCounts& paths) noexcept {
+    Avx2Block& m, double* __restrict okv, double* __restrict nfv, SimdPathCounts& paths) noexcept {
   __m256d v[N], ct;
-  const __m256d ok = avx2_admit<N, Clamp, L>(kc, slot, t, live, v, ct, reach, okv, nfv, paths);
+  const __m256d ok = avx2_admit<N, Clamp, L>(kc, slot, t, live, v, ct, okv, nfv, paths);
   const int okbits = _mm256_movemask_pd(ok);
+  // counted from the mask's bits (a vector of counts did not fit the registers: a spill and a
+  // reload per control)
+  paths.reachable += static_cast<std::size_t>(__builtin_popcount(static_cast<unsigned>(okbits)));
   if (okbits == 0) return;  // no point of the block reaches the next grid: nothing changes
   const __m256d zero = _mm256_setzero_pd();
 
@@ -330,7 +350,7 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
   __m128i cell[N];
   __m256d w[N];
   for (std::size_t d = 0; d < N; ++d) {
-    if (ax.points[d] != nullptr) {
+    if (!Uniform && ax.points[d] != nullptr) {
       avx2_lookup(ax, kc, d, ok, v[d], cell[d], w[d]);
       continue;
     }
@@ -352,10 +372,9 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
   std::int64_t start = _mm_cvtsi128_si32(f0);
   Avx2Path path = Avx2Path::gather;
   Avx2Window win{};
-  if ((same & okbits) == okbits && start >= 0 && start + kc.span + 5 <= ax.table_size) {
+  if ((same & okbits) == okbits && start >= 0 && start <= kc.consecutive_end) {
     path = Avx2Path::consecutive;
-    ++paths.window;
-    ++paths.consecutive;
+    ++paths.consecutive;  // (a window block too: avx2_add_counts adds it there)
   } else {
     const __m128i b0 = avx2_broadcast_lane(base, first);
     const __m128i off = _mm_sub_epi32(base, b0);  // below the first: huge as unsigned
@@ -363,7 +382,7 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
     const int near =
         _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(_mm_max_epu32(off, six), six)));
     start = _mm_cvtsi128_si32(b0);
-    if ((near & okbits) == okbits && start + kc.span + 8 <= ax.table_size) {
+    if ((near & okbits) == okbits && start <= kc.window_end) {
       path = Avx2Path::window;
       win = avx2_window(off);
       ++paths.window;
@@ -371,22 +390,39 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
       ++paths.gather;
     }
   }
-  const __m256d j = _mm256_add_pd(ct, avx2_interp<N>(jn, path, start, win, base, ok, kc, w));
+  // one branch per path around both tables' reads (the path a template argument, as in the
+  // AVX-512 kernel: with it a run-time value, each read tested it again)
+  constexpr Avx2Path consecutive = Avx2Path::consecutive, window = Avx2Path::window,
+                     gather = Avx2Path::gather;
+  __m256d j, l = zero;
+  if (path == consecutive) {
+    j = avx2_interp<N, consecutive>(jn, start, win, base, ok, kc, w);
+    if constexpr (Level) l = avx2_interp<N, consecutive>(ln, start, win, base, ok, kc, w);
+  } else if (path == window) {
+    j = avx2_interp<N, window>(jn, start, win, base, ok, kc, w);
+    if constexpr (Level) l = avx2_interp<N, window>(ln, start, win, base, ok, kc, w);
+  } else {
+    j = avx2_interp<N, gather>(jn, start, win, base, ok, kc, w);
+    if constexpr (Level) l = avx2_interp<N, gather>(ln, start, win, base, ok, kc, w);
+  }
+  j = _mm256_add_pd(ct, j);
   // updates where a control is strictly better (the first minimum wins, as in the portable
   // pass); only reachable points (ok) take part
   if constexpr (Level) {
-    const __m256d l = avx2_interp<N>(ln, path, start, win, base, ok, kc, w);
-    avx2_update(m.bJ, m.aJ, _mm256_and_pd(ok, _mm256_cmp_pd(l, zero, _CMP_LE_OQ)), j, cv);
-    avx2_update(m.bJt, m.aJt, _mm256_and_pd(ok, _mm256_cmp_pd(l, tol, _CMP_LE_OQ)), j, cv);
+    // the level +inf where a point does not reach the grid: then every test below fails there
+    // (+inf - bL is +inf, or NaN where bL is +inf), and none needs the mask `ok` again
+    l = avx2_blend(_mm256_set1_pd(std::numeric_limits<double>::infinity()), l, ok);
+    avx2_update(m.bJ, m.aJ, _mm256_cmp_pd(l, zero, _CMP_LE_OQ), j, cv);
+    avx2_update(m.bJt, m.aJt, _mm256_cmp_pd(l, tol, _CMP_LE_OQ), j, cv);
     // a smaller level, or a tie (within level_tie) at a lower cost, as the portable pass
     const __m256d dl = _mm256_sub_pd(l, m.bL);
     const __m256d near = _mm256_and_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(level_tie), _CMP_LE_OQ),
                                        _mm256_cmp_pd(j, m.jL, _CMP_LT_OQ));
-    const __m256d take = _mm256_and_pd(
-        ok, _mm256_or_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(-level_tie), _CMP_LT_OQ), near));
-    m.bL = _mm256_blendv_pd(m.bL, l, take);
-    m.aL = _mm256_blendv_pd(m.aL, cv, take);
-    m.jL = _mm256_blendv_pd(m.jL, j, take);
+    const __m256d take =
+        _mm256_or_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(-level_tie), _CMP_LT_OQ), near);
+    m.bL = avx2_blend(m.bL, l, take);
+    m.aL = avx2_blend(m.aL, cv, take);
+    m.jL = avx2_blend(m.jL, j, take);
   } else {
     (void)ln;
     (void)tol;
@@ -394,16 +430,14 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
   }
 }
 
-/// Adds the counts of one call and the reachable points counted in the lanes of `reach`.
+/// Adds the counts of one call, whose `window` leaves out the consecutive blocks (one counter
+/// less to increment per control).
 DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_add_counts(SimdPathCounts& paths,
-                                                           const SimdPathCounts& c,
-                                                           __m256i reach) noexcept {
-  alignas(32) std::int64_t r[4];
-  _mm256_store_si256(reinterpret_cast<__m256i*>(r), reach);
-  paths.window += c.window;
+                                                           const SimdPathCounts& c) noexcept {
+  paths.window += c.window + c.consecutive;
   paths.gather += c.gather;
   paths.consecutive += c.consecutive;
-  paths.reachable += static_cast<std::size_t>(r[0] + r[1] + r[2] + r[3]);
+  paths.reachable += c.reachable;
   paths.nonfinite += c.nonfinite;
 }
 
@@ -420,20 +454,50 @@ template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
   const __m256d tol = _mm256_set1_pd(ltol);
   SimdPathCounts counts;  // a local: stores through `paths` would alias the tables for GCC
   const Avx2Consts<N> kc(ax);
-  __m256i reach = _mm256_setzero_si256();
   for (std::size_t t = 0; t < len; t += 4) {
     const __m256d live = avx2_live(len, t);
     Avx2Block m = avx2_load_block<Level>(mins, t);
     for (std::size_t b = 0; b < nb; ++b)
       avx2_block<N, Level, Clamp, L>(ax, kc, batch + b * (N + 2) * L, t, live, jn, ln, tol,
-                                     _mm256_set1_pd(controls[b]), m, reach, okv, nfv, counts);
+                                     _mm256_set1_pd(controls[b]), m, okv, nfv, counts);
     avx2_store_block<Level>(mins, t, m);
   }
-  avx2_add_counts(paths, counts, reach);
+  avx2_add_counts(paths, counts);
 }
 
 /// Passes 1 and 2 fused per block of 4 points, as `fused_avx512`: the model (`block.run<4>`)
 /// is inlined here and so compiled for AVX2 in any build.
+template <std::size_t N, bool Level, unsigned Clamp, bool Uniform, class Block>
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void fused_avx2_run(
+    const SimdAxes<N>& ax, const Block& block, const double* __restrict controls, std::size_t nb,
+    std::size_t len, const double* __restrict jn, const double* __restrict ln, double ltol,
+    const SimdMinima& mins, SimdPathCounts& paths) {
+  // The model runs for 8 points at once (two vectors; its per-control set-up, broadcasts and
+  // flags, then serves 8 points, as in the AVX-512 kernel), pass 2 for each half of 4 in turn.
+  // (The block reads 8 entries from t, as fused_avx512's does.)
+  constexpr std::size_t B = 8;
+  const __m256d tol = _mm256_set1_pd(ltol);
+  const Avx2Consts<N> kc(ax);
+  SimdPathCounts counts;
+  for (std::size_t t = 0; t < len; t += B) {
+    alignas(32) double out[control_batch][(N + 2) * B];
+    block.template run<B>(t, nb, out);
+    for (std::size_t h = 0; h < B && t + h < len; h += 4) {
+      const __m256d live = avx2_live(len, t + h);
+      Avx2Block blk = avx2_load_block<Level>(mins, t + h);
+      for (std::size_t b = 0; b < nb; ++b)
+        avx2_block<N, Level, Clamp, B, Uniform>(ax, kc, out[b], h, live, jn, ln, tol,
+                                                _mm256_set1_pd(controls[b]), blk, nullptr, nullptr,
+                                                counts);
+      avx2_store_block<Level>(mins, t + h, blk);
+    }
+  }
+  avx2_add_counts(paths, counts);
+}
+
+/// Passes 1 and 2 fused per block of 4 points, as `fused_avx512`: the model (`block.run<8>`)
+/// is inlined here and so compiled for AVX2 in any build. Grids of uniform axes only (the
+/// common case) run a copy without the per-control test for looked-up axes.
 template <std::size_t N, bool Level, unsigned Clamp, class Block>
 [[gnu::noinline]] DPEMS_AVX2_TARGET void fused_avx2(const SimdAxes<N>& ax, const Block& block,
                                                     const double* __restrict controls,
@@ -442,23 +506,12 @@ template <std::size_t N, bool Level, unsigned Clamp, class Block>
                                                     const double* __restrict ln, double ltol,
                                                     const SimdMinima& mins, SimdPathCounts& paths) {
   static_assert(N >= 1 && N <= 4, "fused_avx2: one to four states");
-  constexpr std::size_t B = 4;
-  const __m256d tol = _mm256_set1_pd(ltol);
-  const Avx2Consts<N> kc(ax);
-  __m256i reach = _mm256_setzero_si256();
-  SimdPathCounts counts;
-  for (std::size_t t = 0; t < len; t += B) {
-    const __m256d live = avx2_live(len, t);
-    Avx2Block blk = avx2_load_block<Level>(mins, t);
-    alignas(32) double out[control_batch][(N + 2) * B];
-    block.template run<B>(t, nb, out);
-    for (std::size_t b = 0; b < nb; ++b)
-      avx2_block<N, Level, Clamp, B>(ax, kc, out[b], 0, live, jn, ln, tol,
-                                     _mm256_set1_pd(controls[b]), blk, reach, nullptr, nullptr,
-                                     counts);
-    avx2_store_block<Level>(mins, t, blk);
-  }
-  avx2_add_counts(paths, counts, reach);
+  bool uniform = true;
+  for (std::size_t d = 0; d < N; ++d) uniform = uniform && ax.points[d] == nullptr;
+  if (uniform)
+    fused_avx2_run<N, Level, Clamp, true>(ax, block, controls, nb, len, jn, ln, ltol, mins, paths);
+  else
+    fused_avx2_run<N, Level, Clamp, false>(ax, block, controls, nb, len, jn, ln, ltol, mins, paths);
 }
 
 }  // namespace dpems::detail
