@@ -489,6 +489,27 @@ TEST_CASE("csv from spreadsheets and other systems: quotes, CR lines, separators
   CHECK_THROWS_WITH(parse_csv(std::string("a,b\n1,\0\n", 8), "n.csv"), Contains("NUL bytes"));
 }
 
+TEST_CASE("csv: a file cut off mid-number, JSON and map tables given as the cycle",
+          "[csv][cycle][session15]") {
+  // the last line without a line end, in a number that ends in its decimal point
+  CHECK_THROWS_WITH(parse_csv("time_s,speed_mps\n0,0\n314,12.", "cut.csv"),
+                    Contains("cut.csv:3: expected a last line that is complete, got '314,12.'") &&
+                        Contains("looks cut off") && Contains("12.0"));
+  // the same number with its line end, and a last line without one, are fine
+  CHECK(parse_csv("time_s,speed_mps\n0,0\n314,12.\n", "ok.csv").values("speed_mps")[1] == 12.0);
+  CHECK(parse_csv("time_s,speed_mps\n0,0\n314,12.5", "ok.csv").values("speed_mps")[1] == 12.5);
+  // a vehicle file given as a table
+  CHECK_THROWS_WITH(parse_csv("{\n  \"format\": \"dpems-vehicle\",\n  \"a\": 1\n}\n", "v.json"),
+                    Contains("v.json: expected a CSV table") &&
+                        Contains("starts with '{', as JSON does") && Contains("--vehicle"));
+  // a map given as the cycle: none of the cycle's columns
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv("w_rad_s,T_Nm,fuel_g_s\n0,0,0\n", "engine.csv")),
+                    Contains("expected a drive cycle: a speed trace (time_s, speed_mps) or a "
+                             "per-stage table") &&
+                        Contains("got a table with the columns w_rad_s, T_Nm, fuel_g_s and none "
+                                 "of those"));
+}
+
 TEST_CASE("cycle files: unit and column slips are refused", "[cycle][session14]") {
   // times in milliseconds: a 1000 s step
   CHECK_THROWS_WITH(

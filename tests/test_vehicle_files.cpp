@@ -1,6 +1,7 @@
 // Vehicle files (JSON), MATLAB files (libmatio) and the series hybrid (issue 14).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <array>
 
 #include <cmath>
@@ -734,6 +735,24 @@ TEST_CASE("vehicle files: air flow in m^3/h and an inverted final drive are refu
                     Contains("expected a JSON document in UTF-8 or ASCII"));
   CHECK_THROWS_WITH(parse_vehicle_file("time_s,speed_mps\n0,0\n", "c.json"),
                     Contains("reads as a CSV header: pass a cycle with --cycle"));
+  // an empty file (an interrupted save) is said as such, not as a parser's message
+  CHECK_THROWS_WITH(parse_vehicle_file("", "e.json"),
+                    Contains("e.json: expected a JSON document (the vehicle's keys), got an empty "
+                             "file"));
+  CHECK_THROWS_WITH(parse_vehicle_file(" \n\t\n", "w.json"),
+                    Contains("got a file of white space only"));
+}
+
+TEST_CASE("a vehicle file lists the files it names", "[vehicle][session15]") {
+  const VehicleFile v = load_vehicle_file(ref_file);
+  // the reference file's maps: engine, motor efficiency and torque limit, pack, cell table
+  REQUIRE(v.files.size() >= 4);
+  for (const auto& f : v.files) {
+    INFO(f);
+    CHECK(f.rfind(data + "/vehicles/", 0) == 0);  // resolved against the file's folder
+    CHECK(std::ifstream(f).good());
+  }
+  CHECK(std::find(v.files.begin(), v.files.end(), ref_file) == v.files.end());
 }
 
 TEST_CASE("series hybrid: the friction brake takes recuperation beyond the charge limit",

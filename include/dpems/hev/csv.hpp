@@ -162,6 +162,14 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
                                   ? "a UTF-16 file (its byte order mark)"
                                   : "a file with NUL bytes (UTF-16 or binary)",
                               "save the file as UTF-8 (\"CSV UTF-8\" in spreadsheet programs)");
+  // a JSON document (a vehicle file given where a table belongs) reads as a one-column header
+  // and rows of other lengths: said as what it is
+  if (const auto first = text.find_first_not_of(" \t\r\n", pos);
+      first != std::string_view::npos && (text[first] == '{' || text[first] == '['))
+    dpems::detail::fail_input(source, "a CSV table (a header line of column names, then rows)",
+                              std::string("a file that starts with '") + text[first] +
+                                  "', as JSON does (a vehicle or sweep file?)",
+                              "a vehicle file goes to --vehicle; give the table (CSV) here");
   // lines end in LF or CRLF; a file with CRs only (classic Mac OS) ends its lines in CR
   const char eol = text.find('\n') == std::string_view::npos ? '\r' : '\n';
   while (pos <= text.size()) {
@@ -209,6 +217,14 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
                                            "comma (13,9) splits a number in two: use '.' as the "
                                            "decimal point"
                                          : "every row needs one value per header column");
+    // A file cut off mid-line (an interrupted copy) may end in a number like "12.": the last
+    // line without a line end and a number ending in its decimal point.
+    if (nl == std::string_view::npos && !cells.back().empty() && cells.back().back() == '.')
+      dpems::detail::fail_input(
+          source + ":" + std::to_string(lineno), "a last line that is complete",
+          "'" + detail::shown(line) + "', without a line end and in a number that ends in '.'",
+          "the file looks cut off (an interrupted copy or download): complete the number (" +
+              detail::shown(cells.back()) + "0) and end the line, or remove the line");
     std::vector<double> row(cells.size());
     for (std::size_t i = 0; i < cells.size(); ++i) {
       const std::string& c = cells[i];

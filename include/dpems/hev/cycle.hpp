@@ -34,6 +34,22 @@ namespace detail {
 /// Refuses a column of a cycle table that the reader does not use: a `grade_pct` or
 /// `temperature_C` column would otherwise look taken into account.
 inline void check_cycle_columns(const CsvTable& t, std::initializer_list<std::string_view> known) {
+  // no known column at all: another table (a map, a result) given as the cycle
+  bool any = false;
+  for (const auto& h : t.header)
+    for (const auto k : known) any = any || h == k;
+  if (!any) {
+    std::string got;
+    for (std::size_t i = 0; i < t.header.size() && i < 6; ++i)
+      got += (i ? ", " : "") + shown(t.header[i]);
+    if (t.header.size() > 6) got += ", ...";
+    dpems::detail::fail_input(t.source,
+                              "a drive cycle: a speed trace (time_s, speed_mps) or a per-stage "
+                              "table (stage, speed_mps, accel_mps2, gear)",
+                              "a table with the columns " + got + " and none of those",
+                              "is this the cycle? A map or a result table given as --cycle reads "
+                              "like this; see docs/vehicle-files.md for the cycle's columns");
+  }
   for (const auto& h : t.header) {
     bool ok = false;
     for (const auto k : known) ok = ok || h == k;

@@ -78,6 +78,10 @@ struct VehicleFile {
   /// A parallel vehicle's gears on cycles without them: `transmission/shift_rule`, or, without
   /// it, `ShiftRule::from_ratios` of the transmission (one upshift speed per gear change).
   ShiftRule shift_rule;
+  /// Every file the description names (maps, tables), as resolved against its folder, in the
+  /// order read; `path` itself is not among them. A program that writes results can check that
+  /// none of them is overwritten.
+  std::vector<std::string> files;
   bool is_series() const noexcept { return architecture == "series"; }  ///< a series hybrid
 };
 
@@ -105,7 +109,7 @@ inline std::string json_error_text(const std::exception& e) {
 }
 /// The hint of a JSON document that does not parse.
 inline constexpr const char* json_error_hint =
-    "check the syntax near the byte offset shown (a missing comma or quote), and that every "
+    "check the syntax near the line and column shown (a missing comma or quote), and that every "
     "number fits a double (about 1.8e308 at most)";
 
 /// Parses JSON `text` (a file `path` names in messages) as `Json` (nlohmann::json or
@@ -186,6 +190,7 @@ struct Context {
   std::string file;  ///< the vehicle file (in messages)
   std::string dir;   ///< its folder, for relative paths ("" = working directory)
   const ArrayReader* reader = nullptr;
+  std::vector<std::string>* files = nullptr;  ///< collects the resolved paths (VehicleFile::files)
 };
 
 /// A position in the JSON document: the value and its JSON pointer.
@@ -286,7 +291,10 @@ class Node {
   std::string path() const {
     const std::string p = string();
     if (p.empty()) fail("a file path", "an empty string", "");
-    return (p[0] == '/' || c_->dir.empty()) ? p : c_->dir + "/" + p;
+    std::string full = (p[0] == '/' || c_->dir.empty()) ? p : c_->dir + "/" + p;
+    if (c_->files && std::find(c_->files->begin(), c_->files->end(), full) == c_->files->end())
+      c_->files->push_back(full);
+    return full;
   }
   /// `path()` of a file that must exist, or an error that says where it was looked for.
   std::string existing_path() const {
@@ -902,6 +910,11 @@ inline json vehicle_json(std::string_view text, const std::string& path) {
     dpems::detail::fail_input(path, "a JSON document in UTF-8 or ASCII",
                               "a UTF-16 or binary file (NUL bytes or a UTF-16 byte order mark)",
                               "save the file as UTF-8");
+  if (text.find_first_not_of(" \t\r\n") == std::string_view::npos)
+    dpems::detail::fail_input(path, "a JSON document (the vehicle's keys)",
+                              text.empty() ? "an empty file" : "a file of white space only",
+                              "check the path and the file's content (an interrupted copy or "
+                              "save?); start from data/vehicles/reference-parallel-hev.json");
   json j;
   try {
     j = parse_json_unique_keys<json>(text, path);
@@ -934,9 +947,10 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
   const auto slash = path.find_last_of('/');
   c.dir = slash == std::string::npos ? "" : path.substr(0, slash);
   c.reader = &mat;
+  VehicleFile v;
+  c.files = &v.files;
   const json j = detail::vehicle_json(text, path);
   const Node root(j, "", c);
-  VehicleFile v;
   v.path = path;
   const std::string arch = root.at("architecture").string();
   if (arch == "parallel") {
