@@ -30,6 +30,7 @@ namespace phev {
 struct Args {
   std::string study = "all";
   std::string cycle;
+  bool cycle_given = false;  ///< --cycle was on the command line (else the default JN-1015)
   std::string data_dir = DPEMS_DATA_DIR;
   std::string out = "results";
   std::string battery = "both";
@@ -67,7 +68,9 @@ inline const char* usage =
     "                           trace (gears from the speed-based shift rule unless\n"
     "                           --gear-control), or a MATLAB .mat file (DPM's speed_vector,\n"
     "                           acceleration_vector, gearnumber_vector, or a time/speed\n"
-    "                           trace); default data/cycles/jn1015_with_gears.csv\n"
+    "                           trace); default data/cycles/jn1015_with_gears.csv (the\n"
+    "                           reference 6-speed's gears; a --vehicle with other gear\n"
+    "                           ratios: jn1015.csv in the gears of its shift rule)\n"
     "  --mat-speed NAME, --mat-accel NAME, --mat-gear NAME, --mat-time NAME\n"
     "                           variables of a .mat cycle (default: recognised by name)\n"
     "  --mat-dt S               stage duration of a per-stage .mat cycle (default: its dt_s or\n"
@@ -91,8 +94,9 @@ inline const char* usage =
     "  --gear-control           let the DP pick the gear (a second, discrete control)\n"
     "  --battery reference|temp-dependent|both   pack electrics of study C (both)\n"
     "  --data-dir DIR           folder with cycles/ and parallel_hev/ (the repository's data/)\n"
-    "  --out DIR                output folder (results)\n"
+    "  --out DIR                output folder (default: results, in the working folder)\n"
     "  --force                  overwrite files in --out that phev_study did not create\n"
+    "                           (never one of the run's input files)\n"
     "  --no-plots               do not run gnuplot\n"
     "  --json                   print summary.json to stdout (the table then goes to stderr)\n"
     "  --quiet                  no table, no progress\n"
@@ -104,6 +108,7 @@ inline const char* usage =
     "outputs in --out: study_<X>.csv trajectories, summary.json, plots (PNG and SVG) when\n"
     "gnuplot is installed. A run replaces the whole result set of the previous run or, when it\n"
     "fails or is interrupted, leaves it as it was; other files in --out are never touched.\n"
+    "Each option is given at most once (twice with different values is an error).\n"
     "exit status: 0 done, 2 bad input or output folder, 3 a study without optimum, 4 plotting\n"
     "failed (results complete), 130/143/129 interrupted by SIGINT/SIGTERM/SIGHUP.\n";
 
@@ -193,7 +198,9 @@ inline Args parse_args(const std::vector<std::string>& args,
       vehicle, mat_time, mat_speed, mat_accel, mat_gear, mat_dt;
   bool help = false, gear_control = false, force = false, no_plots = false, json = false,
        quiet = false;
-  const auto last = CLI::MultiOptionPolicy::TakeLast;  // a repeated option: the last one counts
+  // a repeated option is parsed (the last one) and then refused below, unless it repeats
+  // the same value
+  const auto last = CLI::MultiOptionPolicy::TakeLast;
   // name -> target, in one table so that every option has the same policy
   const std::vector<std::pair<const char*, std::string*>> values{
       {"--study", &study},
@@ -248,10 +255,21 @@ inline Args parse_args(const std::vector<std::string>& args,
   const auto rest = app.remaining();
   if (!rest.empty()) bad_arg("argument", "an option listed by --help", rest.front());
   // CLI11 takes the next argument as the value even when it is an option: --out --force
-  for (const auto& [name, target] : values)
+  for (const auto& [name, target] : values) {
     if (app.count(name) && target->rfind("--", 0) == 0)
       bad_arg(name, "a value after it", *target,
               "the value is an option; give " + std::string(name) + " its value first");
+    // two different values of one option (--vehicle a.json --vehicle b.json): which one the
+    // user meant is unknown, as with a key twice in a vehicle file
+    const std::vector<std::string> all = app.get_option(name)->results();
+    for (const auto& v : all)
+      if (v != all.front())
+        throw dpems::InvalidInput(
+            "phev_study: " + std::string(name) + ": expected the option once, got it " +
+            std::to_string(all.size()) + " times with different values ('" +
+            dpems::hev::detail::shown(all.front()) + "', '" + dpems::hev::detail::shown(v) +
+            "'). Hint: remove all but one of them; see phev_study --help");
+  }
   auto given = [&](const char* name) { return app.count(name) > 0; };
 
   if (given("--study")) {
@@ -262,6 +280,7 @@ inline Args parse_args(const std::vector<std::string>& args,
   if (given("--cycle")) {
     check_path("--cycle", cycle, "a file path");
     a.cycle = cycle;
+    a.cycle_given = true;
   }
   const std::size_t maxp = dpems::hev::StudySettings::max_axis_points;
   if (given("--soc-points")) a.st.soc_points = to_count("--soc-points", soc_points, 2, maxp);

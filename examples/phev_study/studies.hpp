@@ -490,13 +490,24 @@ inline std::string finer_grid(const StudySettings& st, bool temp) {
 }
 
 /// "refine the grid: --soc-points 151 (...)", or the advice to double it when it is as fine
-/// as the reference's.
-inline std::string refine_hint(const StudySettings& st, bool temp) {
+/// as the reference's. `others`: name the axes finer_grid leaves too (for a grid error of
+/// unknown cause: a trial's van needed finer SOC cells where the hint named the temperature).
+inline std::string refine_hint(const StudySettings& st, bool temp, bool others = false) {
   const std::string f = finer_grid(st, temp);
-  if (!f.empty())
+  if (!f.empty()) {
+    std::string other;
+    if (others && f.find("--soc-points") == std::string::npos)
+      other = "--soc-points " + std::to_string(2 * st.soc_points - 1);
+    if (others && temp && f.find("--temp-points") == std::string::npos)
+      other = "--temp-points " + std::to_string(2 * st.temp_points - 1);
     return "refine the grid: " + f +
            " (targets three cells wide or more, cells no coarser than the reference grids' "
-           "0.005 SOC and 0.5 degC)";
+           "0.005 SOC and 0.5 degC)" +
+           (other.empty() ? std::string()
+                          : "; if that leaves the result as it is, " + other +
+                                " (twice as fine): which axis limits the accuracy depends on "
+                                "the vehicle");
+  }
   return std::string("run it again with about twice the --soc-points") +
          (temp ? " and --temp-points" : "") + " and compare";
 }
@@ -652,7 +663,7 @@ inline std::string grid_gap_warning(const StudyResult& r, const StudySettings& s
   if (!(gap > grid_gap_warn)) return "";
   const bool temp = r.study.rfind('C', 0) == 0;
   const FinalStateMethod method = temp ? options_c(st).final_state : options_a(st).final_state;
-  std::string hint = target_widths(st, temp) + "; " + refine_hint(st, temp);
+  std::string hint = target_widths(st, temp) + "; " + refine_hint(st, temp, true);
   if (method == FinalStateMethod::penalty)  // (its bias shrinks only on far finer grids)
     hint =
         "use --final-state level-set: the penalty method's bias on coarse grids shrinks only "
