@@ -189,6 +189,20 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: a fuel far from the grid's estimate is warned about"
     PROPERTIES PASS_REGULAR_EXPRESSION
     "warning: study C: its fuel \\([0-9.]+ kg\\) differs by [0-9.]+ % from the cost-to-go its grid gave the start.*refine the grid: --soc-points 151")
+  # an option twice with different values: which one was meant is unknown
+  add_test(NAME "phev_study: an option given twice is refused"
+           COMMAND phev_study --soc-points 21 --study A --soc-points 31 --out ${out}-twice)
+  set_tests_properties("phev_study: an option given twice is refused" PROPERTIES
+    PASS_REGULAR_EXPRESSION
+    "--soc-points: expected the option once, got it 2 times with different values \\('21', '31'\\)")
+  # a van of a trial's own (data/van: 5 gears, its own maps): without --cycle it runs JN-1015
+  # in the gears of its shift rule, not the reference 6-speed's gears of jn1015_with_gears.csv
+  add_test(NAME "phev_study: another gearbox runs the default cycle in its own gears"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/van/van.json --study A
+                   --soc-points 41 --control-points 11 --no-plots --out ${out}-van)
+  set_tests_properties("phev_study: another gearbox runs the default cycle in its own gears"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "note: no --cycle: JN-1015 \\(.*/cycles/jn1015.csv\\) in the gears of the vehicle's shift rule.*jn1015.csv")
   add_test(NAME "phev_study: a missing cycle file is reported"
            COMMAND phev_study --cycle /nonexistent.csv --out ${out}-missing)
   set_tests_properties("phev_study: a missing cycle file is reported" PROPERTIES

@@ -140,11 +140,13 @@ user-files)
   run 0 "$exe" "${small[@]}" --no-plots --out "$out"
   chmod a-w "$out/study_A.csv"
   cp "$out/study_A.csv" "$work/readonly_A.csv"
-  run 2 "$exe" "${small[@]}" --no-plots --soc-final 0.53,0.57 --out "$out"
+  run 2 "$exe" --study B --soc-points 11 --soc-final 0.53,0.57 --control-points 5 --quiet --no-plots \
+    --out "$out"
   expect_msg "study_A.csv: expected a result file that phev_study may replace, got one made read-only"
   cmp -s "$out/study_A.csv" "$work/readonly_A.csv" || fail "the read-only study_A.csv was replaced"
   # --force replaces it
-  run 0 "$exe" "${small[@]}" --no-plots --soc-final 0.53,0.57 --force --out "$out"
+  run 0 "$exe" --study B --soc-points 11 --soc-final 0.53,0.57 --control-points 5 --quiet --no-plots \
+    --force --out "$out"
   cmp -s "$out/study_A.csv" "$work/readonly_A.csv" && fail "--force kept the read-only study_A.csv"
   # ... and a read-only result the new set no longer has is kept, outside the results
   chmod a-w "$out/study_B.csv"
@@ -152,6 +154,22 @@ user-files)
     --no-plots --out "$out"
   expect_msg "kept .*study_B.csv: it changed \(or was made read-only\)"
   [ -f "$out/study_B.csv" ] || fail "the read-only study_B.csv was removed"
+  # the run's own input under a result name is never written over, not even with --force
+  # (a trial's --cycle study_A.csv in --out was overwritten by its own result)
+  out="$work/inputs"
+  mkdir -p "$out"
+  cp "$data/cycles/jn1015.csv" "$out/study_A.csv"
+  cp "$out/study_A.csv" "$work/input_A.csv"
+  run 2 "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots \
+    --cycle "$out/study_A.csv" --out "$out" --force
+  expect_msg "study_A.csv: expected a file that phev_study may replace, got one of this run's inputs"
+  cmp -s "$out/study_A.csv" "$work/input_A.csv" || fail "the input study_A.csv was overwritten"
+  # ... also through a hard link (the same file under another name)
+  rm "$out/study_A.csv" && ln "$work/input_A.csv" "$out/summary.json"
+  run 2 "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots \
+    --cycle "$work/input_A.csv" --out "$out" --force
+  expect_msg "summary.json: expected a file that phev_study may replace, got one of this run's inputs"
+  cmp -s "$work/input_A.csv" "$data/cycles/jn1015.csv" || fail "the hard-linked input changed"
   ;;
 
 gnuplot-fails)
@@ -170,6 +188,22 @@ gnuplot-fails)
   run 4 env PATH="$work/bin:$PATH" "$exe" "${small[@]}" --out "$out"
   expect_msg "its messages are not kept: .*plots.log is a file phev_study did not create"
   [ "$(cat "$out/plots.log")" = "my log" ] || fail "the user's plots.log was replaced"
+  # a gnuplot that exits 0 after its writes failed (a full disk): the cut-off plots are not
+  # kept, and the run says so (exit 4)
+  mkdir -p bin-cut
+  printf '#!/bin/sh\nprintf "<svg><g>" >split.svg.part\nprintf "\\211PNG" >soc.png.part\nexit 0\n' \
+    >bin-cut/gnuplot
+  chmod +x bin-cut/gnuplot
+  run 4 env PATH="$work/bin-cut:$PATH" "$exe" "${small[@]}" --out "$work/out-cut"
+  expect_msg "gnuplot exited normally but wrote incomplete plots, not kept: soc.png \(4 bytes\), split.svg \(8 bytes\)"
+  expect_msg "hint: free space in the output folder or raise the file-size limit"
+  [ -e "$work/out-cut/split.svg" ] || [ -e "$work/out-cut/soc.png" ] && fail "a cut-off plot was kept"
+  # a gnuplot killed by the file-size limit is named as such
+  mkdir -p bin-xfsz
+  printf '#!/bin/sh\nkill -XFSZ $$\n' >bin-xfsz/gnuplot
+  chmod +x bin-xfsz/gnuplot
+  run 4 env PATH="$work/bin-xfsz:$PATH" "$exe" "${small[@]}" --out "$work/out-xfsz"
+  expect_msg "gnuplot was killed by signal 25 \(.*: the file-size limit, ulimit -f, was reached\)"
   # no gnuplot at all: a warning, exit 0
   run 0 env PATH=/nonexistent "$exe" "${small[@]}" --out "$work/out2"
   expect_msg "warning: gnuplot not found"

@@ -289,11 +289,32 @@ PlotOutcome make_plots(phev::OutputDir& out, const std::vector<dpems::hev::Study
   std::vector<std::string> outputs;
   for (const char* name : {"cycle", "soc", "split", "temperature"})
     for (const char* ext : {"png", "svg"}) outputs.push_back(std::string(name) + "." + ext);
-  const PlotOutcome r = phev::run_gnuplot(out, script, outputs, problem);
-  if (r == PlotOutcome::drawn && !quiet)
-    std::fprintf(stderr, "plots: cycle, soc, split, temperature (.png, .svg) in %s\n",
+  std::vector<std::string> drawn;
+  const PlotOutcome r = phev::run_gnuplot(out, script, outputs, problem, &drawn);
+  std::string names;  // the plots this run's studies made (study A has no temperature plot)
+  for (const auto& f : drawn)
+    if (f.size() > 4 && f.compare(f.size() - 4, 4, ".png") == 0)
+      names += (names.empty() ? "" : ", ") + f.substr(0, f.size() - 4);
+  if (r == PlotOutcome::drawn && !quiet && !names.empty())
+    std::fprintf(stderr, "plots: %s (.png, .svg) in %s\n", names.c_str(),
                  out.path().string().c_str());
   return r;
+}
+
+/// The files this run reads: the cycle, the vehicle file and its maps, or the reference
+/// vehicle's data (every file of its folder). None of them may be written over.
+std::vector<std::string> input_files(const Args& a, const dpems::hev::VehicleFile* vf) {
+  std::vector<std::string> in{a.cycle};
+  if (vf) {
+    in.push_back(a.vehicle);
+    in.insert(in.end(), vf->files.begin(), vf->files.end());
+    return in;
+  }
+  std::error_code ec;
+  for (std::filesystem::directory_iterator it(a.data_dir + "/parallel_hev", ec), end;
+       !ec && it != end; it.increment(ec))
+    in.push_back(it->path().string());
+  return in;
 }
 
 std::vector<std::string> planned_files(const Args& a) {
@@ -322,6 +343,18 @@ int run(int argc, char** argv) {
     vf = dpems::hev::load_vehicle_file(a.vehicle, dpems::hev::mat_array_reader());
     a = phev::parse_args(args, &vf->settings);
     apply_vehicle(a, *vf);
+    // The default cycle's gears are the reference 6-speed's: a parallel vehicle with other
+    // ratios runs the same cycle without them, in the gears of its own shift rule.
+    if (!a.cycle_given && !vf->is_series() && !a.st.gear_control &&
+        vf->parallel.transmission.ratios != dpems::hev::Transmission{}.ratios) {
+      a.cycle = a.data_dir + "/cycles/jn1015.csv";
+      if (!a.quiet)
+        std::fprintf(stderr,
+                     "phev_study: note: no --cycle: JN-1015 (%s) in the gears of the vehicle's "
+                     "shift rule; jn1015_with_gears.csv prescribes the reference 6-speed's gears, "
+                     "not this gearbox's\n",
+                     a.cycle.c_str());
+    }
   }
   const bool series = vf && vf->is_series();
   const std::string vehicle_name =
@@ -334,6 +367,7 @@ int run(int argc, char** argv) {
   phase("checking inputs");
   const auto hev = vf ? vf->parallel : dpems::hev::ParallelHev::load(a.data_dir);
   dpems::hev::DriveCycle cyc = phev::load_study_cycle(a);
+  out.protect(input_files(a, vf ? &*vf : nullptr), planned_files(a));
   phev::prepare_studies(a, vf ? &*vf : nullptr, hev, cyc, true);
   check_signal();
 
@@ -402,6 +436,11 @@ int run(int argc, char** argv) {
   phase("commit");
   // a signal from here waits until the new set is in place (phase "swap")
   if (!out.commit([] { return g_signal != 0; }, [] { phase("swap"); })) throw Interrupted{"commit"};
+  for (const auto& n : out.kept_inputs())
+    std::fprintf(stderr,
+                 "phev_study: kept %s: this run read it as an input, so it stays as it is and is "
+                 "no longer one of the results\n",
+                 (out.path() / n).string().c_str());
   for (const auto& n : out.kept_changed())
     std::fprintf(stderr,
                  "phev_study: kept %s: it changed (or was made read-only) since an earlier run "
@@ -426,9 +465,9 @@ int run(int argc, char** argv) {
   if (plots == PlotOutcome::failed) {
     std::fprintf(stderr,
                  "phev_study: plotting failed: %s. The CSV and JSON results in %s are complete; "
-                 "hint: check the gnuplot installation (apt-get install gnuplot-nox), or pass "
-                 "--no-plots\n",
-                 plot_problem.c_str(), out.path().string().c_str());
+                 "hint: %s\n",
+                 plot_problem.c_str(), out.path().string().c_str(),
+                 phev::plot_hint(plot_problem).c_str());
   }
   bool all_optimal = true;
   for (const auto& r : rs)

@@ -33,6 +33,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace phev {
@@ -134,8 +135,8 @@ class OutputDir {
     if (dirfd_ < 0) {
       const int e = errno;
       throw OutputError("phev_study: output folder " + dir_.string() +
-                        ": expected a folder that can be created, got: " +
-                        (ec ? ec.message() : err(e)) + ". Hint: choose another --out");
+                        ": expected a folder that can be created, got " + what_is_there(e, ec) +
+                        ". Hint: choose another --out");
     }
     if (::flock(dirfd_, LOCK_EX | LOCK_NB) != 0) {
       const int e = errno;
@@ -195,13 +196,33 @@ class OutputDir {
     return (st.st_mode & (S_IWUSR | S_IWGRP | S_IWOTH)) == 0;
   }
 
+  /// Files of the previous set that the new set does not have and that are inputs of this run
+  /// (protect): kept in place, outside the result set.
+  const std::vector<std::string>& kept_inputs() const { return kept_inputs_; }
+
+  /// Marks files this run reads (the vehicle file, its maps, the cycle): none of them is ever
+  /// replaced or moved aside, not even with --force, whatever name it has in the folder (a
+  /// hard link included). Paths that do not exist are skipped. Claims `planned` again.
+  void protect(const std::vector<std::string>& inputs, const std::vector<std::string>& planned) {
+    for (const auto& p : inputs) {
+      struct stat st {};
+      if (!p.empty() && ::stat(p.c_str(), &st) == 0 && S_ISREG(st.st_mode))
+        inputs_.emplace(std::make_pair(st.st_dev, st.st_ino), p);
+    }
+    for (const auto& f : planned) claim(f);
+  }
+
   /// True when `name` may be (over)written: it does not exist, or this program created it, or
-  /// --force; never when it is a folder.
+  /// --force; never when it is a folder or one of the run's inputs (protect).
   bool can_replace(const std::string& name, std::string* why = nullptr) const {
     struct stat st {};
     if (::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0) return true;
     if (S_ISDIR(st.st_mode)) {
       if (why) *why = "a folder";
+      return false;
+    }
+    if (const std::string in = input_at(name); !in.empty()) {
+      if (why) *why = "input:" + in;
       return false;
     }
     if (!owned_.count(name) && !force_) {
@@ -228,6 +249,13 @@ class OutputDir {
       throw OutputError("phev_study: " + p +
                         ": expected a file that phev_study can replace, got a folder. Hint: "
                         "move it away, or choose another --out");
+    if (why.rfind("input:", 0) == 0)
+      throw OutputError("phev_study: " + p +
+                        ": expected a file that phev_study may replace, got one of this run's "
+                        "inputs (" +
+                        why.substr(6) +
+                        "), which a result of that name would overwrite (--force does not "
+                        "change that). Hint: choose another --out, or keep the input elsewhere");
     if (why == "changed")
       throw OutputError("phev_study: " + p +
                         ": expected a result file as an earlier run wrote it, got one changed "
@@ -285,7 +313,13 @@ class OutputDir {
     // files to move aside: the previous set, and files --force lets this set overwrite
     std::vector<std::string> aside;
     kept_changed_.clear();
+    kept_inputs_.clear();
     for (const auto& n : owned_) {
+      // an earlier result that this run reads: kept where it is, outside the set
+      if (!set_.count(n) && !input_at(n).empty()) {
+        kept_inputs_.push_back(n);
+        continue;
+      }
       // a result the new set drops but the user changed: kept where it is, outside the set
       if (!set_.count(n) && !force_ && (changed_since_written(n) || made_read_only(n))) {
         kept_changed_.push_back(n);
@@ -335,6 +369,35 @@ class OutputDir {
   }
 
  private:
+  /// What stands at the output path when it cannot be opened as a folder: "a regular file",
+  /// "a symbolic link to X, which does not exist", ..., else the error.
+  std::string what_is_there(int e, const std::error_code& ec) const {
+    struct stat st {};
+    if (::lstat(dir_.c_str(), &st) == 0) {
+      if (S_ISLNK(st.st_mode)) {
+        std::error_code rc;
+        const auto target = std::filesystem::read_symlink(dir_, rc);
+        struct stat ts {};
+        if (::stat(dir_.c_str(), &ts) != 0)
+          return "a symbolic link to " + (rc ? std::string("?") : target.string()) +
+                 ", which does not exist (create that folder, or remove the link)";
+        if (!S_ISDIR(ts.st_mode))
+          return "a symbolic link to " + (rc ? std::string("?") : target.string()) +
+                 ", which is not a folder";
+      } else if (S_ISREG(st.st_mode)) {
+        return "a regular file of " + std::to_string(static_cast<long long>(st.st_size)) +
+               " bytes (not a folder)";
+      } else if (S_ISFIFO(st.st_mode)) {
+        return "a named pipe (FIFO), not a folder";
+      } else if (S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode)) {
+        return "a device file, not a folder";
+      } else if (S_ISSOCK(st.st_mode)) {
+        return "a socket, not a folder";
+      }
+    }
+    return std::string("the error: ") + (ec ? ec.message() : detail::err(e));
+  }
+
   void close_dir() {
     if (dirfd_ >= 0) ::close(dirfd_);  // releases the lock
     dirfd_ = -1;
@@ -517,7 +580,20 @@ class OutputDir {
   std::set<std::string> owned_;            ///< the previous result set (the manifest)
   std::map<std::string, Stamp> stamps_;    ///< their sizes and times as written
   std::vector<std::string> kept_changed_;  ///< see kept_changed()
+  std::vector<std::string> kept_inputs_;   ///< see kept_inputs()
   std::set<std::string> set_;              ///< the new result set, in the staging folder
+  /// This run's input files by (device, inode), with the path they were given as.
+  std::map<std::pair<dev_t, ino_t>, std::string> inputs_;
+
+  /// The input `name` in the folder is (the same file, even through a hard link), or "".
+  std::string input_at(const std::string& name) const {
+    struct stat st {};
+    if (inputs_.empty() || ::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0 ||
+        !S_ISREG(st.st_mode))
+      return "";
+    const auto it = inputs_.find({st.st_dev, st.st_ino});
+    return it == inputs_.end() ? "" : it->second;
+  }
 };
 
 /// Number for CSV: shortest form that round-trips to 1e-9 relative; NaN becomes `nan_as`.

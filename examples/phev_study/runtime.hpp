@@ -7,6 +7,8 @@
 
 #include <fcntl.h>
 #include <spawn.h>
+#include <string.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -74,13 +76,47 @@ inline void check_signal() {
 /// Outcome of drawing the plots.
 enum class PlotOutcome { drawn, no_gnuplot, failed };
 
+/// True when the staged plot `name` (.png or .svg) is whole: gnuplot exits 0 even when its
+/// writes failed (a full disk, a file-size limit), leaving a file cut off. A PNG ends in its
+/// IEND chunk, an SVG in its closing tag. `size` takes the file's size.
+inline bool plot_complete(const OutputDir& out, const std::string& name, long long& size) {
+  const std::string p = (out.staging() / name).string();
+  const int fd = ::open(p.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+  if (fd < 0) return false;
+  struct stat st {};
+  char tail[64] = {};
+  ssize_t n = -1;
+  if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode)) {
+    size = static_cast<long long>(st.st_size);
+    const off_t from = st.st_size > 64 ? st.st_size - 64 : 0;
+    n = ::pread(fd, tail, sizeof tail, from);
+  }
+  ::close(fd);
+  if (n <= 0) return false;
+  const std::string t(tail, static_cast<std::size_t>(n));
+  const bool png = name.size() > 9 && name.compare(name.size() - 9, 9, ".png.part") == 0;
+  return png ? t.size() >= 8 && t.compare(t.size() - 8, 8, "IEND\xAE\x42\x60\x82") == 0
+             : t.find("</svg>") != std::string::npos;
+}
+
+/// The hint after a failed plot run.
+inline std::string plot_hint(const std::string& problem) {
+  if (problem.find("incomplete") != std::string::npos ||
+      problem.find("file-size limit") != std::string::npos)
+    return "free space in the output folder or raise the file-size limit (ulimit -f), or pass "
+           "--no-plots";
+  return "check the gnuplot installation (apt-get install gnuplot-nox), or pass --no-plots";
+}
+
 /// Runs gnuplot on `script` (written as plots.gp into the staging folder): posix_spawnp with an
 /// argument vector (no shell, so no path can inject a command), stdin /dev/null, output to
 /// plots.log. Waits for it while watching for signals (a signal stops gnuplot and ends the run
 /// with Interrupted). The script writes `<name>.part` files; each of `outputs` it wrote is
-/// adopted into the result set under its name.
+/// adopted into the result set under its name, when it is whole (plot_complete); `drawn`
+/// takes the names adopted.
 inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
-                               const std::vector<std::string>& outputs, std::string& problem) {
+                               const std::vector<std::string>& outputs, std::string& problem,
+                               std::vector<std::string>* drawn = nullptr) {
   out.write("plots.gp", script);
   const std::string stage = out.staging().string();
   posix_spawn_file_actions_t fa;
@@ -137,13 +173,34 @@ inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
   }
   check_signal();
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    problem = WIFEXITED(status)
-                  ? "gnuplot failed with exit status " + std::to_string(WEXITSTATUS(status))
-                  : "gnuplot was killed by signal " + std::to_string(WTERMSIG(status));
+    problem =
+        WIFEXITED(status)
+            ? "gnuplot failed with exit status " + std::to_string(WEXITSTATUS(status))
+            : "gnuplot was killed by signal " + std::to_string(WTERMSIG(status)) + " (" +
+                  ::strsignal(WTERMSIG(status)) +
+                  (WTERMSIG(status) == SIGXFSZ ? ": the file-size limit, ulimit -f, was reached"
+                                               : "") +
+                  ")";
+    for (const auto& f : outputs) out.unstage(f + ".part");
     return PlotOutcome::failed;
   }
-  for (const auto& f : outputs)
-    if (out.staged(f + ".part")) out.adopt_staged(f + ".part", f);
+  std::string cut;  // plots gnuplot left incomplete
+  for (const auto& f : outputs) {
+    long long size = 0;
+    if (!out.staged(f + ".part")) continue;
+    if (!plot_complete(out, f + ".part", size)) {
+      cut += (cut.empty() ? "" : ", ") + f + " (" + std::to_string(size) + " bytes)";
+      out.unstage(f + ".part");
+      continue;
+    }
+    out.adopt_staged(f + ".part", f);
+    if (drawn) drawn->push_back(f);
+  }
+  if (!cut.empty()) {
+    problem = "gnuplot exited normally but wrote incomplete plots, not kept: " + cut +
+              " (its writes failed: a full disk or a file-size limit)";
+    return PlotOutcome::failed;
+  }
   out.unstage("plots.log");
   return PlotOutcome::drawn;
 }

@@ -1096,6 +1096,11 @@ inline int sweep_main(int argc, char** argv) {
   }
   lock.release();  // the result set takes the folder's exclusive lock
   OutputDir od(out, false);
+  {
+    std::vector<std::string> inputs{sw.path, sw.vehicle_path};
+    inputs.insert(inputs.end(), sw.cycle_paths.begin(), sw.cycle_paths.end());
+    od.protect(inputs, {});  // the sweep's own files are never moved aside with the old set
+  }
   std::vector<std::string> plots;
   if (a.plots)
     for (const auto& col : numeric_columns(sw))
@@ -1130,10 +1135,8 @@ inline int sweep_main(int argc, char** argv) {
     std::fprintf(stderr, "sweep: %zu rows without optimum (see their status in sweep.csv)\n",
                  not_optimal);
   if (po == PlotOutcome::failed) {
-    std::fprintf(stderr,
-                 "phev_study sweep: plotting failed: %s. sweep.csv is complete; hint: check the "
-                 "gnuplot installation, or pass --no-plots\n",
-                 problem.c_str());
+    std::fprintf(stderr, "phev_study sweep: plotting failed: %s. sweep.csv is complete; hint: %s\n",
+                 problem.c_str(), plot_hint(problem).c_str());
     return 4;
   }
   return 0;
