@@ -367,7 +367,8 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
   // above the first reachable lane's; both only where the loads stay inside the table
   const __m128i first = _mm_set1_epi32(__builtin_ctz(static_cast<unsigned>(okbits)));
   const __m128i rel = _mm_sub_epi32(base, _mm_set_epi32(3, 2, 1, 0));
-  const __m128i f0 = avx2_broadcast_lane(rel, first);
+  // (every lane reachable, the common case: lane 0 by an immediate shuffle)
+  const __m128i f0 = okbits == 0xF ? _mm_shuffle_epi32(rel, 0) : avx2_broadcast_lane(rel, first);
   const int same = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(rel, f0)));
   std::int64_t start = _mm_cvtsi128_si32(f0);
   Avx2Path path = Avx2Path::gather;
@@ -472,10 +473,10 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void fused_avx2_run(
     const SimdAxes<N>& ax, const Block& block, const double* __restrict controls, std::size_t nb,
     std::size_t len, const double* __restrict jn, const double* __restrict ln, double ltol,
     const SimdMinima& mins, SimdPathCounts& paths) {
-  // The model runs for 8 points at once (two vectors; its per-control set-up, broadcasts and
-  // flags, then serves 8 points, as in the AVX-512 kernel), pass 2 for each half of 4 in turn.
-  // (The block reads 8 entries from t, as fused_avx512's does.)
-  constexpr std::size_t B = 8;
+  // A point-split model runs for 8 points at once (two vectors; its per-control set-up,
+  // broadcasts and flags, then serves 8 points, as in the AVX-512 kernel), a vector step for 4
+  // (avx2_model_points); pass 2 for each 4 in turn. (The block reads B entries from t.)
+  constexpr std::size_t B = avx2_model_points<Block>;
   const __m256d tol = _mm256_set1_pd(ltol);
   const Avx2Consts<N> kc(ax);
   SimdPathCounts counts;
@@ -495,9 +496,9 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void fused_avx2_run(
   avx2_add_counts(paths, counts);
 }
 
-/// Passes 1 and 2 fused per block of 4 points, as `fused_avx512`: the model (`block.run<8>`)
-/// is inlined here and so compiled for AVX2 in any build. Grids of uniform axes only (the
-/// common case) run a copy without the per-control test for looked-up axes.
+/// Passes 1 and 2 fused, as `fused_avx512`: the model (`block.run`, for 8 or 4 points) is
+/// inlined here and so compiled for AVX2 in any build; pass 2 runs 4 points at a time. Grids of
+/// uniform axes only (the common case) run a copy without the per-control test for looked-up axes.
 template <std::size_t N, bool Level, unsigned Clamp, class Block>
 [[gnu::noinline]] DPEMS_AVX2_TARGET void fused_avx2(const SimdAxes<N>& ax, const Block& block,
                                                     const double* __restrict controls,

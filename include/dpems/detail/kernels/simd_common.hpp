@@ -266,6 +266,14 @@ struct VectorStepBlock {
     }
   }
 };
+
+/// Points per model call of the fused AVX2 kernel: 8 for a point-split model (its loop, two
+/// vectors of 4, shares the per-control set-up), 4 for a vector step (`simd::batch<4>`, as
+/// docs/concepts.md says and `Diagnostics::model_lanes` reports).
+template <class Block>
+inline constexpr std::size_t avx2_model_points = 8;
+template <std::size_t N, ModelForm F, class M>
+inline constexpr std::size_t avx2_model_points<VectorStepBlock<N, F, M>> = 4;
 #else
 template <class M, ModelForm F>
 constexpr bool vector_step() noexcept {
