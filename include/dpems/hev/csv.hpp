@@ -147,6 +147,52 @@ inline std::vector<std::string> split(std::string_view line) {
 }
 }  // namespace detail
 
+namespace detail {
+/// The checks of a CSV text before its lines: not UTF-16 or binary, not a JSON document (a
+/// vehicle file given where a table belongs reads as a one-column header and rows of other
+/// lengths: said as what it is). `pos`: after a UTF-8 byte order mark.
+inline void check_csv_text(std::string_view text, std::size_t pos, const std::string& source) {
+  if (text.substr(0, 2) == "\xFF\xFE" || text.substr(0, 2) == "\xFE\xFF" ||
+      text.substr(0, 256).find('\0') != std::string_view::npos)
+    dpems::detail::fail_input(source, "a text file in UTF-8 or ASCII",
+                              text.substr(0, 2) == "\xFE\xFF" || text.substr(0, 2) == "\xFF\xFE"
+                                  ? "a UTF-16 file (its byte order mark)"
+                                  : "a file with NUL bytes (UTF-16 or binary)",
+                              "save the file as UTF-8 (\"CSV UTF-8\" in spreadsheet programs)");
+  if (const auto first = text.find_first_not_of(" \t\r\n", pos);
+      first != std::string_view::npos && (text[first] == '{' || text[first] == '['))
+    dpems::detail::fail_input(source, "a CSV table (a header line of column names, then rows)",
+                              std::string("a file that starts with '") + text[first] +
+                                  "', as JSON does (a vehicle or sweep file?)",
+                              "a vehicle file goes to --vehicle; give the table (CSV) here");
+}
+
+/// The header's checks: names separated by commas, none empty, none twice (`where`: file:line).
+inline void check_csv_header(const std::vector<std::string>& cells, const std::string& where) {
+  for (const char sep : {';', '\t'})
+    for (std::size_t i = 0; i < cells.size(); ++i)
+      if (cells[i].find(sep) != std::string::npos)
+        dpems::detail::fail_input(
+            where, "column names separated by commas",
+            std::string("names separated by ") + (sep == ';' ? "semicolons" : "tabs") + ": '" +
+                shown(cells[i]) + "'",
+            "save the file as CSV with commas between the columns and '.' as the decimal "
+            "point (a spreadsheet in a German or French locale writes ';' and ',')");
+  for (std::size_t i = 0; i < cells.size(); ++i)
+    if (cells[i].empty())
+      dpems::detail::fail_input(where, "a header of column names",
+                                "an empty name in column " + std::to_string(i + 1),
+                                "the first non-empty line must name every column");
+  for (std::size_t i = 0; i < cells.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (cells[i] == cells[j])
+        dpems::detail::fail_input(where, "distinct column names",
+                                  "'" + shown(cells[i]) + "' in columns " + std::to_string(j + 1) +
+                                      " and " + std::to_string(i + 1),
+                                  "rename or remove one of the two columns");
+}
+}  // namespace detail
+
 /// Parses CSV text. `source` names it in messages (e.g. the file path).
 inline CsvTable parse_csv(std::string_view text, const std::string& source) {
   CsvTable t;
@@ -155,21 +201,7 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
   bool have_header = false;
   // a UTF-8 byte order mark (as spreadsheet programs write) is not part of the first name
   if (text.substr(0, 3) == "\xEF\xBB\xBF") pos = 3;
-  if (text.substr(0, 2) == "\xFF\xFE" || text.substr(0, 2) == "\xFE\xFF" ||
-      text.substr(0, 256).find('\0') != std::string_view::npos)
-    dpems::detail::fail_input(source, "a text file in UTF-8 or ASCII",
-                              text.substr(0, 2) == "\xFE\xFF" || text.substr(0, 2) == "\xFF\xFE"
-                                  ? "a UTF-16 file (its byte order mark)"
-                                  : "a file with NUL bytes (UTF-16 or binary)",
-                              "save the file as UTF-8 (\"CSV UTF-8\" in spreadsheet programs)");
-  // a JSON document (a vehicle file given where a table belongs) reads as a one-column header
-  // and rows of other lengths: said as what it is
-  if (const auto first = text.find_first_not_of(" \t\r\n", pos);
-      first != std::string_view::npos && (text[first] == '{' || text[first] == '['))
-    dpems::detail::fail_input(source, "a CSV table (a header line of column names, then rows)",
-                              std::string("a file that starts with '") + text[first] +
-                                  "', as JSON does (a vehicle or sweep file?)",
-                              "a vehicle file goes to --vehicle; give the table (CSV) here");
+  detail::check_csv_text(text, pos, source);
   // lines end in LF or CRLF; a file with CRs only (classic Mac OS) ends its lines in CR
   const char eol = text.find('\n') == std::string_view::npos ? '\r' : '\n';
   while (pos <= text.size()) {
@@ -182,30 +214,8 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
     if (line.empty()) continue;
     const auto cells = detail::split(line);
     if (!have_header) {
+      detail::check_csv_header(cells, source + ":" + std::to_string(lineno));
       t.header = cells;
-      for (const char sep : {';', '\t'})
-        for (std::size_t i = 0; i < cells.size(); ++i)
-          if (cells[i].find(sep) != std::string::npos)
-            dpems::detail::fail_input(
-                source + ":" + std::to_string(lineno), "column names separated by commas",
-                std::string("names separated by ") + (sep == ';' ? "semicolons" : "tabs") + ": '" +
-                    detail::shown(cells[i]) + "'",
-                "save the file as CSV with commas between the columns and '.' as the decimal "
-                "point (a spreadsheet in a German or French locale writes ';' and ',')");
-      for (std::size_t i = 0; i < cells.size(); ++i)
-        if (cells[i].empty())
-          dpems::detail::fail_input(source + ":" + std::to_string(lineno),
-                                    "a header of column names",
-                                    "an empty name in column " + std::to_string(i + 1),
-                                    "the first non-empty line must name every column");
-      for (std::size_t i = 0; i < cells.size(); ++i)
-        for (std::size_t j = 0; j < i; ++j)
-          if (cells[i] == cells[j])
-            dpems::detail::fail_input(source + ":" + std::to_string(lineno),
-                                      "distinct column names",
-                                      "'" + detail::shown(cells[i]) + "' in columns " +
-                                          std::to_string(j + 1) + " and " + std::to_string(i + 1),
-                                      "rename or remove one of the two columns");
       have_header = true;
       continue;
     }
