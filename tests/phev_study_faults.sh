@@ -204,6 +204,18 @@ gnuplot-fails)
   chmod +x bin-xfsz/gnuplot
   run 4 env PATH="$work/bin-xfsz:$PATH" "$exe" "${small[@]}" --out "$work/out-xfsz"
   expect_msg "gnuplot was killed by signal 25 \(.*: the file-size limit, ulimit -f, was reached\)"
+  # a gnuplot that exits 0 without writing some plots: named, exit 4
+  mkdir -p bin-none
+  printf '#!/bin/sh\nexit 0\n' >bin-none/gnuplot
+  chmod +x bin-none/gnuplot
+  run 4 env PATH="$work/bin-none:$PATH" "$exe" "${small[@]}" --out "$work/out-none"
+  expect_msg "gnuplot exited normally but did not write cycle.png, cycle.svg, soc.png"
+  # a file-size limit on phev_study's own writes: a failed write (exit 2), the earlier set kept
+  out="$work/out-fsize"
+  earlier "$out"
+  run 2 bash -c 'ulimit -f 8 && exec "$@"' _ "$exe" "${small[@]}" --no-plots --out "$out"
+  expect_msg "File too large. Hint: raise the file-size limit \(ulimit -f\)"
+  expect_earlier "$out"
   # no gnuplot at all: a warning, exit 0
   run 0 env PATH=/nonexistent "$exe" "${small[@]}" --out "$work/out2"
   expect_msg "warning: gnuplot not found"

@@ -286,9 +286,16 @@ PlotOutcome make_plots(phev::OutputDir& out, const std::vector<dpems::hev::Study
   const std::string script =
       plot_script(rs, st, "pngcairo size 1000,600 font ',10'", "png", series) +
       plot_script(rs, st, "svg size 1000,600 dynamic font ',10'", "svg", series);
+  // the plots the script draws: the temperature only with study B or C (plot_script)
+  bool temperature = false;
+  for (const auto& r : rs)
+    temperature = temperature || ((r.study == "B" || r.study == "C" || r.study == "C-coupled") &&
+                                  r.column("soc") != nullptr);
   std::vector<std::string> outputs;
   for (const char* name : {"cycle", "soc", "split", "temperature"})
-    for (const char* ext : {"png", "svg"}) outputs.push_back(std::string(name) + "." + ext);
+    for (const char* ext : {"png", "svg"})
+      if (temperature || std::string(name) != "temperature")
+        outputs.push_back(std::string(name) + "." + ext);
   std::vector<std::string> drawn;
   const PlotOutcome r = phev::run_gnuplot(out, script, outputs, problem, &drawn);
   std::string names;  // the plots this run's studies made (study A has no temperature plot)
@@ -361,13 +368,22 @@ int run(int argc, char** argv) {
       vf ? (vf->name.empty() ? vf->path : vf->name) : std::string("reference parallel HEV");
   phase("output folder");
   phev::OutputDir out(a.out, a.force);  // locked from here to the end of the run
-  for (const auto& f : planned_files(a)) out.claim(f);
+  // (the inputs first: a result name that is one of them is refused as such, --force or not)
+  out.protect(input_files(a, vf ? &*vf : nullptr), planned_files(a));
 
   // Inputs and every study's settings, before the first solve.
   phase("checking inputs");
   const auto hev = vf ? vf->parallel : dpems::hev::ParallelHev::load(a.data_dir);
   dpems::hev::DriveCycle cyc = phev::load_study_cycle(a);
-  out.protect(input_files(a, vf ? &*vf : nullptr), planned_files(a));
+  // a cycle's own gears on a gearbox they were not written for: said, as the default's are
+  if (vf && !series && cyc.has_gears && !a.st.gear_control && a.cycle_given && !a.quiet &&
+      vf->parallel.transmission.ratios != dpems::hev::Transmission{}.ratios)
+    std::fprintf(stderr,
+                 "phev_study: note: %s prescribes its gears (its gear column): the vehicle's "
+                 "shift rule is not used, and its gearbox's ratios differ from the reference "
+                 "6-speed's; for the shift rule, pass a speed trace (time_s, speed_mps), e.g. "
+                 "%s/cycles/jn1015.csv\n",
+                 a.cycle.c_str(), a.data_dir.c_str());
   phev::prepare_studies(a, vf ? &*vf : nullptr, hev, cyc, true);
   check_signal();
 

@@ -373,6 +373,12 @@ class OutputDir {
   /// "a symbolic link to X, which does not exist", ..., else the error.
   std::string what_is_there(int e, const std::error_code& ec) const {
     struct stat st {};
+    if (::lstat(dir_.c_str(), &st) != 0 && errno == ENOTDIR) {
+      // a folder of the path is not one: name it (afile/sub, where afile is a file)
+      for (auto p = dir_.parent_path(); !p.empty() && p != p.parent_path(); p = p.parent_path())
+        if (::stat(p.c_str(), &st) == 0 && !S_ISDIR(st.st_mode))
+          return "a path through " + p.string() + ", which is not a folder (a file)";
+    }
     if (::lstat(dir_.c_str(), &st) == 0) {
       if (S_ISLNK(st.st_mode)) {
         std::error_code rc;
@@ -561,10 +567,11 @@ class OutputDir {
     auto fail = [&](int e) {
       ::unlinkat(stagefd_, name.c_str(), 0);
       // e was taken before the cleanup call, which may change errno
-      throw OutputError("phev_study: cannot write " + shown +
-                        ": expected a writable output folder with free space, got: " + err(e) +
-                        ". Hint: free space or choose another --out; the earlier results in " +
-                        dir_.string() + " are unchanged");
+      throw OutputError(
+          "phev_study: cannot write " + shown +
+          ": expected a writable output folder with free space, got: " + err(e) +
+          ". Hint: " + (e == EFBIG ? "raise the file-size limit (ulimit -f)" : "free space") +
+          " or choose another --out; the earlier results in " + dir_.string() + " are unchanged");
     };
     const int fd = ::openat(stagefd_, name.c_str(),
                             O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC | O_NOFOLLOW, 0644);

@@ -41,6 +41,9 @@ inline void install_signal_handlers() {
   sigemptyset(&sa.sa_mask);
   sa.sa_flags = 0;  // no SA_RESTART: a wait for gnuplot wakes up
   for (int s : {SIGINT, SIGTERM, SIGHUP}) sigaction(s, &sa, nullptr);
+  // a file-size limit (ulimit -f) makes a write fail with EFBIG, reported as any failed write
+  // (the earlier results kept), instead of killing the run with its staging folder left behind
+  std::signal(SIGXFSZ, SIG_IGN);
 }
 inline const char* signal_name(int s) {
   return s == SIGINT ? "SIGINT" : s == SIGTERM ? "SIGTERM" : s == SIGHUP ? "SIGHUP" : "a signal";
@@ -112,8 +115,8 @@ inline std::string plot_hint(const std::string& problem) {
 /// argument vector (no shell, so no path can inject a command), stdin /dev/null, output to
 /// plots.log. Waits for it while watching for signals (a signal stops gnuplot and ends the run
 /// with Interrupted). The script writes `<name>.part` files; each of `outputs` it wrote is
-/// adopted into the result set under its name, when it is whole (plot_complete); `drawn`
-/// takes the names adopted.
+/// adopted into the result set under its name, when it is whole (plot_complete); each must be
+/// there (a gnuplot that exits 0 without writing one fails the run); `drawn` takes the names.
 inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
                                const std::vector<std::string>& outputs, std::string& problem,
                                std::vector<std::string>* drawn = nullptr) {
@@ -130,7 +133,7 @@ inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
   sigset_t none, deflt;
   sigemptyset(&none);
   sigemptyset(&deflt);
-  for (int s : {SIGINT, SIGTERM, SIGHUP, SIGPIPE}) sigaddset(&deflt, s);
+  for (int s : {SIGINT, SIGTERM, SIGHUP, SIGPIPE, SIGXFSZ}) sigaddset(&deflt, s);
   posix_spawnattr_setsigmask(&attr, &none);
   posix_spawnattr_setsigdefault(&attr, &deflt);
   posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
@@ -184,10 +187,13 @@ inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
     for (const auto& f : outputs) out.unstage(f + ".part");
     return PlotOutcome::failed;
   }
-  std::string cut;  // plots gnuplot left incomplete
+  std::string cut, missing;  // plots gnuplot left incomplete, or did not write
   for (const auto& f : outputs) {
     long long size = 0;
-    if (!out.staged(f + ".part")) continue;
+    if (!out.staged(f + ".part")) {
+      missing += (missing.empty() ? "" : ", ") + f;
+      continue;
+    }
     if (!plot_complete(out, f + ".part", size)) {
       cut += (cut.empty() ? "" : ", ") + f + " (" + std::to_string(size) + " bytes)";
       out.unstage(f + ".part");
@@ -196,9 +202,13 @@ inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
     out.adopt_staged(f + ".part", f);
     if (drawn) drawn->push_back(f);
   }
-  if (!cut.empty()) {
-    problem = "gnuplot exited normally but wrote incomplete plots, not kept: " + cut +
-              " (its writes failed: a full disk or a file-size limit)";
+  if (!cut.empty() || !missing.empty()) {
+    problem = "gnuplot exited normally but " +
+              (cut.empty() ? std::string()
+                           : "wrote incomplete plots, not kept: " + cut +
+                                 " (its writes failed: a full disk or a file-size limit)") +
+              (cut.empty() || missing.empty() ? "" : ", and ") +
+              (missing.empty() ? std::string() : "did not write " + missing);
     return PlotOutcome::failed;
   }
   out.unstage("plots.log");
