@@ -495,6 +495,11 @@ TEST_CASE("csv: a file cut off mid-number, JSON and map tables given as the cycl
   CHECK_THROWS_WITH(parse_csv("time_s,speed_mps\n0,0\n314,12.", "cut.csv"),
                     Contains("cut.csv:3: expected a last line that is complete, got '314,12.'") &&
                         Contains("looks cut off") && Contains("12.0"));
+  // a short last line without a line end: the same cut, said as such
+  CHECK_THROWS_WITH(
+      parse_csv("time_s,speed_mps\n0,0\n314", "cut2.csv"),
+      Contains("expected 2 comma-separated values, got 1") && Contains("the file looks cut off"));
+  CHECK_THROWS_WITH(parse_csv("time_s,speed_mps\n0,0\n314\n", "short.csv"), !Contains("cut off"));
   // the same number with its line end, and a last line without one, are fine
   CHECK(parse_csv("time_s,speed_mps\n0,0\n314,12.\n", "ok.csv").values("speed_mps")[1] == 12.0);
   CHECK(parse_csv("time_s,speed_mps\n0,0\n314,12.5", "ok.csv").values("speed_mps")[1] == 12.5);

@@ -223,10 +223,13 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
       dpems::detail::fail_input(
           source + ":" + std::to_string(lineno),
           std::to_string(t.header.size()) + " comma-separated values", std::to_string(cells.size()),
-          cells.size() > t.header.size() ? "every row needs one value per header column; a decimal "
-                                           "comma (13,9) splits a number in two: use '.' as the "
-                                           "decimal point"
-                                         : "every row needs one value per header column");
+          cells.size() > t.header.size()
+              ? "every row needs one value per header column; a decimal comma (13,9) splits a "
+                "number in two: use '.' as the decimal point"
+          : nl == std::string_view::npos
+              ? "every row needs one value per header column; this is the last line and it has "
+                "no line end: the file looks cut off (an interrupted copy or download)"
+              : "every row needs one value per header column");
     // A file cut off mid-line (an interrupted copy) may end in a number like "12.": the last
     // line without a line end and a number ending in its decimal point.
     if (nl == std::string_view::npos && !cells.back().empty() && cells.back().back() == '.')
