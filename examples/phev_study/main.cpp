@@ -106,15 +106,24 @@ void print_table(std::FILE* f, const std::vector<dpems::hev::StudyResult>& rs, b
                      : "no paper figures: they are for the reference vehicle on JN-1015.");
 }
 
+/// True when study `s` ran and has its trajectory (the plots draw only those).
+bool has_trajectory(const std::vector<dpems::hev::StudyResult>& rs, const std::string& s) {
+  for (const auto& r : rs)
+    if (r.study == s && r.column("soc")) return true;
+  return false;
+}
+
+/// True when a vehicle file's gearbox is not the reference 6-speed (other total ratios): the
+/// gears of jn1015_with_gears.csv were not written for it.
+bool other_gearbox(const dpems::hev::VehicleFile& vf) {
+  return !vf.is_series() && vf.parallel.transmission.ratios != dpems::hev::Transmission{}.ratios;
+}
+
 // gnuplot script for the paper's Figs. 5-10; writes <name>.png/.svg.part, renamed afterwards.
 std::string plot_script(const std::vector<dpems::hev::StudyResult>& rs,
                         const dpems::hev::StudySettings& st, const std::string& term,
                         const std::string& ext, bool series) {
-  auto has = [&](const std::string& s) {
-    for (const auto& r : rs)
-      if (r.study == s && r.column("soc")) return true;
-    return false;
-  };
+  auto has = [&](const std::string& s) { return has_trajectory(rs, s); };
   std::ostringstream g;
   g << "set datafile separator ','\nset datafile missing ''\nset grid\nset key outside top center "
        "horizontal\n";
@@ -287,10 +296,8 @@ PlotOutcome make_plots(phev::OutputDir& out, const std::vector<dpems::hev::Study
       plot_script(rs, st, "pngcairo size 1000,600 font ',10'", "png", series) +
       plot_script(rs, st, "svg size 1000,600 dynamic font ',10'", "svg", series);
   // the plots the script draws: the temperature only with study B or C (plot_script)
-  bool temperature = false;
-  for (const auto& r : rs)
-    temperature = temperature || ((r.study == "B" || r.study == "C" || r.study == "C-coupled") &&
-                                  r.column("soc") != nullptr);
+  const bool temperature =
+      has_trajectory(rs, "B") || has_trajectory(rs, "C") || has_trajectory(rs, "C-coupled");
   std::vector<std::string> outputs;
   for (const char* name : {"cycle", "soc", "split", "temperature"})
     for (const char* ext : {"png", "svg"})
@@ -352,8 +359,7 @@ int run(int argc, char** argv) {
     apply_vehicle(a, *vf);
     // The default cycle's gears are the reference 6-speed's: a parallel vehicle with other
     // ratios runs the same cycle without them, in the gears of its own shift rule.
-    if (!a.cycle_given && !vf->is_series() && !a.st.gear_control &&
-        vf->parallel.transmission.ratios != dpems::hev::Transmission{}.ratios) {
+    if (!a.cycle_given && !a.st.gear_control && other_gearbox(*vf)) {
       a.cycle = a.data_dir + "/cycles/jn1015.csv";
       if (!a.quiet)
         std::fprintf(stderr,
@@ -376,8 +382,7 @@ int run(int argc, char** argv) {
   const auto hev = vf ? vf->parallel : dpems::hev::ParallelHev::load(a.data_dir);
   dpems::hev::DriveCycle cyc = phev::load_study_cycle(a);
   // a cycle's own gears on a gearbox they were not written for: said, as the default's are
-  if (vf && !series && cyc.has_gears && !a.st.gear_control && a.cycle_given && !a.quiet &&
-      vf->parallel.transmission.ratios != dpems::hev::Transmission{}.ratios)
+  if (vf && cyc.has_gears && !a.st.gear_control && a.cycle_given && !a.quiet && other_gearbox(*vf))
     std::fprintf(stderr,
                  "phev_study: note: %s prescribes its gears (its gear column): the vehicle's "
                  "shift rule is not used, and its gearbox's ratios differ from the reference "

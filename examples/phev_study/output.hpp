@@ -383,13 +383,11 @@ class OutputDir {
       if (S_ISLNK(st.st_mode)) {
         std::error_code rc;
         const auto target = std::filesystem::read_symlink(dir_, rc);
+        const std::string link = "a symbolic link to " + (rc ? std::string("?") : target.string());
         struct stat ts {};
         if (::stat(dir_.c_str(), &ts) != 0)
-          return "a symbolic link to " + (rc ? std::string("?") : target.string()) +
-                 ", which does not exist (create that folder, or remove the link)";
-        if (!S_ISDIR(ts.st_mode))
-          return "a symbolic link to " + (rc ? std::string("?") : target.string()) +
-                 ", which is not a folder";
+          return link + ", which does not exist (create that folder, or remove the link)";
+        if (!S_ISDIR(ts.st_mode)) return link + ", which is not a folder";
       } else if (S_ISREG(st.st_mode)) {
         return "a regular file of " + std::to_string(static_cast<long long>(st.st_size)) +
                " bytes (not a folder)";
