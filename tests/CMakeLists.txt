@@ -201,7 +201,8 @@ if(TARGET phev_study)
            COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/van/van.json --study A
                    --soc-points 41 --control-points 11 --no-plots --out ${out}-van)
   set_tests_properties("phev_study: another gearbox runs the default cycle in its own gears"
-    PROPERTIES PASS_REGULAR_EXPRESSION
+    PROPERTIES FAIL_REGULAR_EXPRESSION "ended with status|: expected "
+    PASS_REGULAR_EXPRESSION
     "note: no --cycle: JN-1015 \\(.*/cycles/jn1015.csv\\) in the gears of the vehicle's shift rule.*jn1015.csv")
   # ... and told when a cycle's own gear column overrides its shift rule
   add_test(NAME "phev_study: another gearbox on a cycle with gears is told"
@@ -209,7 +210,8 @@ if(TARGET phev_study)
                    --cycle ${PROJECT_SOURCE_DIR}/data/cycles/jn1015_with_gears.csv
                    --soc-points 41 --control-points 11 --no-plots --out ${out}-van-gears)
   set_tests_properties("phev_study: another gearbox on a cycle with gears is told"
-    PROPERTIES PASS_REGULAR_EXPRESSION
+    PROPERTIES FAIL_REGULAR_EXPRESSION "ended with status|: expected "
+    PASS_REGULAR_EXPRESSION
     "note: .*jn1015_with_gears.csv prescribes its gears \\(its gear column\\): the vehicle's shift rule is not used")
   add_test(NAME "phev_study: a missing cycle file is reported"
            COMMAND phev_study --cycle /nonexistent.csv --out ${out}-missing)
