@@ -46,10 +46,10 @@ dpems::Grid<N> warped(const dpems::Grid<N>& g) {
 constexpr std::size_t L = dpems::detail::segment_length;
 
 struct Minima {
-  alignas(64) double bJ[L], bJt[L], bL[L], jL[L], aJ[L], aJt[L], aL[L], okv[L], nfv[L];
+  alignas(64) double bJ[L], bJt[L], bL[L], jL[L], bLt[L], aJ[L], aJt[L], aL[L], okv[L], nfv[L];
   Minima() {
     for (std::size_t t = 0; t < L; ++t) {
-      bJ[t] = bJt[t] = bL[t] = std::numeric_limits<double>::infinity();
+      bJ[t] = bJt[t] = bL[t] = bLt[t] = std::numeric_limits<double>::infinity();
       jL[t] = 1e10;
       aJ[t] = aJt[t] = aL[t] = -1;
       okv[t] = nfv[t] = -7;  // overwritten for every point of the segment
@@ -82,7 +82,7 @@ void vector_pass2(bool clamp, const dpems::detail::SimdAxes<N>& ax, const double
                   const double* controls, std::size_t nb, std::size_t len, const double* jn,
                   const double* ln, Minima& m, double* okv, double* nfv,
                   dpems::detail::SimdPathCounts& counts) {
-  const dpems::detail::SimdMinima mins{m.bJ, m.aJ, m.bJt, m.aJt, m.bL, m.aL, m.jL};
+  const dpems::detail::SimdMinima mins{m.bJ, m.aJ, m.bJt, m.aJt, m.bL, m.aL, m.jL, m.bLt};
   const auto run = [&]<bool Clamp>() {
     if constexpr (I == Isa::avx512) {
       dpems::detail::pass2_avx512<N, Level, Clamp, L>(ax, batch, controls, nb, len, jn, ln, 1e-3,
@@ -169,7 +169,7 @@ dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::
     const double cd = static_cast<double>(c);
     controls[c] = cd;
     portable(fg, nlo, nhi, clamp, nx, cost, feas, len, jn.data(), ln.data(), 1e-3, cd, a.bJ, a.aJ,
-             a.bJt, a.aJt, a.bL, a.aL, a.jL, a.okv, a.nfv);
+             a.bJt, a.aJt, a.bL, a.aL, a.jL, a.bLt, a.okv, a.nfv);
     dpems::detail::SimdPathCounts counts;
     vector_pass2<I, N, Level>(clamp, ax, nx, &controls[c], 1, len, jn.data(), ln.data(), b, b.okv,
                               b.nfv, counts);

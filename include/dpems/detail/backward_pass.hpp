@@ -293,7 +293,7 @@ class BackwardPass {
       seg.x[0] = ax0[i0 + t];
       s.inb[t] = inside(seg.x, v.cur, m_.s.slack) ? 1.0 : 0.0;
       seg.active += s.inb[t] != 0.0 ? 1 : 0;
-      s.bJ[t] = s.bJt[t] = s.bL[t] = std::numeric_limits<double>::infinity();
+      s.bJ[t] = s.bJt[t] = s.bL[t] = s.bLt[t] = std::numeric_limits<double>::infinity();
       s.jL[t] = m_.s.inf_cost;
       s.aJ[t] = s.aJt[t] = s.aL[t] = -1.0;
       if constexpr (F == ModelForm::point_split)
@@ -340,7 +340,8 @@ class BackwardPass {
         (uniform ? pass2<N, Method::level, true>
                  : pass2<N, Method::level, false>)(fg_, nlo, nhi, clamp, &s.nx[0][0], s.cost,
                                                    s.feas, seg.len, v.jn, v.ln, tol, cv, s.bJ, s.aJ,
-                                                   s.bJt, s.aJt, s.bL, s.aL, s.jL, s.okv, s.nfv);
+                                                   s.bJt, s.aJt, s.bL, s.aL, s.jL, s.bLt, s.okv,
+                                                   s.nfv);
       }
       double infeasible = 0, bad_here = 0;
       for (std::size_t t = 0; t < seg.len; ++t) {
@@ -437,7 +438,7 @@ class BackwardPass {
   void simd_pass(const StageView& v, const Segment& seg, Work& s, const SimdAxes<N>& ax,
                  std::size_t nb, SimdPathCounts& paths) const {
     constexpr bool Lv = Method::level;
-    const SimdMinima mins{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL};
+    const SimdMinima mins{s.bJ, s.aJ, s.bJt, s.aJt, s.bL, s.aL, s.jL, s.bLt};
     const double tol = m_.s.tolerance;
     if constexpr (I == Isa::avx512) {
 #if defined(DPEMS_HAVE_AVX512_PASS2)

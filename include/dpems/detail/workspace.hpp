@@ -40,8 +40,9 @@ template <std::size_t N, class PD, class P>
 struct Scratch {
   static constexpr std::size_t L = segment_length;
   // running minima (see Minima): best cost strictly inside the level set, within the tolerance
-  // band, and the smallest level with its cost; argmins as control indices held in doubles
-  alignas(64) double bJ[L], bJt[L], bL[L], jL[L];
+  // band, the smallest level, and rule 3's control with its cost and level; argmins as control
+  // indices held in doubles
+  alignas(64) double bJ[L], bJt[L], bL[L], jL[L], bLt[L];
   alignas(64) double aJ[L], aJt[L], aL[L];
   // pass 1 output: next states (one row per state), stage costs, feasibility
   alignas(64) double nx[N][L];

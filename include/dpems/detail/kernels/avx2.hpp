@@ -97,9 +97,10 @@ struct Avx2Consts {
   }
 };
 
-/// Running minima of one block of 4 points, held in registers while a batch of controls runs.
+/// Running minima of one block of 4 points, held in registers while a batch of controls runs;
+/// `rule3`: the lanes that have no control within the tolerance yet (see Minima), all bits set.
 struct Avx2Block {
-  __m256d bJ, aJ, bJt, aJt, bL, aL, jL;
+  __m256d bJ, aJ, bJt, aJt, bL, aL, jL, bLt, rule3;
 };
 
 /// The running minima of the block at point t.
@@ -115,6 +116,8 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE Avx2Block avx2_load_block(const SimdMinima
     m.bL = _mm256_load_pd(mins.bL + t);
     m.aL = _mm256_load_pd(mins.aL + t);
     m.jL = _mm256_load_pd(mins.jL + t);
+    m.bLt = _mm256_load_pd(mins.bLt + t);
+    m.rule3 = _mm256_cmp_pd(m.aJt, _mm256_setzero_pd(), _CMP_LT_OQ);
   }
   return m;
 }
@@ -131,6 +134,7 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_store_block(const SimdMinima& mi
     _mm256_store_pd(mins.bL + t, m.bL);
     _mm256_store_pd(mins.aL + t, m.aL);
     _mm256_store_pd(mins.jL + t, m.jL);
+    _mm256_store_pd(mins.bLt + t, m.bLt);
   }
 }
 
@@ -413,17 +417,28 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
     // the level +inf where a point does not reach the grid: then every test below fails there
     // (+inf - bL is +inf, or NaN where bL is +inf), and none needs the mask `ok` again
     l = avx2_blend(_mm256_set1_pd(std::numeric_limits<double>::infinity()), l, ok);
-    avx2_update(m.bJ, m.aJ, _mm256_cmp_pd(l, zero, _CMP_LE_OQ), j, cv);
-    avx2_update(m.bJt, m.aJt, _mm256_cmp_pd(l, tol, _CMP_LE_OQ), j, cv);
-    // a smaller level, or a tie (within level_tie) at a lower cost, as the portable pass
-    const __m256d dl = _mm256_sub_pd(l, m.bL);
-    const __m256d near = _mm256_and_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(level_tie), _CMP_LE_OQ),
-                                       _mm256_cmp_pd(j, m.jL, _CMP_LT_OQ));
-    const __m256d take =
-        _mm256_or_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(-level_tie), _CMP_LT_OQ), near);
-    m.bL = avx2_blend(m.bL, l, take);
-    m.aL = avx2_blend(m.aL, cv, take);
-    m.jL = avx2_blend(m.jL, j, take);
+    const __m256d r3 = m.rule3;  // (before this control)
+    // rules 1 and 2 only where a lane is within the tolerance (tol >= 0: inside the level set
+    // is within it too), which no lane of an unreachable block ever is
+    const __m256d in_tol = _mm256_cmp_pd(l, tol, _CMP_LE_OQ);
+    if (_mm256_movemask_pd(in_tol) != 0) {
+      avx2_update(m.bJ, m.aJ, _mm256_and_pd(in_tol, _mm256_cmp_pd(l, zero, _CMP_LE_OQ)), j, cv);
+      const __m256d got = avx2_update(m.bJt, m.aJt, in_tol, j, cv);
+      m.rule3 = _mm256_andnot_pd(got, r3);
+    }
+    m.bL = _mm256_min_pd(l, m.bL);  // (as std::min(bL, l))
+    // rule 3 where no control is within the tolerance yet: a smaller level, or a tie (within
+    // level_tie) at a lower cost, as the portable pass; skipped once every lane has one
+    if (_mm256_movemask_pd(r3) != 0) {
+      const __m256d dl = _mm256_sub_pd(l, m.bLt);
+      const __m256d near = _mm256_and_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(level_tie), _CMP_LE_OQ),
+                                         _mm256_cmp_pd(j, m.jL, _CMP_LT_OQ));
+      const __m256d take = _mm256_and_pd(
+          r3, _mm256_or_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(-level_tie), _CMP_LT_OQ), near));
+      m.bLt = avx2_blend(m.bLt, l, take);
+      m.aL = avx2_blend(m.aL, cv, take);
+      m.jL = avx2_blend(m.jL, j, take);
+    }
   } else {
     (void)ln;
     (void)tol;

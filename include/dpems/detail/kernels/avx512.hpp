@@ -125,9 +125,11 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE __mmask8 avx512_update(__m512d& best, __
   return better;
 }
 
-/// Running minima of one block of 8 points, held in registers while a batch of controls runs.
+/// Running minima of one block of 8 points, held in registers while a batch of controls runs;
+/// `rule3`: the lanes that have no control within the tolerance yet (see Minima).
 struct Avx512Block {
-  __m512d bJ, aJ, bJt, aJt, bL, aL, jL;
+  __m512d bJ, aJ, bJt, aJt, bL, aL, jL, bLt;
+  __mmask8 rule3;
 };
 
 /// The running minima of the block at point t.
@@ -143,6 +145,8 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE Avx512Block avx512_load_block(const Simd
     m.bL = _mm512_load_pd(mins.bL + t);
     m.aL = _mm512_load_pd(mins.aL + t);
     m.jL = _mm512_load_pd(mins.jL + t);
+    m.bLt = _mm512_load_pd(mins.bLt + t);
+    m.rule3 = _mm512_cmp_pd_mask(m.aJt, _mm512_setzero_pd(), _CMP_LT_OQ);
   }
   return m;
 }
@@ -160,6 +164,7 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_store_block(const SimdMinima
     _mm512_store_pd(mins.bL + t, m.bL);
     _mm512_store_pd(mins.aL + t, m.aL);
     _mm512_store_pd(mins.jL + t, m.jL);
+    _mm512_store_pd(mins.bLt + t, m.bLt);
   }
 }
 
@@ -402,16 +407,28 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
   // updates where a control is strictly better (the first minimum wins, as in the portable
   // pass); only reachable points (ok) take part
   if constexpr (Level) {
-    avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(ok, l, zero, _CMP_LE_OQ), j, cv);
-    avx512_update(m.bJt, m.aJt, _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ), j, cv);
-    // a smaller level, or a tie (within level_tie) at a lower cost, as the portable pass
-    const __m512d dl = _mm512_sub_pd(l, m.bL);
-    const __mmask8 near = _mm512_mask_cmp_pd_mask(ok, dl, _mm512_set1_pd(level_tie), _CMP_LE_OQ);
-    const __mmask8 take = _mm512_mask_cmp_pd_mask(ok, dl, _mm512_set1_pd(-level_tie), _CMP_LT_OQ) |
-                          _mm512_mask_cmp_pd_mask(near, j, m.jL, _CMP_LT_OQ);
-    m.bL = _mm512_mask_mov_pd(m.bL, take, l);
-    m.aL = _mm512_mask_mov_pd(m.aL, take, cv);
-    m.jL = _mm512_mask_mov_pd(m.jL, take, j);
+    const __mmask8 r3 = static_cast<__mmask8>(m.rule3 & ok);  // (before this control)
+    // rules 1 and 2 only where a lane is within the tolerance (tol >= 0: inside the level set
+    // is within it too), which no lane of an unreachable block ever is
+    const __mmask8 in_tol = _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ);
+    if (in_tol != 0) {
+      avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(in_tol, l, zero, _CMP_LE_OQ), j, cv);
+      const __mmask8 got = avx512_update(m.bJt, m.aJt, in_tol, j, cv);
+      m.rule3 = static_cast<__mmask8>(m.rule3 & ~got);
+    }
+    m.bL = _mm512_mask_min_pd(m.bL, ok, l, m.bL);  // (as std::min(bL, l))
+    // rule 3 where no control is within the tolerance yet: a smaller level, or a tie (within
+    // level_tie) at a lower cost, as the portable pass; skipped once every lane has one
+    if (r3 != 0) {
+      const __m512d dl = _mm512_sub_pd(l, m.bLt);
+      const __mmask8 near = _mm512_mask_cmp_pd_mask(r3, dl, _mm512_set1_pd(level_tie), _CMP_LE_OQ);
+      const __mmask8 take =
+          _mm512_mask_cmp_pd_mask(r3, dl, _mm512_set1_pd(-level_tie), _CMP_LT_OQ) |
+          _mm512_mask_cmp_pd_mask(near, j, m.jL, _CMP_LT_OQ);
+      m.bLt = _mm512_mask_mov_pd(m.bLt, take, l);
+      m.aL = _mm512_mask_mov_pd(m.aL, take, cv);
+      m.jL = _mm512_mask_mov_pd(m.jL, take, j);
+    }
   } else {
     (void)ln;
     (void)tol;

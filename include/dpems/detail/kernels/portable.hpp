@@ -181,8 +181,8 @@ template <std::size_t N, bool Level, bool Uniform>
                              const double* __restrict jn, const double* __restrict ln, double ltol,
                              double c, double* __restrict bJ, double* __restrict aJ,
                              double* __restrict bJt, double* __restrict aJt, double* __restrict bL,
-                             double* __restrict aL, double* __restrict jL, double* __restrict okv,
-                             double* __restrict nfv) {
+                             double* __restrict aL, double* __restrict jL, double* __restrict bLt,
+                             double* __restrict okv, double* __restrict nfv) {
   // (the outputs are parameters: GCC ignores __restrict on local pointers)
   constexpr std::size_t L = segment_length;
   constexpr double inf = std::numeric_limits<double>::infinity();
@@ -252,16 +252,18 @@ template <std::size_t N, bool Level, bool Uniform>
       const double l = blend32<N>(ln, base, wt, stride) + mask;
       const double j0 = j + (l <= 0.0 ? 0.0 : inf);
       const double j1 = j + (l <= ltol ? 0.0 : inf);
-      const double o0 = bJ[t], o1 = bJt[t], oL = bL[t];
+      const double o0 = bJ[t], o1 = bJt[t], oL = bLt[t];
+      const bool rule3 = aJt[t] < 0.0;  // (before this control, see Minima)
       aJ[t] = pick(aJ[t], j0 < o0);
       bJ[t] = std::min(o0, j0);
       aJt[t] = pick(aJt[t], j1 < o1);
       bJt[t] = std::min(o1, j1);
-      // a smaller level, or a tie (within level_tie) at a lower cost
+      bL[t] = std::min(bL[t], l);
+      // rule 3: a smaller level, or a tie (within level_tie) at a lower cost
       const double dl = l - oL;
-      const bool lower = (dl < -level_tie) | ((dl <= level_tie) & (j < jL[t]));
+      const bool lower = rule3 & ((dl < -level_tie) | ((dl <= level_tie) & (j < jL[t])));
       aL[t] = pick(aL[t], lower);
-      bL[t] = lower ? l : oL;
+      bLt[t] = lower ? l : oL;
       jL[t] = lower ? j : jL[t];
     } else {
       (void)ln;

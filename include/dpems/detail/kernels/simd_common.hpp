@@ -178,7 +178,7 @@ SimdAxes<N> simd_axes_of(const Grid<N>& g, bool clamp, const std::array<AxisLook
 /// level set (bJ), within the tolerance (bJt), smallest level (bL, its cost jL); argmins as
 /// control indices held in doubles.
 struct SimdMinima {
-  double *bJ, *aJ, *bJt, *aJt, *bL, *aL, *jL;
+  double *bJ, *aJ, *bJt, *aJt, *bL, *aL, *jL, *bLt;
 };
 
 /// What one call of a vector pass 2 counted: blocks that took the window and the gather path

@@ -56,20 +56,25 @@ struct Choice {
 };
 
 /// Running minima of one grid point over the controls: the best cost of a control whose next
-/// state is strictly inside the level set (bJ, aJ), within the tolerance (bJt, aJt), and the
-/// smallest level (bL, aL, with its cost jL); argmins are control indices (-1: none). The
-/// penalty and boundary-line methods use bJ, aJ only.
+/// state is strictly inside the level set (bJ, aJ), within the tolerance (bJt, aJt), the
+/// smallest level (bL), and the control of rule 3 (aL, its cost jL, its level bLt): the smallest
+/// level, ties within level_tie broken by cost. Rule 3 is only used where no control is within
+/// the tolerance, so aL, jL and bLt stop following the controls once one is (aJt set); the
+/// kernels then skip them. Argmins are control indices (-1: none). The penalty and
+/// boundary-line methods use bJ, aJ only.
 struct Minima {
   static constexpr double inf = std::numeric_limits<double>::infinity();
-  double bJ = inf, aJ = -1, bJt = inf, aJt = -1, bL = inf, aL = -1, jL = inf;
+  double bJ = inf, aJ = -1, bJt = inf, aJt = -1, bL = inf, aL = -1, jL = inf, bLt = inf;
 
   /// One admissible arc of cost-to-go j (stage cost + next cost) and level l, control c.
   void offer_level(double j, double l, double c, double tol) noexcept {
+    const bool rule3 = aJt < 0;  // (before this control: as the kernels)
     if (l <= 0.0 && j < bJ) bJ = j, aJ = c;
     if (l <= tol && j < bJt) bJt = j, aJt = c;
+    bL = std::min(bL, l);
     // a smaller level, or a tie (within level_tie) at a lower cost, as the kernels
-    const double dl = l - bL;
-    if (dl < -level_tie || (dl <= level_tie && j < jL)) bL = l, aL = c, jL = j;
+    const double dl = l - bLt;
+    if (rule3 && (dl < -level_tie || (dl <= level_tie && j < jL))) bLt = l, aL = c, jL = j;
   }
   void offer(double j, double c) noexcept {
     if (j < bJ) bJ = j, aJ = c;
