@@ -51,13 +51,17 @@ TEST_CASE("problem validation names the broken part", "[errors]") {
   CHECK_THROWS_WITH(dpems::solve(p, {0.0}),
                     Contains("positive finite stage durations") && Contains("-1 at index 1"));
   p.dt_s = {1.0, 1.0, 1.0};
-  CHECK_THROWS_WITH(dpems::solve(p, {0.0}), Contains("1 value or one per stage (2)"));
+  CHECK_THROWS_WITH(
+      dpems::solve(p, {0.0}),
+      Contains("1 value or one per stage (2: the stages are the exogenous samples)") &&
+          Contains("exogenous needs that many samples"));
 
   p = good();
   p.bounds = {{{0.8}, {0.2}}};
   CHECK_THROWS_WITH(dpems::solve(p, {0.0}), Contains("lo <= hi on state 0"));
   p.bounds = {{{0.0}, {1.0}}, {{0.0}, {1.0}}};
-  CHECK_THROWS_WITH(dpems::solve(p, {0.0}), Contains("0, 1 or stages+1 (3) boxes"));
+  CHECK_THROWS_WITH(dpems::solve(p, {0.0}),
+                    Contains("0, 1 or stages+1 boxes (3; the stages are the exogenous"));
   p.bounds = {{{2.0}, {3.0}}};
   CHECK_THROWS_WITH(dpems::solve(p, {0.0}), Contains("overlaps the state grid"));
 
@@ -331,6 +335,82 @@ TEST_CASE("forward refuses a backward result of other exogenous data of the same
   auto other = dear;
   other.target = {.lo = {0.9}, .hi = {1.0}};
   CHECK_THROWS_WITH(dpems::forward(other, b, {0.0}, o), Contains("target differ"));
+}
+
+namespace {
+// 22 controls of which only the first two are not vetoed (a trial's model vetoed 10 of 22):
+// the per-stage sample of arc_hash must find one of those two
+struct MostlyVetoed {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  struct Exogenous {
+    double price = 1;
+  };
+  struct Prepared {
+    double u, price;
+    bool feasible;
+  };
+  Prepared prepare(const dpems::Control<1>& u, const Exogenous& w, const dpems::Stage&) const {
+    return {u[0], w.price, u[0] < 0.05 && w.price >= 0};  // (NaN: false)
+  }
+  dpems::StepResult<1> step_prepared(const dpems::State<1>& x, const Prepared& p,
+                                     const dpems::Stage&) const {
+    return {.next = {x[0] + p.u}, .cost = p.price * (1.0 + p.u), .feasible = true};
+  }
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u,
+                            const Exogenous& w, const dpems::Stage& s) const {
+    const Prepared p = prepare(u, w, s);
+    auto r = step_prepared(x, p, s);
+    r.feasible = p.feasible;
+    return r;
+  }
+};
+}  // namespace
+
+TEST_CASE("forward notices other data at any stage where most controls are vetoed",
+          "[errors][session16]") {
+  const dpems::Problem<MostlyVetoed> p{.states = dpems::Grid<1>(Axis::uniform(0, 2, 41)),
+                                       .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 22)),
+                                       .exogenous = std::vector<MostlyVetoed::Exogenous>(40),
+                                       .target = {.lo = {0.0}, .hi = {2.0}}};
+  const auto b = dpems::backward(p);
+  CHECK_NOTHROW(dpems::forward(p, b, {0.0}));
+  for (std::size_t k = 0; k < p.stages(); ++k) {
+    INFO("price changed at stage " << k);
+    auto q = p;
+    q.exogenous[k].price = 1.5;
+    CHECK_THROWS_WITH(dpems::forward(q, b, {0.0}), Contains("model gives other arcs"));
+  }
+}
+
+TEST_CASE("an unreachable target names the stage where no control is admissible",
+          "[errors][session16]") {
+  // a trial's NaN in one stage's exogenous input: the model's feasibility test on it is false
+  // for every control, every path breaks there, and the hint said to refine the grid
+  dpems::Problem<MostlyVetoed> p{.states = dpems::Grid<1>(Axis::uniform(0, 2, 41)),
+                                 .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 22)),
+                                 .exogenous = std::vector<MostlyVetoed::Exogenous>(40),
+                                 .target = {.lo = {0.0}, .hi = {2.0}}};
+  CHECK(dpems::solve(p, {0.0}).ok());
+  p.exogenous[17].price = std::numeric_limits<double>::quiet_NaN();
+  for (const auto m : {dpems::FinalStateMethod::level_set, dpems::FinalStateMethod::penalty}) {
+    dpems::Options o;
+    o.final_state = m;
+    const auto s = dpems::solve(p, {0.0}, o);
+    INFO(s.message);
+    CHECK(s.status == dpems::Status::target_unreachable);
+    CHECK_THAT(s.message, Contains("at stage 17 no grid point has one admissible control") &&
+                              Contains("exogenous input of stage 17"));
+    CHECK(s.diagnostics.admissible_arcs.size() == 40);
+    CHECK(s.diagnostics.admissible_arcs[17] == 0);
+    CHECK(s.diagnostics.admissible_arcs[16] > 0);
+  }
+  // without a dead stage the message says nothing of one
+  p.exogenous[17].price = 1;
+  p.target = {.lo = {1.9}, .hi = {2.0}};
+  p.controls = dpems::ControlGrid<1>(Axis::uniform(0, 0.01, 2));
+  const auto far = dpems::solve(p, {0.0});
+  CHECK(far.status == dpems::Status::target_unreachable);
+  CHECK_THAT(far.message, !Contains("no grid point has one admissible control"));
 }
 
 TEST_CASE("an infeasible start names the state and its bounds", "[errors][session14]") {

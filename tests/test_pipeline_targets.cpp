@@ -51,7 +51,13 @@ TEST_CASE(
         }
   // simulate applies the veto too
   const std::vector<dpems::Control<1>> us(8, dpems::Control<1>{1.0});
-  CHECK(dpems::simulate(relies, {0.4}, us).status == dpems::Status::trajectory_infeasible);
+  const auto sim = dpems::simulate(relies, {0.4}, us);
+  CHECK(sim.status == dpems::Status::trajectory_infeasible);
+  CHECK(sim.lost_at_stage == 0);
+  CHECK_THAT(sim.message, Catch::Contains("simulate: expected a feasible arc at stage 0 (control "
+                                          "(1) at state (0.4))") &&
+                              Catch::Contains("vetoes the control") &&
+                              Catch::Contains("Hint: simulate applies the controls as given"));
 }
 
 namespace {

@@ -139,20 +139,24 @@ struct Problem {
                          "0 samples", "fill exogenous with the per-stage inputs, e.g. the cycle");
     if (dt_s.size() != 1 && dt_s.size() != stages())
       detail::fail_input("Problem::dt_s",
-                         std::string("1 value or one per stage (") + std::to_string(stages()) + ")",
+                         std::string("1 value or one per stage (") + std::to_string(stages()) +
+                             ": the stages are the exogenous samples)",
                          std::to_string(dt_s.size()) + " values",
-                         "give a single duration for uniform stages");
+                         "give one duration per exogenous sample, or a single duration for "
+                         "uniform stages; if the horizon is " +
+                             std::to_string(dt_s.size()) +
+                             " stages, exogenous needs that many samples");
     for (std::size_t k = 0; k < dt_s.size(); ++k)
       if (!std::isfinite(dt_s[k]) || !(dt_s[k] > 0))
         detail::fail_input("Problem::dt_s", "positive finite stage durations",
                            detail::num(dt_s[k]) + " at index " + std::to_string(k),
                            "stage durations are in seconds and must be > 0");
     if (bounds.size() > 1 && bounds.size() != stages() + 1)
-      detail::fail_input(
-          "Problem::bounds",
-          std::string("0, 1 or stages+1 (") + std::to_string(stages() + 1) + ") boxes",
-          std::to_string(bounds.size()) + " boxes",
-          "give one box per stage 0..N, including the final stage");
+      detail::fail_input("Problem::bounds",
+                         std::string("0, 1 or stages+1 boxes (") + std::to_string(stages() + 1) +
+                             "; the stages are the exogenous samples)",
+                         std::to_string(bounds.size()) + " boxes",
+                         "give one box per stage 0..N, including the final stage");
     for (std::size_t k = 0; k < bounds.size(); ++k)
       for (std::size_t i = 0; i < N; ++i) {
         const double lo = bounds[k].lo[i], hi = bounds[k].hi[i];

@@ -140,6 +140,9 @@ struct Diagnostics {
   MemoryEstimate memory{};            ///< estimate made before allocating
   /// Per stage 0..N: share of grid points that reach the target.
   std::vector<double> reachable_share;
+  /// Per stage 0..N-1: arcs that were feasible and landed inside the next stage's bounds. A
+  /// stage with none cuts every path (the unreachable message names it).
+  std::vector<std::size_t> admissible_arcs;
   /// Per stage 0..K: the smallest axis-0 coordinate of a reachable grid point (NaN when none
   /// is reachable): with reachable_hi, the reachable interval of a one-state problem.
   std::vector<double> reachable_lo;

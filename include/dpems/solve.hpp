@@ -95,7 +95,10 @@ MethodSetting<N> setting_of(const BackwardResult<N, Mc>& b) {
 }
 
 /// The (stage, grid point, control) triples of `arc_hash`: the first, middle and last of
-/// each (27 arcs at most), then one arc per stage.
+/// each (27 arcs at most), then one arc per stage. f(k, x, u) returns whether the arc says
+/// something about the stage (a feasible, not vetoed arc); where it does not, the next
+/// controls are tried, up to 32: a trial's model vetoed 10 of its 22 controls, and a stage
+/// whose one sample was vetoed went unchecked.
 template <class M, class F>
 void for_sample_arcs(const Problem<M>& p, F&& f) {
   const std::size_t K = p.stages(), P = p.states.size(), C = p.controls.size();
@@ -107,14 +110,16 @@ void for_sample_arcs(const Problem<M>& p, F&& f) {
         // (each triple once: a one-stage or one-point problem repeats them)
         if ((i && ks[i] == ks[i - 1]) || (j && qs[j] == qs[j - 1]) || (l && cs[l] == cs[l - 1]))
           continue;
-        f(ks[i], p.states.point(qs[j]), p.controls.control(cs[l]));
+        (void)f(ks[i], p.states.point(qs[j]), p.controls.control(cs[l]));
       }
   // and one arc per stage at a point and control that move from stage to stage (a
   // Weyl sequence): a model or data that differ at any one stage show there
   for (std::size_t k = 0; k < K; ++k) {
     const auto mix = static_cast<std::uint64_t>(k + 1) * 0x9E3779B97F4A7C15ULL;
-    f(k, p.states.point(static_cast<std::size_t>((mix >> 17) % P)),
-      p.controls.control(static_cast<std::size_t>((mix >> 41) % C)));
+    const auto x = p.states.point(static_cast<std::size_t>((mix >> 17) % P));
+    const auto c0 = static_cast<std::size_t>((mix >> 41) % C);
+    for (std::size_t i = 0; i < std::min<std::size_t>(C, 32); ++i)
+      if (f(k, x, p.controls.control((c0 + i) % C))) break;
   }
 }
 
@@ -134,6 +139,7 @@ std::uint64_t arc_hash(const Problem<M>& p, ModelForm form) {
     mix(r.feasible ? 1.0 : 0.0);
     mix(r.feasible ? r.cost : 0.0);
     for (std::size_t d = 0; d < M::state_dim; ++d) mix(r.feasible ? r.next[d] : 0.0);
+    return r.feasible;
   });
   return h == 0 ? 1 : h;  // (0 means "not recorded")
 }
@@ -153,12 +159,12 @@ void check_forms_agree(const Problem<M>& p, ModelForm form) {
     for_sample_arcs(p, [&](std::size_t k, const auto& x, const auto& u) {
       const Stage st = p.stage(k);
       const auto prep = p.model.prepare(u, p.exogenous[k], st);
-      if (vetoed(prep)) return;  // a veto overrides step (docs/concepts.md)
+      if (vetoed(prep)) return false;  // a veto overrides step (docs/concepts.md)
       StepResult<M::state_dim> plain;
       try {
         plain = p.model.step(x, u, p.exogenous[k], st);
       } catch (...) {
-        return;
+        return false;
       }
       const auto r = evaluate_prepared(p.model, form, x, u, p.exogenous[k], st, prep);
       bool same = plain.feasible == r.feasible;
@@ -167,7 +173,7 @@ void check_forms_agree(const Problem<M>& p, ModelForm form) {
         for (std::size_t d = 0; d < M::state_dim; ++d)
           same = same && close(plain.next[d], r.next[d]);
       }
-      if (same) return;
+      if (same) return plain.feasible;
       const auto arc = [](const StepResult<M::state_dim>& a) {
         if (!a.feasible) return std::string("infeasible");
         std::string t = "cost " + num(a.cost) + ", next (";
@@ -356,11 +362,21 @@ SolutionOf<M> simulate(const Problem<M>& p, const State<M::state_dim>& x0,
     const Stage st = p.stage(k);
     StepResult<N> res =
         detail::evaluate_arc(p.model, form_of<M>(), x, controls[k], p.exogenous[k], st);
-    if (anywhere(res) != detail::ArcVerdict::admissible) {
+    if (const auto v = anywhere(res); v != detail::ArcVerdict::admissible) {
       s.status = Status::trajectory_infeasible;
       s.lost_at_stage = k;
-      s.message = std::string("control ") + std::to_string(k) + " is infeasible at state " +
-                  detail::state_str(x);
+      s.message = detail::message(
+          "simulate",
+          "a feasible arc at stage " + std::to_string(k) + " (control " +
+              detail::vec_str(controls[k].data(), M::control_dim) + " at state " +
+              detail::state_str(x) + ")",
+          v == detail::ArcVerdict::bad
+              ? "a non-finite result (cost " + detail::num(res.cost) + ", next state " +
+                    detail::state_str(res.next) + ")"
+              : std::string("feasible = false from the model (its step, or the prepare of a "
+                            "split model, which vetoes the control)"),
+          "simulate applies the controls as given, without grid or bounds: pass controls the "
+          "model accepts at those states, e.g. a solution's controls of the same problem");
       s.diagnostics.forward_s = detail::seconds_since(t0);
       return s;
     }

@@ -112,6 +112,7 @@ class BackwardPass {
     for (auto* v : {&r_.diagnostics.reachable_share, &r_.diagnostics.reachable_lo,
                     &r_.diagnostics.reachable_hi})
       v->assign(K() + 1, 0.0);
+    r_.diagnostics.admissible_arcs.assign(K(), 0);
     first_kept_ = K() + 1 - kept_stages(opt_, K());
     if (first_kept_ <= K()) {
       r_.cost = StageTables(K(), P(), first_kept_, false);
@@ -210,7 +211,9 @@ class BackwardPass {
     const auto job = [&](std::size_t task, unsigned worker) {
       (this->*segment_fn_)(v, task, worker);
     };
+    const std::size_t before = admissible_so_far();
     run_tasks(segments_of(g_), job);
+    r_.diagnostics.admissible_arcs[k] = admissible_so_far() - before;
     report_bad(k);
     Jn_.swap(Jc_);
     if (Method::level) Ln_.swap(Lc_);
@@ -521,6 +524,13 @@ class BackwardPass {
   }
 
   // ---- between stages -------------------------------------------------------------------
+
+  /// Arcs evaluated and admissible so far, over every thread.
+  std::size_t admissible_so_far() const noexcept {
+    std::size_t n = 0;
+    for (const auto& w : work_) n += w->evals - w->infeasible;
+    return n;
+  }
 
   void report_bad(std::size_t k) const {
     const BadArc<N>* worst = nullptr;

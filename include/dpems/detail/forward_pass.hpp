@@ -351,7 +351,7 @@ class ForwardPass {
                 " (the best-effort path " +
                 (broke ? "breaks at stage " + std::to_string(tried.lost_at_stage)
                        : "ends at " + state_str(tried.states.back())) +
-                "). Hint: " + unreachable_hint();
+                "). Hint: " + dead_stage_note() + unreachable_hint();
     init_signals<M>(s, 0);
     return s;
   }
@@ -383,6 +383,26 @@ class ForwardPass {
                ") is below this path's cost: raise Options::infeasible_cost above it (0 sets it "
                "automatically)";
     return narrow_target_hint();
+  }
+
+  /// The last stage without one admissible arc at any grid point: every path breaks there,
+  /// whatever the grid (a trial's NaN in one stage's exogenous input made every arc of that
+  /// stage infeasible, and the hint said to refine the grid). Empty where there is none.
+  std::string dead_stage_note() const {
+    const std::vector<std::size_t>& arcs = b_.diagnostics.admissible_arcs;
+    std::size_t dead = 0, last = 0;
+    for (std::size_t k = 0; k < arcs.size(); ++k)
+      if (arcs[k] == 0) ++dead, last = k;
+    if (dead == 0) return "";
+    const std::string s = std::to_string(last), s1 = std::to_string(last + 1);
+    return "at stage " + s + " no grid point has one admissible control" +
+           (dead > 1 ? " (nor at " + std::to_string(dead - 1) + " other stages)" : "") +
+           " (Diagnostics::admissible_arcs): every arc there is infeasible, vetoed or leaves the "
+           "grid or the bounds of stage " +
+           s1 + ", so no path passes it. Look at the model and at the exogenous input of stage " +
+           s +
+           " first (a NaN in it fails every comparison with it: a feasibility test on it is "
+           "false); then, ";
   }
 
   /// What to try when the grid saw no path: the penalty's cost may be too low (a path that
