@@ -174,6 +174,40 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_update(__m256d& best, __m256d
   return better;
 }
 
+/// The level set's update of the running minima `m` by one control (value j, level l, index
+/// cv) in the lanes `ok`: rules 1 and 2 where a lane is within the tolerance, the plain minimum
+/// of the level, and rule 3 in the lanes that have no control within the tolerance yet.
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_level_update(Avx2Block& m, __m256d ok, __m256d l,
+                                                             __m256d j, __m256d cv,
+                                                             __m256d tol) noexcept {
+  const __m256d zero = _mm256_setzero_pd();
+  // the level +inf where a point does not reach the grid: then every test below fails there
+  // (+inf - bL is +inf, or NaN where bL is +inf), and none needs the mask `ok` again
+  l = avx2_blend(_mm256_set1_pd(std::numeric_limits<double>::infinity()), l, ok);
+  const __m256d r3 = m.rule3;  // (before this control)
+  // rules 1 and 2 only where a lane is within the tolerance (tol >= 0: inside the level set
+  // is within it too), which no lane of an unreachable block ever is
+  const __m256d in_tol = _mm256_cmp_pd(l, tol, _CMP_LE_OQ);
+  if (_mm256_movemask_pd(in_tol) != 0) {
+    avx2_update(m.bJ, m.aJ, _mm256_and_pd(in_tol, _mm256_cmp_pd(l, zero, _CMP_LE_OQ)), j, cv);
+    const __m256d got = avx2_update(m.bJt, m.aJt, in_tol, j, cv);
+    m.rule3 = _mm256_andnot_pd(got, r3);
+  }
+  m.bL = _mm256_min_pd(l, m.bL);  // (as std::min(bL, l))
+  // rule 3 where no control is within the tolerance yet: a smaller level, or a tie (within
+  // level_tie) at a lower cost, as the portable pass; skipped once every lane has one
+  if (_mm256_movemask_pd(r3) != 0) {
+    const __m256d dl = _mm256_sub_pd(l, m.bLt);
+    const __m256d near = _mm256_and_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(level_tie), _CMP_LE_OQ),
+                                       _mm256_cmp_pd(j, m.jL, _CMP_LT_OQ));
+    const __m256d take = _mm256_and_pd(
+        r3, _mm256_or_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(-level_tie), _CMP_LT_OQ), near));
+    m.bLt = avx2_blend(m.bLt, l, take);
+    m.aL = avx2_blend(m.aL, cv, take);
+    m.jL = avx2_blend(m.jL, j, take);
+  }
+}
+
 /// How a block reads its corners: plain loads (lane i's cell at `start + i`), a window (every
 /// lane's cell within 6 entries above `start`: two loads per table row and permutes), or
 /// gathers.
@@ -414,31 +448,7 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
   // updates where a control is strictly better (the first minimum wins, as in the portable
   // pass); only reachable points (ok) take part
   if constexpr (Level) {
-    // the level +inf where a point does not reach the grid: then every test below fails there
-    // (+inf - bL is +inf, or NaN where bL is +inf), and none needs the mask `ok` again
-    l = avx2_blend(_mm256_set1_pd(std::numeric_limits<double>::infinity()), l, ok);
-    const __m256d r3 = m.rule3;  // (before this control)
-    // rules 1 and 2 only where a lane is within the tolerance (tol >= 0: inside the level set
-    // is within it too), which no lane of an unreachable block ever is
-    const __m256d in_tol = _mm256_cmp_pd(l, tol, _CMP_LE_OQ);
-    if (_mm256_movemask_pd(in_tol) != 0) {
-      avx2_update(m.bJ, m.aJ, _mm256_and_pd(in_tol, _mm256_cmp_pd(l, zero, _CMP_LE_OQ)), j, cv);
-      const __m256d got = avx2_update(m.bJt, m.aJt, in_tol, j, cv);
-      m.rule3 = _mm256_andnot_pd(got, r3);
-    }
-    m.bL = _mm256_min_pd(l, m.bL);  // (as std::min(bL, l))
-    // rule 3 where no control is within the tolerance yet: a smaller level, or a tie (within
-    // level_tie) at a lower cost, as the portable pass; skipped once every lane has one
-    if (_mm256_movemask_pd(r3) != 0) {
-      const __m256d dl = _mm256_sub_pd(l, m.bLt);
-      const __m256d near = _mm256_and_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(level_tie), _CMP_LE_OQ),
-                                         _mm256_cmp_pd(j, m.jL, _CMP_LT_OQ));
-      const __m256d take = _mm256_and_pd(
-          r3, _mm256_or_pd(_mm256_cmp_pd(dl, _mm256_set1_pd(-level_tie), _CMP_LT_OQ), near));
-      m.bLt = avx2_blend(m.bLt, l, take);
-      m.aL = avx2_blend(m.aL, cv, take);
-      m.jL = avx2_blend(m.jL, j, take);
-    }
+    avx2_level_update(m, ok, l, j, cv, tol);
   } else {
     (void)ln;
     (void)tol;

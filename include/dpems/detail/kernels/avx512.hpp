@@ -132,6 +132,36 @@ struct Avx512Block {
   __mmask8 rule3;
 };
 
+/// The level set's update of the running minima `m` by one control (value j, level l, index
+/// cv) in the lanes `ok`: rules 1 and 2 where a lane is within the tolerance, the plain minimum
+/// of the level, and rule 3 in the lanes that have no control within the tolerance yet.
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_level_update(Avx512Block& m, __mmask8 ok,
+                                                                 __m512d l, __m512d j, __m512d cv,
+                                                                 __m512d tol) noexcept {
+  const __m512d zero = _mm512_setzero_pd();
+  const __mmask8 r3 = static_cast<__mmask8>(m.rule3 & ok);  // (before this control)
+  // rules 1 and 2 only where a lane is within the tolerance (tol >= 0: inside the level set
+  // is within it too), which no lane of an unreachable block ever is
+  const __mmask8 in_tol = _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ);
+  if (in_tol != 0) {
+    avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(in_tol, l, zero, _CMP_LE_OQ), j, cv);
+    const __mmask8 got = avx512_update(m.bJt, m.aJt, in_tol, j, cv);
+    m.rule3 = static_cast<__mmask8>(m.rule3 & ~got);
+  }
+  m.bL = _mm512_mask_min_pd(m.bL, ok, l, m.bL);  // (as std::min(bL, l))
+  // rule 3 where no control is within the tolerance yet: a smaller level, or a tie (within
+  // level_tie) at a lower cost, as the portable pass; skipped once every lane has one
+  if (r3 != 0) {
+    const __m512d dl = _mm512_sub_pd(l, m.bLt);
+    const __mmask8 near = _mm512_mask_cmp_pd_mask(r3, dl, _mm512_set1_pd(level_tie), _CMP_LE_OQ);
+    const __mmask8 take = _mm512_mask_cmp_pd_mask(r3, dl, _mm512_set1_pd(-level_tie), _CMP_LT_OQ) |
+                          _mm512_mask_cmp_pd_mask(near, j, m.jL, _CMP_LT_OQ);
+    m.bLt = _mm512_mask_mov_pd(m.bLt, take, l);
+    m.aL = _mm512_mask_mov_pd(m.aL, take, cv);
+    m.jL = _mm512_mask_mov_pd(m.jL, take, j);
+  }
+}
+
 /// The running minima of the block at point t.
 template <bool Level>
 DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE Avx512Block avx512_load_block(const SimdMinima& mins,
@@ -407,28 +437,7 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
   // updates where a control is strictly better (the first minimum wins, as in the portable
   // pass); only reachable points (ok) take part
   if constexpr (Level) {
-    const __mmask8 r3 = static_cast<__mmask8>(m.rule3 & ok);  // (before this control)
-    // rules 1 and 2 only where a lane is within the tolerance (tol >= 0: inside the level set
-    // is within it too), which no lane of an unreachable block ever is
-    const __mmask8 in_tol = _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ);
-    if (in_tol != 0) {
-      avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(in_tol, l, zero, _CMP_LE_OQ), j, cv);
-      const __mmask8 got = avx512_update(m.bJt, m.aJt, in_tol, j, cv);
-      m.rule3 = static_cast<__mmask8>(m.rule3 & ~got);
-    }
-    m.bL = _mm512_mask_min_pd(m.bL, ok, l, m.bL);  // (as std::min(bL, l))
-    // rule 3 where no control is within the tolerance yet: a smaller level, or a tie (within
-    // level_tie) at a lower cost, as the portable pass; skipped once every lane has one
-    if (r3 != 0) {
-      const __m512d dl = _mm512_sub_pd(l, m.bLt);
-      const __mmask8 near = _mm512_mask_cmp_pd_mask(r3, dl, _mm512_set1_pd(level_tie), _CMP_LE_OQ);
-      const __mmask8 take =
-          _mm512_mask_cmp_pd_mask(r3, dl, _mm512_set1_pd(-level_tie), _CMP_LT_OQ) |
-          _mm512_mask_cmp_pd_mask(near, j, m.jL, _CMP_LT_OQ);
-      m.bLt = _mm512_mask_mov_pd(m.bLt, take, l);
-      m.aL = _mm512_mask_mov_pd(m.aL, take, cv);
-      m.jL = _mm512_mask_mov_pd(m.jL, take, j);
-    }
+    avx512_level_update(m, ok, l, j, cv, tol);
   } else {
     (void)ln;
     (void)tol;
