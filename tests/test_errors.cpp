@@ -231,7 +231,7 @@ TEST_CASE("an unreachable target says what to try, per final-state method", "[er
   CHECK(far.status == dpems::Status::target_unreachable);
   CHECK_THAT(far.message, Contains("refine the grid there") &&
                               Contains("try FinalStateMethod::penalty") &&
-                              Contains("the level set lost"));
+                              Contains("the level set loses"));
   const auto farp = dpems::solve(
       p, {0.0}, {.final_state = dpems::FinalStateMethod::penalty, .infeasible_cost = 0.1});
   CHECK(farp.status == dpems::Status::target_unreachable);
@@ -398,7 +398,7 @@ TEST_CASE("an unreachable target names the stage where no control is admissible"
     const auto s = dpems::solve(p, {0.0}, o);
     INFO(s.message);
     CHECK(s.status == dpems::Status::target_unreachable);
-    CHECK_THAT(s.message, Contains("at stage 17 no grid point has one admissible control") &&
+    CHECK_THAT(s.message, Contains("at stage 17 no grid point has any admissible control") &&
                               Contains("exogenous input of stage 17"));
     CHECK(s.diagnostics.admissible_arcs.size() == 40);
     CHECK(s.diagnostics.admissible_arcs[17] == 0);
@@ -410,7 +410,7 @@ TEST_CASE("an unreachable target names the stage where no control is admissible"
   p.controls = dpems::ControlGrid<1>(Axis::uniform(0, 0.01, 2));
   const auto far = dpems::solve(p, {0.0});
   CHECK(far.status == dpems::Status::target_unreachable);
-  CHECK_THAT(far.message, !Contains("no grid point has one admissible control"));
+  CHECK_THAT(far.message, !Contains("no grid point has any admissible control"));
 }
 
 TEST_CASE("an infeasible start names the state and its bounds", "[errors][session14]") {

@@ -342,7 +342,9 @@ SolutionOf<M> solve(const Problem<M>& p, const State<M::state_dim>& x0, Options 
 
 /// Applies a given control sequence (one per stage) from x0 with the model alone: no grid, no
 /// bounds, no target; a control vetoed by a split model's prepared part is infeasible. Status
-/// `trajectory_infeasible` at the first infeasible step.
+/// `trajectory_infeasible` at the first infeasible step, else `optimal` with the message
+/// "simulated: ..." (every step feasible; the final state is not checked against the target,
+/// the bounds or the grid: compare `states.back()` with them yourself).
 template <class M>
 SolutionOf<M> simulate(const Problem<M>& p, const State<M::state_dim>& x0,
                        const std::vector<Control<M::control_dim>>& controls) {
@@ -388,7 +390,9 @@ SolutionOf<M> simulate(const Problem<M>& p, const State<M::state_dim>& x0,
   }
   s.total_cost = detail::total_cost(p.model, s.stage_costs, x);
   s.status = Status::optimal;
-  s.message = "simulated";
+  s.message =
+      "simulated: every step feasible (simulate checks neither the target nor the bounds nor "
+      "the grid: compare the final state with them)";
   s.diagnostics.forward_s = detail::seconds_since(t0);
   return s;
 }

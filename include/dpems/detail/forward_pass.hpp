@@ -395,7 +395,7 @@ class ForwardPass {
       if (arcs[k] == 0) ++dead, last = k;
     if (dead == 0) return "";
     const std::string s = std::to_string(last), s1 = std::to_string(last + 1);
-    return "at stage " + s + " no grid point has one admissible control" +
+    return "at stage " + s + " no grid point has any admissible control" +
            (dead > 1 ? " (nor at " + std::to_string(dead - 1) + " other stages)" : "") +
            " (Diagnostics::admissible_arcs): every arc there is infeasible, vetoed or leaves the "
            "grid or the bounds of stage " +
@@ -425,9 +425,9 @@ class ForwardPass {
              "grid allows)";
     else if constexpr (Method::id == FinalStateMethod::level_set)
       return grid +
-             ", or try FinalStateMethod::penalty with a large infeasible_cost (a trial's "
-             "coarse grid kept a path with it that the level set lost); if a finer grid fails "
-             "too, the target is out of reach";
+             ", or try FinalStateMethod::penalty with a large infeasible_cost (on a coarse "
+             "grid it can keep a path that the level set loses); if a finer grid fails too, "
+             "the target is out of reach";
     else
       return grid + "; if a finer grid fails too, the target is out of reach";
   }
