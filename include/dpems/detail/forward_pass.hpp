@@ -385,7 +385,7 @@ class ForwardPass {
     return narrow_target_hint();
   }
 
-  /// The last stage without one admissible arc at any grid point: every path breaks there,
+  /// The last stage without any admissible arc at any grid point: every path breaks there,
   /// whatever the grid (a trial's NaN in one stage's exogenous input made every arc of that
   /// stage infeasible, and the hint said to refine the grid). Empty where there is none.
   std::string dead_stage_note() const {
