@@ -378,8 +378,18 @@ TEST_CASE("forward notices other data at any stage where most controls are vetoe
     INFO("price changed at stage " << k);
     auto q = p;
     q.exogenous[k].price = 1.5;
-    CHECK_THROWS_WITH(dpems::forward(q, b, {0.0}), Contains("model gives other arcs"));
+    CHECK_THROWS_WITH(dpems::forward(q, b, {0.0}),
+                      Contains("model gives other arcs") &&
+                          Contains("(its arcs differ at stage " + std::to_string(k) + ")"));
   }
+  // the refusal names the stages that differ (a trial asked which one), the first 8
+  auto two = p;
+  two.exogenous[3].price = two.exogenous[17].price = 2;
+  CHECK_THROWS_WITH(dpems::forward(two, b, {0.0}), Contains("differ at stages 3 and 17)"));
+  auto many = p;
+  for (std::size_t k = 20; k < 30; ++k) many.exogenous[k].price = 2;
+  CHECK_THROWS_WITH(dpems::forward(many, b, {0.0}),
+                    Contains("differ at stages 20, 21, 22, 23, 24, 25, 26, 27 and 2 more)"));
 }
 
 TEST_CASE("an unreachable target names the stage where no control is admissible",

@@ -328,6 +328,9 @@ struct BackwardResult {
   /// state): `forward()` evaluates them again and refuses a result whose problem gives other
   /// arcs (other exogenous data or parameters). 0: not recorded (no check).
   std::uint64_t arc_hash = 0;
+  /// The same per stage (the arcs of stage k): `forward()`'s refusal names the stages whose
+  /// arcs differ. Empty: not recorded.
+  std::vector<std::uint64_t> stage_hash;
 
   /// Optimal control index at stage k and grid point `point`.
   std::uint32_t control_index(std::size_t k, std::size_t point) const noexcept {

@@ -6,6 +6,7 @@
 /// (docs/architecture.md).
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstddef>
@@ -123,25 +124,52 @@ void for_sample_arcs(const Problem<M>& p, F&& f) {
   }
 }
 
-/// A hash of the model's arcs at the sample triples, in the form the engine runs (see
+/// Hashes of the model's arcs at the sample triples, in the form the engine runs (see
 /// BackwardResult::arc_hash): 64-bit FNV-1a over the bits of each arc's feasibility, cost and
-/// next state (one word per value: no memory per stage, for horizons of 10^6 stages).
+/// next state, over all of them (`all`) and per stage (`stage`: the arcs of stage k, so that a
+/// refusal can name the stages that differ; 8 bytes a stage).
+struct ArcHashes {
+  std::uint64_t all = 0;
+  std::vector<std::uint64_t> stage;
+};
+
 template <class M>
-std::uint64_t arc_hash(const Problem<M>& p, ModelForm form) {
-  std::uint64_t h = 0xcbf29ce484222325ULL;
-  const auto mix = [&h](double v) {
+ArcHashes arc_hashes(const Problem<M>& p, ModelForm form) {
+  constexpr std::uint64_t basis = 0xcbf29ce484222325ULL;
+  ArcHashes r{basis, std::vector<std::uint64_t>(p.stages(), basis)};
+  const auto mix = [](std::uint64_t& h, double v) {
     std::uint64_t b;
     std::memcpy(&b, &v, sizeof b);
     for (int i = 0; i < 8; ++i) h = (h ^ ((b >> (8 * i)) & 0xffU)) * 0x100000001b3ULL;
   };
   for_sample_arcs(p, [&](std::size_t k, const auto& x, const auto& u) {
-    const auto r = evaluate_arc(p.model, form, x, u, p.exogenous[k], p.stage(k));
-    mix(r.feasible ? 1.0 : 0.0);
-    mix(r.feasible ? r.cost : 0.0);
-    for (std::size_t d = 0; d < M::state_dim; ++d) mix(r.feasible ? r.next[d] : 0.0);
-    return r.feasible;
+    const auto a = evaluate_arc(p.model, form, x, u, p.exogenous[k], p.stage(k));
+    std::array<double, M::state_dim + 2> v{a.feasible ? 1.0 : 0.0, a.feasible ? a.cost : 0.0};
+    for (std::size_t d = 0; d < M::state_dim; ++d) v[d + 2] = a.feasible ? a.next[d] : 0.0;
+    for (const double e : v) mix(r.all, e), mix(r.stage[k], e);
+    return a.feasible;
   });
-  return h == 0 ? 1 : h;  // (0 means "not recorded")
+  if (r.all == 0) r.all = 1;  // (0 means "not recorded")
+  return r;
+}
+
+/// The stages whose sample arcs differ from those recorded, as text ("stages 17, 18 and 40"; the
+/// first 8 and how many more), or "" when none or nothing was recorded per stage.
+inline std::string differing_stages(const std::vector<std::uint64_t>& was,
+                                    const std::vector<std::uint64_t>& now) {
+  if (was.size() != now.size()) return "";
+  std::vector<std::size_t> ks;
+  for (std::size_t k = 0; k < now.size(); ++k)
+    if (was[k] != now[k]) ks.push_back(k);
+  std::string t;
+  const std::size_t shown = std::min<std::size_t>(ks.size(), 8);
+  for (std::size_t i = 0; i < shown; ++i)
+    t += (i == 0                                 ? ""
+          : i + 1 == shown && shown == ks.size() ? " and "
+                                                 : ", ") +
+         std::to_string(ks[i]);
+  if (ks.size() > shown) t += " and " + std::to_string(ks.size() - shown) + " more";
+  return ks.empty() ? t : (ks.size() == 1 ? "stage " : "stages ") + t;
 }
 
 /// A split or point-split model's `step` and the form the engine runs give the same arcs
@@ -208,7 +236,16 @@ void check_backward_matches(const Problem<M>& p, const BackwardOf<M>& b) {
                "run backward() on the same problem first");
   // the same arcs at the sample triples: other exogenous data or model parameters with the
   // same sizes would otherwise give a trajectory of the old problem's policy
-  bool same = b.arc_hash == 0 || arc_hash(p, b.diagnostics.model_form) == b.arc_hash;
+  std::string at;
+  bool same = true;
+  if (b.arc_hash != 0) {
+    const ArcHashes h = arc_hashes(p, b.diagnostics.model_form);
+    same = h.all == b.arc_hash;
+    if (!same) {
+      const std::string ks = differing_stages(b.stage_hash, h.stage);
+      if (!ks.empty()) at = " (its arcs differ at " + ks + ")";
+    }
+  }
   const Box<M::state_dim> band = target_band(p.target, p.states);
   for (std::size_t d = 0; d < M::state_dim; ++d)
     same = same && band.lo[d] == b.target.lo[d] && band.hi[d] == b.target.hi[d];
@@ -218,7 +255,8 @@ void check_backward_matches(const Problem<M>& p, const BackwardOf<M>& b) {
   if (!same)
     fail_input("forward", "a backward result of this problem",
                "one whose model gives other arcs, or whose grid or target differ, with the same "
-               "sizes (other exogenous data, model parameters or stage durations)",
+               "sizes (other exogenous data, model parameters or stage durations)" +
+                   at,
                "run backward() again on this problem, or call solve()");
 }
 
@@ -270,7 +308,11 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
                           ? detail::automatic_infeasible_cost(p, form)
                           : 1e10;  // level set and boundary line: only a marker
   detail::check_forms_agree(p, form);
-  r.arc_hash = detail::arc_hash(p, form);
+  {
+    detail::ArcHashes h = detail::arc_hashes(p, form);
+    r.arc_hash = h.all;
+    r.stage_hash = std::move(h.stage);
+  }
   detail::with_method(opt.final_state, detail::setting_of(r), [&](auto method) {
     detail::BackwardPass<M, decltype(method)>(p, opt, method, r).run();
   });

@@ -4,6 +4,7 @@
 /// checked against.
 
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <string>
 
@@ -90,9 +91,9 @@ MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
   e.cost_tables = Bytes::add(Bytes::mul(tables, table, "cost table"),
                              Bytes::mul(kept, level ? 2 : 1, "kept cost-to-go tables"));
   // per stage: reachable share, lo, hi and the admissible arcs (in the backward result and the
-  // solution's copy), the boundary lines and their diagnostics; the trajectory: states,
-  // controls, stage costs, signals
-  std::size_t per_stage = sizeof(double) * 6 + sizeof(std::size_t) * 2;
+  // solution's copy), the arc hash (and its re-evaluation in forward), the boundary lines and
+  // their diagnostics; the trajectory: states, controls, stage costs, signals
+  std::size_t per_stage = sizeof(double) * 6 + sizeof(std::size_t) * 2 + sizeof(std::uint64_t) * 2;
   if (opt.final_state == FinalStateMethod::boundary_line)
     per_stage += sizeof(BoundaryLine) + sizeof(double) * 4;
   std::size_t signals = 0;
