@@ -216,8 +216,8 @@ json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 /// summary.json. Strings (paths) that are not UTF-8 are written with U+FFFD in place of the bad
 /// bytes (nlohmann's replace handler), so the file is always valid JSON.
 std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& a,
-                    const dpems::hev::DriveCycle& cyc, const std::string& vehicle_name,
-                    bool series) {
+                    const dpems::hev::DriveCycle& cyc, const std::string& vehicle_name, bool series,
+                    const char* gears) {
   json j;
   j["dpems_version"] = dpems::version;
   j["vehicle"] = {{"file", a.vehicle.empty() ? json(nullptr) : json(a.vehicle)},
@@ -226,7 +226,8 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
   j["cycle"] = {{"file", a.cycle},
                 {"stages", cyc.size()},
                 {"distance_m", num(cyc.distance_m())},
-                {"dt_s", num(cyc.dt_s)}};
+                {"dt_s", num(cyc.dt_s)},
+                {"gears", gears}};
   j["settings"] = {
       {"final_state",
        a.st.accurate_final_state ? "auto" : dpems::to_string(a.st.options.final_state)},
@@ -389,6 +390,11 @@ int run(int argc, char** argv) {
                  "6-speed's; for the shift rule, pass a speed trace (time_s, speed_mps), e.g. "
                  "%s/cycles/jn1015.csv\n",
                  a.cycle.c_str(), a.data_dir.c_str());
+  // where the gears come from, for summary.json (prepare_studies gives a trace the shift rule's)
+  const char* gears = series              ? "none"
+                      : a.st.gear_control ? "dp"
+                      : cyc.has_gears     ? "cycle"
+                                          : "shift_rule";
   phev::prepare_studies(a, vf ? &*vf : nullptr, hev, cyc, true);
   check_signal();
 
@@ -444,7 +450,7 @@ int run(int argc, char** argv) {
       out.write("study_" + r.study + ".csv", csv_of(r));
       check_signal();
     }
-  const std::string js = json_of(rs, a, cyc, vehicle_name, series);
+  const std::string js = json_of(rs, a, cyc, vehicle_name, series, gears);
   out.write("summary.json", js);
   check_signal();
   PlotOutcome plots = PlotOutcome::drawn;
