@@ -413,6 +413,10 @@ TEST_CASE("an unreachable target names the stage where no control is admissible"
     CHECK(s.diagnostics.admissible_arcs.size() == 40);
     CHECK(s.diagnostics.admissible_arcs[17] == 0);
     CHECK(s.diagnostics.admissible_arcs[16] > 0);
+    // where the best-effort path breaks before that stage is arbitrary, and said to be
+    const bool says_little =
+        s.message.find("which says little: no path passes stage 17") != std::string::npos;
+    CHECK(says_little == (s.lost_at_stage < 17));
   }
   // without a dead stage the message says nothing of one
   p.exogenous[17].price = 1;
@@ -420,7 +424,8 @@ TEST_CASE("an unreachable target names the stage where no control is admissible"
   p.controls = dpems::ControlGrid<1>(Axis::uniform(0, 0.01, 2));
   const auto far = dpems::solve(p, {0.0});
   CHECK(far.status == dpems::Status::target_unreachable);
-  CHECK_THAT(far.message, !Contains("no grid point has any admissible control"));
+  CHECK_THAT(far.message,
+             !Contains("no grid point has any admissible control") && !Contains("says little"));
 }
 
 TEST_CASE("an infeasible start names the state and its bounds", "[errors][session14]") {
@@ -461,4 +466,42 @@ TEST_CASE("a NaN from a split model's prepare says so", "[errors][session14]") {
                     Contains("stage 1, state (0), control (0.3)") && Contains("cost = nan") &&
                         Contains("not finite at state (1) either: the state-independent part "
                                  "(prepare)"));
+}
+
+namespace {
+// control 1 is the cheaper one and moves the state up by 0.3; control 0 stays, but is
+// infeasible above 0.5: a path of control 1 breaks at stage 2 (0.9, where neither is
+// admissible). A NaN price makes every arc of its stage infeasible.
+struct EngineMustRun {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  struct Exogenous {
+    double price = 1;
+  };
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u,
+                            const Exogenous& w, const dpems::Stage&) const {
+    const bool run = u[0] > 0.5;
+    return {.next = {x[0] + (run ? 0.3 : 0.0)},
+            .cost = w.price * (run ? 1.0 : 2.0),
+            .feasible = w.price >= 0 && (run || x[0] <= 0.5)};  // (NaN: false)
+  }
+};
+}  // namespace
+
+TEST_CASE("a best-effort path that breaks before a stage no path passes is said to say little",
+          "[errors][session17]") {
+  // a trial's path broke at stage 14 on one kernel and 50 on another for a NaN at stage 50:
+  // before it every point is unreachable alike, and where the path breaks is arbitrary
+  dpems::Problem<EngineMustRun> p{.states = dpems::Grid<1>(Axis::uniform(0, 1, 11)),
+                                  .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 2)),
+                                  .exogenous = std::vector<EngineMustRun::Exogenous>(30),
+                                  .target = {.lo = {0.0}, .hi = {1.0}}};
+  CHECK(dpems::solve(p, {0.0}).ok());  // control 0 all the way
+  p.exogenous[20].price = kNaN;
+  const auto s = dpems::solve(p, {0.0});
+  INFO(s.message);
+  CHECK(s.status == dpems::Status::target_unreachable);
+  CHECK(s.lost_at_stage < 20);
+  CHECK_THAT(s.message, Contains("breaks at stage " + std::to_string(s.lost_at_stage) +
+                                 ", which says little: no path passes stage 20") &&
+                            Contains("at stage 20 no grid point has any admissible control"));
 }

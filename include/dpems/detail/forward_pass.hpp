@@ -347,9 +347,17 @@ class ForwardPass {
     s.status = Status::target_unreachable;
     const bool broke = tried.status == Status::trajectory_infeasible;
     s.lost_at_stage = broke ? tried.lost_at_stage : K();
+    // before a stage that no path passes, every point is unreachable alike and where the
+    // best-effort path breaks is arbitrary (a trial: stage 14 on one kernel, 50 on another,
+    // for a NaN at stage 50)
+    const std::size_t dead = last_dead_stage();
+    const std::string says_little =
+        broke && dead < K() && tried.lost_at_stage < dead
+            ? ", which says little: no path passes stage " + std::to_string(dead)
+            : "";
     s.message = std::string("the final-state target cannot be reached from x0 = ") + state_str(x0) +
                 " (the best-effort path " +
-                (broke ? "breaks at stage " + std::to_string(tried.lost_at_stage)
+                (broke ? "breaks at stage " + std::to_string(tried.lost_at_stage) + says_little
                        : "ends at " + state_str(tried.states.back())) +
                 "). Hint: " + dead_stage_note() + unreachable_hint();
     init_signals<M>(s, 0);
@@ -385,15 +393,22 @@ class ForwardPass {
     return narrow_target_hint();
   }
 
+  /// The last stage without any admissible arc at any grid point (K when there is none).
+  std::size_t last_dead_stage() const {
+    const std::vector<std::size_t>& arcs = b_.diagnostics.admissible_arcs;
+    for (std::size_t k = arcs.size(); k-- > 0;)
+      if (arcs[k] == 0) return k;
+    return K();
+  }
+
   /// The last stage without any admissible arc at any grid point: every path breaks there,
   /// whatever the grid (a trial's NaN in one stage's exogenous input made every arc of that
   /// stage infeasible, and the hint said to refine the grid). Empty where there is none.
   std::string dead_stage_note() const {
     const std::vector<std::size_t>& arcs = b_.diagnostics.admissible_arcs;
-    std::size_t dead = 0, last = 0;
-    for (std::size_t k = 0; k < arcs.size(); ++k)
-      if (arcs[k] == 0) ++dead, last = k;
-    if (dead == 0) return "";
+    const std::size_t last = last_dead_stage();
+    if (last >= K()) return "";
+    const auto dead = static_cast<std::size_t>(std::count(arcs.begin(), arcs.end(), 0));
     const std::string s = std::to_string(last), s1 = std::to_string(last + 1);
     return "at stage " + s + " no grid point has any admissible control" +
            (dead > 1 ? " (nor at " + std::to_string(dead - 1) + " other stages)" : "") +
