@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include <dpems/hev/components.hpp>
 #include <dpems/hev/csv.hpp>
@@ -564,6 +565,38 @@ TEST_CASE("motor tables: a transposed map and swapped limit values are named",
                     Contains("m.csv: expected an efficiency map with speeds down the first "
                              "column") &&
                         Contains("the map looks transposed"));
+  // a transposed map whose speeds are within 4x of the limit's (a trial's: 200 against 800
+  // rad/s, torques 800 against a limit of 180 N m; it was accepted, +34 % fuel)
+  const std::string lim2 = "w_rad_s,T_max_Nm\n0,180\n250,180\n800,56\n";
+  const std::string tr2 = "T_Nm,0,400,800\n0,0.8,0.8,0.8\n100,0.9,0.9,0.9\n200,0.9,0.9,0.9\n";
+  CHECK_THROWS_WITH(Motor::from_tables(parse_csv(tr2, "m.csv"), parse_csv(lim2, "l.csv")),
+                    Contains("the map looks transposed"));
+  const std::string map2 = "w_rad_s,0,100,200\n0,0.8,0.9,0.9\n400,0.8,0.9,0.9\n800,0.8,0.9,0.9\n";
+  CHECK_NOTHROW(Motor::from_tables(parse_csv(map2, "m.csv"), parse_csv(lim2, "l.csv")));
+  // the reference motor's tables, and the same map transposed
+  const std::string dir = std::string(DPEMS_DATA_DIR) + "/parallel_hev/";
+  const auto lref = read_csv(dir + "motor_max_torque.csv");
+  CHECK_NOTHROW(Motor::from_tables(read_csv(dir + "motor_efficiency.csv"), lref));
+  std::vector<std::vector<std::string>> cells;
+  {
+    std::ifstream in(dir + "motor_efficiency.csv");
+    for (std::string line; std::getline(in, line);) {
+      if (line.empty()) continue;
+      cells.emplace_back();
+      std::stringstream ss(line);
+      for (std::string c; std::getline(ss, c, ',');) cells.back().push_back(c);
+    }
+  }
+  std::string tref;
+  for (std::size_t j = 0; j < cells[0].size(); ++j) {
+    for (std::size_t i = 0; i < cells.size(); ++i) {
+      if (i != 0) tref.push_back(',');
+      tref.append(i == 0 && j == 0 ? std::string("T_Nm") : cells[i][j]);
+    }
+    tref.push_back('\n');
+  }
+  CHECK_THROWS_WITH(Motor::from_tables(parse_csv(tref, "t.csv"), lref),
+                    Contains("the map looks transposed"));
   // the limit's values swapped under its header
   const std::string sw = "w_rad_s,T_max_Nm\n250,0\n250,360\n82,1100\n";
   CHECK_THROWS_WITH(Motor::from_tables(parse_csv(map, "m.csv"), parse_csv(sw, "l.csv")),

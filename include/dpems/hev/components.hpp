@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -286,20 +287,25 @@ struct Motor {
     return mo;
   }
 
-  /// Refuses an efficiency map and a torque limit whose highest speeds differ by more than 4x:
-  /// one of the two is in other units (rpm against rad/s gives 9.55x).
+  /// Refuses a transposed efficiency map, and a map and a torque limit whose highest speeds
+  /// differ by more than 4x: one of the two is in other units (rpm against rad/s gives 9.55x).
   static void check_same_speed_range(const Motor& m, const std::string& map,
                                      const std::string& limit) {
     const double wm = m.efficiency.x_axis().hi(), wl = m.max_torque_Nm.x_max();
-    if (wm > 0 && wl > 0 && wm <= 4 * wl && wl <= 4 * wm) return;
-    // a transposed map: its speeds are about the limit's torques, its torques the limit's speeds
     const double tm = m.efficiency.y_axis().hi();
     double tl = 0;
     for (const double v : m.max_torque_Nm.values()) tl = std::max(tl, v);
-    const auto near = [](double a, double b) {
-      return a > 0 && b > 0 && a <= 1.5 * b && b <= 1.5 * a;
+    // how far apart two highest values are, as a factor (>= 1; infinite where one is not > 0)
+    const auto apart = [](double a, double b) {
+      return a > 0 && b > 0 ? std::max(a / b, b / a) : std::numeric_limits<double>::infinity();
     };
-    if (near(wm, tl) && near(tm, wl))
+    // a transposed map: its speeds are about the limit's torques and its torques about the
+    // limit's speeds, while read the right way round they are not (a trial's map with speeds
+    // 4x short of the limit's and torques 4.4x beyond it was accepted: +34 % fuel)
+    const bool transposed =
+        std::max(apart(wm, tl), apart(tm, wl)) <= 1.5 && std::max(apart(wm, wl), apart(tm, tl)) > 2;
+    if (!transposed && apart(wm, wl) <= 4) return;
+    if (transposed)
       dpems::detail::fail_input(
           map, "an efficiency map with speeds down the first column and torques in the header row",
           "one whose speeds (up to " + dpems::detail::num(wm) +
