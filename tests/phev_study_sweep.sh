@@ -184,6 +184,26 @@ user-files)
   run 5 "$exe" sweep "$sweep" --out "$work/part" --shard 1/2 --merge --quiet
   expect_msg "expected the results of all $ncases cases, got 10"
   [ ! -e "$work/part/sweep.csv" ] || fail "a table was written with cases missing"
+  # a study run's results and a sweep's merged results never replace each other (a trial lost
+  # each to the other, with exit 0)
+  run 0 "$exe" --study A --soc-points 41 --control-points 11 --no-plots --quiet --out "$work/mix"
+  run 2 "$exe" sweep "$sweep" --out "$work/mix" --merge --no-plots --quiet
+  expect_msg "holds the results of a phev_study run \(summary.json"
+  [ -e "$work/mix/summary.json" ] && [ -e "$work/mix/study_A.csv" ] && [ ! -e "$work/mix/sweep.csv" ] ||
+    fail "the merge touched the study run's results"
+  run 2 "$exe" --study A --soc-points 41 --control-points 11 --no-plots --quiet --out "$work/whole"
+  expect_msg "holds the merged results of a sweep \(sweep.csv"
+  [ -e "$work/whole/sweep.csv" ] && [ ! -e "$work/whole/summary.json" ] || fail "the study run replaced sweep.csv"
+  # a merge beside a shard still computing into the folder is refused before it solves
+  command -v flock >/dev/null || skip "no flock(1) for the shard's lock"
+  flock -o -s "$work/part" sleep 30 </dev/null >/dev/null 2>&1 &  # (-o: the lock is flock's own)
+  holder=$!
+  sleep 0.3
+  run 2 "$exe" sweep "$sweep" --out "$work/part" --merge --no-plots --quiet
+  expect_msg "for --merge, got one in use"
+  [ "$(results "$work/part")" = 10 ] || fail "the refused merge computed cases"
+  kill "$holder" 2>/dev/null
+  wait "$holder" 2>/dev/null
   ;;
 
 *)

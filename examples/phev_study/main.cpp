@@ -375,6 +375,14 @@ int run(int argc, char** argv) {
       vf ? (vf->name.empty() ? vf->path : vf->name) : std::string("reference parallel HEV");
   phase("output folder");
   phev::OutputDir out(a.out, a.force);  // locked from here to the end of the run
+  // a sweep's merged results in the same folder would be replaced by this run's (a trial lost
+  // sweep.csv and its plots that way)
+  if (!a.force && out.previous_set().count("sweep.csv"))
+    throw phev::OutputError("phev_study: output folder " + a.out +
+                            ": expected a folder for this run's results, got one that holds the "
+                            "merged results of a sweep (sweep.csv and its plots), which this run "
+                            "would replace. Hint: choose another --out, or pass --force to replace "
+                            "them (the sweep's cases/ stay, and --merge writes them again)");
   // (the inputs first: a result name that is one of them is refused as such, --force or not)
   out.protect(input_files(a, vf ? &*vf : nullptr), planned_files(a));
 

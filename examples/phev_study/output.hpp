@@ -120,6 +120,23 @@ class BlockSignals {
 };
 }  // namespace detail
 
+/// Whether the manifest of the result set in `dir` lists `name` (false without one): a study
+/// run and a sweep's merge check that the folder does not hold the other's results.
+inline bool manifest_lists(const std::filesystem::path& dir, const std::string& name) {
+  std::error_code ec;
+  const auto p = dir / ".phev_study-manifest";
+  if (!std::filesystem::is_regular_file(p, ec) || std::filesystem::file_size(p, ec) > (1U << 20))
+    return false;
+  std::FILE* f = std::fopen(p.c_str(), "rb");
+  if (!f) return false;
+  std::string text(1U << 20, '\0');
+  text.resize(std::fread(text.data(), 1, text.size(), f));
+  std::fclose(f);
+  const std::string line = "\n" + text;
+  return line.find("\n" + name + "\t") != std::string::npos ||
+         line.find("\n" + name + "\n") != std::string::npos;
+}
+
 class OutputDir {
  public:
   static constexpr const char* manifest_name = ".phev_study-manifest";

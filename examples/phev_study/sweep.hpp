@@ -845,11 +845,27 @@ inline std::string duration_text(double s) {
 /// phev_study runs and the merge (OutputDir).
 class SharedLock {
  public:
-  explicit SharedLock(const std::filesystem::path& dir) {
+  /// `merge`: the folder must be free at the start too (no shard computing into it): the merge
+  /// needs it alone at the end, and a trial's merge started beside running shards solved 56
+  /// of their cases again before it was refused.
+  SharedLock(const std::filesystem::path& dir, bool merge) {
     fd_ = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     if (fd_ < 0)
       throw OutputError("phev_study sweep: " + dir.string() + ": expected a folder, got: " +
                         std::strerror(errno) + ". Hint: choose another --out");
+    if (merge && ::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+      const int e = errno;
+      ::close(fd_);
+      fd_ = -1;
+      throw OutputError(
+          "phev_study sweep: " + dir.string() +
+          ": expected a folder no other sweep or phev_study run is using, for --merge, got " +
+          (e == EWOULDBLOCK ? std::string("one in use (another run holds its lock: shards "
+                                          "computing into it?)")
+                            : std::strerror(e)) +
+          ". Hint: wait for the shards to finish, then run --merge (it solves only the cases "
+          "that are missing); or run this shard without --merge");
+    }
     if (::flock(fd_, LOCK_SH | LOCK_NB) != 0) {
       const int e = errno;
       ::close(fd_);
@@ -940,13 +956,20 @@ inline int sweep_main(int argc, char** argv) {
       }
   }
   const std::filesystem::path out = a.out, cases_dir = out / "cases";
+  // the merged result set would replace a phev_study run's results in the same folder
+  if (a.merge && manifest_lists(out, "summary.json"))
+    throw OutputError("phev_study sweep: " + out.string() +
+                      ": expected a folder for the sweep's results, got one that holds the "
+                      "results of a phev_study run (summary.json, study_*.csv), which --merge "
+                      "would replace. Hint: choose another --out for the sweep, or move those "
+                      "results away");
   std::error_code ec;
   std::filesystem::create_directories(cases_dir, ec);
   if (ec || !std::filesystem::is_directory(cases_dir))
     throw OutputError("phev_study sweep: " + cases_dir.string() +
                       ": expected a folder that can be created, got: " +
                       (ec ? ec.message() : std::string("a file")) + ". Hint: choose another --out");
-  SharedLock lock(out);
+  SharedLock lock(out, a.merge);
   const int cases_fd = ::open(cases_dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (cases_fd < 0)
     throw OutputError("phev_study sweep: cannot open " + cases_dir.string() + ": " +
