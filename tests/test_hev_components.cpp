@@ -366,6 +366,13 @@ TEST_CASE("map axes name the file: unsorted or NaN breakpoints", "[table][issue1
                     "cell.csv")),
       Contains("cell.csv voc_V first-axis breakpoints: expected strictly increasing"));
   // an unsorted axis column of a 1-D map is named as that column, not the first value column
+  // a full-load torque beyond any vehicle's engine (a trial's typo of 1e300: -1.9 % fuel)
+  CHECK_THROWS_WITH(
+      Engine::from_table(parse_csv("w_rad_s,T_drag_Nm,eta_internal,T_max_Nm\n100,10,0.3,100\n"
+                                   "200,12,0.35,1e300\n300,14,0.33,120\n",
+                                   "engine.csv")),
+      Contains("engine.csv:3 T_max_Nm: expected full-load torques of at most 10000 N m") &&
+          Contains("got 1e+300"));
   CHECK_THROWS_WITH(Engine::from_table(parse_csv("w_rad_s,T_drag_Nm,eta_internal,T_max_Nm\n"
                                                  "100,20,0.3,100\n200,20,0.4,150\n"
                                                  "150,20,0.4,140\n",

@@ -290,6 +290,11 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
   CHECK_THAT(message_of("\"mass_kg\": 3.84", "\"mass_kg\": 3840"),
              Catch::Contains("/thermal/mass_kg: expected a battery lighter than the vehicle's "
                              "1800 kg, got 3840 kg. Hint: the mass is in kg, not g"));
+  // a thermal mass below 10 g a cell (a trial's 84s2p pack of 0.018 kg reached 171 degC)
+  CHECK_THAT(message_of("\"mass_kg\": 3.84", "\"mass_kg\": 0.005"),
+             Catch::Contains("/thermal/mass_kg: expected a thermal mass of at least 10 g per "
+                             "cell (1 cell in /battery: 0.01 kg), got 0.005 kg") &&
+                 Catch::Contains("the pack's, in kg"));
   // gears listed from the top down: named at the ratio, as written
   CHECK_THAT(message_of("\"ratios\": [17.0, 9.6, 6.3, 4.6, 3.7, 3.5],\n    \"shift_rule\": "
                         "{\"upshift_mps\": [5.0, 9.72, 13.9, 18.9, 25.0], \"downshift_factor\": "

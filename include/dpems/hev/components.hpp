@@ -177,6 +177,11 @@ struct Engine {
     t.require(
         "T_max_Nm", [](double v) { return v >= 0; }, "full-load torques >= 0 N m",
         "give the largest torque the engine delivers, a positive number");
+    // (a trial's row of 1e300 N m was accepted: an engine without a torque limit, -1.9 % fuel)
+    t.require(
+        "T_max_Nm", [](double v) { return v <= 1e4; },
+        "full-load torques of at most 10000 N m (beyond any vehicle's engine)",
+        "the torque is in N m: check that row for a typo");
     Engine e;
     e.drag_Nm = Table1D(w, t.values("T_drag_Nm"), path + " T_drag_Nm");
     e.efficiency = Table1D(w, t.values("eta_internal"), path + " eta_internal");

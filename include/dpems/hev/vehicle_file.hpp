@@ -686,12 +686,26 @@ inline BatteryElectricByTemp read_temp_pack(const Node& n) {
   return b;
 }
 
-/// The thermal mass of the pack is part of the vehicle's mass: a heavier one was written in g.
-inline void check_battery_mass(const Node& thermal, double battery_kg, double vehicle_kg) {
+/// The battery's thermal mass: below the vehicle's (a heavier one was written in g), and at least
+/// 10 g per cell of `battery` (cells_in_series x cells_in_parallel; the smallest cells weigh about
+/// 15 g): a trial's 84s2p pack of 0.018 kg (kg written per tonne) heated to 171 degC in study B,
+/// reported optimal.
+inline void check_battery_mass(const Node& thermal, double battery_kg, double vehicle_kg,
+                               const Node& battery) {
+  using dpems::detail::num;
   if (!(battery_kg < vehicle_kg))
+    thermal.at("mass_kg").fail("a battery lighter than the vehicle's " + num(vehicle_kg) + " kg",
+                               num(battery_kg) + " kg", "the mass is in kg, not g");
+  const auto count = [&](const char* key) {
+    return battery.has(key) ? static_cast<double>(battery.at(key).count(1, 10000)) : 1.0;
+  };
+  const double cells = count("cells_in_series") * count("cells_in_parallel");
+  if (battery_kg < 0.01 * cells)
     thermal.at("mass_kg").fail(
-        "a battery lighter than the vehicle's " + dpems::detail::num(vehicle_kg) + " kg",
-        dpems::detail::num(battery_kg) + " kg", "the mass is in kg, not g");
+        "a thermal mass of at least 10 g per cell (" + num(cells) +
+            (cells == 1 ? " cell" : " cells") + " in /battery: " + num(0.01 * cells) + " kg)",
+        num(battery_kg) + " kg",
+        "the mass is the pack's, in kg (not per cell, nor in kg per tonne of vehicle)");
 }
 
 inline BatteryThermal read_thermal(const Node& n) {
@@ -989,7 +1003,8 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     check_pack_energy(root.at("battery"), h.battery.capacity_As, max_voc(h.battery),
                       h.vehicle.mass_kg);
     h.thermal = read_thermal(root.at("thermal"));
-    check_battery_mass(root.at("thermal"), h.thermal.mass_kg, h.vehicle.mass_kg);
+    check_battery_mass(root.at("thermal"), h.thermal.mass_kg, h.vehicle.mass_kg,
+                       root.at("battery"));
     if (root.has("battery_temperature_dependent")) {
       const BatteryElectricByTemp tp = read_temp_pack(root.at("battery_temperature_dependent"));
       check_pack_energy(root.at("battery_temperature_dependent"), tp.capacity_As, max_voc(tp),
@@ -1023,7 +1038,8 @@ inline VehicleFile parse_vehicle_file(std::string_view text, const std::string& 
     check_pack_energy(root.at("battery"), h.battery.capacity_As, max_voc(h.battery),
                       h.vehicle.mass_kg);
     h.thermal = read_thermal(root.at("thermal"));
-    check_battery_mass(root.at("thermal"), h.thermal.mass_kg, h.vehicle.mass_kg);
+    check_battery_mass(root.at("thermal"), h.thermal.mass_kg, h.vehicle.mass_kg,
+                       root.at("battery"));
   }
   v.settings = read_settings(root, true);
   return v;
