@@ -340,6 +340,14 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
              Catch::Contains("/genset/operating_line/min_power_W: expected a number in [100, "
                              "10000000] W, got 2. Hint: min_power_W is in W, not kW"));
   CHECK(message_of("\"min_power_W\": 1000", "\"min_power_W\": 100", series_file) == "no error");
+  // a fuel table beside the operating line: one of them (it said "expected a known key")
+  CHECK_THAT(message_of("\"genset\": {",
+                        "\"genset\": {\"fuel_table\": {\"power_W\": [5000, 50000], "
+                        "\"fuel_rate_kg_s\": [4e-4, 3e-3]},",
+                        series_file),
+             Catch::Contains("/genset/operating_line: expected one of fuel_table or "
+                             "operating_line, not both") &&
+                 Catch::Contains("remove one of them"));
   // a genset fuel table in g/s, or falling with the power: refused at the row
   const auto table = [&](const std::string& fuel) {
     return message_of(sv.substr(g0, g1 - g0),

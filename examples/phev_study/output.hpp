@@ -403,7 +403,11 @@ class OutputDir {
         const std::string link = "a symbolic link to " + (rc ? std::string("?") : target.string());
         struct stat ts {};
         if (::stat(dir_.c_str(), &ts) != 0)
-          return link + ", which does not exist (create that folder, or remove the link)";
+          return errno == ELOOP
+                     ? link +
+                           ", one of a loop of links that never reaches a folder (remove "
+                           "one of them)"
+                     : link + ", which does not exist (create that folder, or remove the link)";
         if (!S_ISDIR(ts.st_mode)) return link + ", which is not a folder";
       } else if (S_ISREG(st.st_mode)) {
         return "a regular file of " + std::to_string(static_cast<long long>(st.st_size)) +

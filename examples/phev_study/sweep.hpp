@@ -628,6 +628,12 @@ inline std::size_t usable_cores() {
 inline std::pair<std::size_t, std::size_t> shard_of(const std::string& opt, const std::string& s) {
   const auto slash = s.find('/');
   if (slash == std::string::npos) bad(opt, "I/N (shard I of N, 1 <= I <= N)", s);
+  // (a zero here, as sweep's own error: to_count's would name phev_study's options)
+  const auto zero = [](const std::string& t) {
+    return !t.empty() && t.find_first_not_of('0') == std::string::npos;
+  };
+  if (zero(s.substr(0, slash)) || zero(s.substr(slash + 1)))
+    bad(opt, "I/N (shard I of N, 1 <= I <= N)", s);
   const std::size_t n = detail::to_count(opt, s.substr(slash + 1), 1, 1000000);
   const std::size_t i = detail::to_count(opt, s.substr(0, slash), 1, 1000000);
   if (i > n) bad(opt, "I/N with I <= N", s);

@@ -776,6 +776,12 @@ inline VehicleSettings read_settings(const Node& root, bool thermal) {
 }
 
 inline GenSet read_genset(const Node& n) {
+  if (n.has("fuel_table") && n.has("operating_line"))
+    n.at("operating_line")
+        .fail("one of fuel_table or operating_line, not both",
+              "both (the genset's fuel rate either from a table or along an engine and "
+              "generator's best operating line)",
+              "remove one of them");
   if (n.has("fuel_table")) {
     n.object({"fuel_table"});
     const CsvTable t = columns_table(n.at("fuel_table"), {"power_W", "fuel_rate_kg_s"});
