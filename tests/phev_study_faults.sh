@@ -113,6 +113,10 @@ user-files)
   run 2 "$exe" "${small[@]}" --out "$out" --force
   expect_msg "study_B.csv: expected a file that phev_study can replace, got a folder"
   expect_files "$out" "${a_set[@]}" plots.log cycle.png.part notes.txt study_B.csv
+  # --out a link in a loop of links: said so (it said the link's target does not exist)
+  ln -s loop2 "$work/loop1" && ln -s loop1 "$work/loop2"
+  run 2 "$exe" "${small[@]}" --out "$work/loop1"
+  expect_msg "a symbolic link to loop2, one of a loop of links that never reaches a folder"
   # a result file the user edited after the run is neither overwritten ...
   out="$work/edited"
   run 0 "$exe" "${small[@]}" --no-plots --out "$out"

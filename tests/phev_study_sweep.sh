@@ -156,6 +156,8 @@ EOF
   expect_error bad-format '/format: expected "dpems-sweep"'
   run 2 "$exe" sweep "$sweep" --out "$work/o" --shard 4/3
   expect_msg '--shard: expected I/N with I <= N'
+  run 2 "$exe" sweep "$sweep" --out "$work/o" --shard 0/3
+  expect_msg '^phev_study sweep: --shard: expected I/N \(shard I of N, 1 <= I <= N\), got .0/3.\. Hint: see phev_study sweep --help'
   run 2 "$exe" sweep "$sweep"
   expect_msg '--out: expected a result folder'
   run 2 env SLURM_ARRAY_TASK_ID=7 SLURM_ARRAY_TASK_COUNT=3 "$exe" sweep "$sweep" --out "$work/o"
