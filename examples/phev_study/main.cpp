@@ -122,8 +122,11 @@ bool other_gearbox(const dpems::hev::VehicleFile& vf) {
 // gnuplot script for the paper's Figs. 5-10; writes <name>.png/.svg.part, renamed afterwards.
 std::string plot_script(const std::vector<dpems::hev::StudyResult>& rs,
                         const dpems::hev::StudySettings& st, const std::string& term,
-                        const std::string& ext, bool series) {
+                        const std::string& ext, bool series, bool paper) {
   auto has = [&](const std::string& s) { return has_trajectory(rs, s); };
+  // the paper's figure numbers only for the paper's vehicle (a trial's own car had them too)
+  const std::string fig_soc = paper ? " (paper Figs. 6 and 9)" : "",
+                    fig_split = paper ? " (paper Fig. 7)" : "";
   std::ostringstream g;
   g << "set datafile separator ','\nset datafile missing ''\nset grid\nset key outside top center "
        "horizontal\n";
@@ -140,7 +143,7 @@ std::string plot_script(const std::vector<dpems::hev::StudyResult>& rs,
     g << "set xlabel 'time [s]'\nset ylabel 'gear'\nset yrange [0:7]\nplot 'study_" << first
       << ".csv' using 'time_s':'gear' with steps lw 1.5 title 'gear'\nunset multiplot\n"
          "set yrange [*:*]\n";
-  g << "set output 'soc." << ext << ".part'\nset title 'Battery SOC (paper Figs. 6 and 9)'\n"
+  g << "set output 'soc." << ext << ".part'\nset title 'Battery SOC" << fig_soc << "'\n"
     << "set xlabel 'time [s]'\nset ylabel 'SOC [-]'\n"
     << "set arrow 1 from graph 0, first " << st.soc_lo << " to graph 1, first " << st.soc_lo
     << " nohead dt 2 lc 'gray'\nset arrow 2 from graph 0, first " << st.soc_hi
@@ -169,8 +172,8 @@ std::string plot_script(const std::vector<dpems::hev::StudyResult>& rs,
       << "'' using 'time_s':(column('motor_power_W')/1000) with steps title 'traction motor', "
       << "'' using 'time_s':(column('battery_power_W')/1000) with steps title 'battery'\n";
   } else {
-    g << "set output 'split." << ext
-      << ".part'\nset multiplot layout 2,1 title 'Torque split (paper Fig. 7)'\n"
+    g << "set output 'split." << ext << ".part'\nset multiplot layout 2,1 title 'Torque split"
+      << fig_split << "'\n"
       << "set title ''\nset ylabel 'u [-]'\nset yrange [-1.1:1.1]\nplot ";
     sep.clear();
     for (const char* s : {"A", "C"})
@@ -291,11 +294,11 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
 
 /// The paper's figures with gnuplot (run_gnuplot: a child process, no shell).
 PlotOutcome make_plots(phev::OutputDir& out, const std::vector<dpems::hev::StudyResult>& rs,
-                       const dpems::hev::StudySettings& st, bool quiet, bool series,
+                       const dpems::hev::StudySettings& st, bool quiet, bool series, bool paper,
                        std::string& problem) {
   const std::string script =
-      plot_script(rs, st, "pngcairo size 1000,600 font ',10'", "png", series) +
-      plot_script(rs, st, "svg size 1000,600 dynamic font ',10'", "svg", series);
+      plot_script(rs, st, "pngcairo size 1000,600 font ',10'", "png", series, paper) +
+      plot_script(rs, st, "svg size 1000,600 dynamic font ',10'", "svg", series, paper);
   // the plots the script draws: the temperature only with study B or C (plot_script)
   const bool temperature =
       has_trajectory(rs, "B") || has_trajectory(rs, "C") || has_trajectory(rs, "C-coupled");
@@ -464,7 +467,7 @@ int run(int argc, char** argv) {
   PlotOutcome plots = PlotOutcome::drawn;
   std::string plot_problem;
   if (a.plots) {
-    plots = make_plots(out, rs, a.st, a.quiet, series, plot_problem);
+    plots = make_plots(out, rs, a.st, a.quiet, series, a.vehicle.empty(), plot_problem);
     if (plots == PlotOutcome::failed) phev::keep_plot_log(out, plot_problem);
     check_signal();
   }

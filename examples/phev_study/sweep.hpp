@@ -1063,10 +1063,14 @@ inline int sweep_main(int argc, char** argv) {
       const double left = rate > 0 ? static_cast<double>(todo.size() - d) / rate : NAN;
       const int width = 30;
       const int fill = todo.empty() ? width : static_cast<int>(width * d / todo.size());
-      std::fprintf(stderr, "%s[%s%s] %zu/%zu cases  %.2f cases/s  %s left%s", tty ? "\r" : "",
+      // (the last line of a stopped run: no time left to show, a trial saw "0:00 left")
+      const std::string rest = !final            ? duration_text(left) + " left"
+                               : d < todo.size() ? std::string("stopped")
+                                                 : duration_text(0.0) + " left";
+      std::fprintf(stderr, "%s[%s%s] %zu/%zu cases  %.2f cases/s  %s%s", tty ? "\r" : "",
                    std::string(static_cast<std::size_t>(fill), '#').c_str(),
                    std::string(static_cast<std::size_t>(width - fill), '.').c_str(), d, todo.size(),
-                   rate, duration_text(final ? 0.0 : left).c_str(), tty && !final ? "" : "\n");
+                   rate, rest.c_str(), tty && !final ? "" : "\n");
     };
     while (!todo.empty() && done.load() < todo.size() && !g_cancel) {
       const timespec ts_sleep{0, 50'000'000};

@@ -89,7 +89,8 @@ inline NumericArray read(File& f, const std::string& path, const std::string& na
     dpems::detail::fail_input(
         path, "a variable named '" + detail::shown(name) + "'",
         have.empty() ? "no variables" : "variables " + have,
-        "choose the variable name (phev_study: --mat-speed, --mat-time, ...)");
+        "name the variable: for a cycle with phev_study --mat-speed, --mat-time, ...; for a "
+        "map of a vehicle file in the map's \"variables\" entry (docs/vehicle-files.md)");
   }
   const std::string where = path + " variable '" + name + "'";
   if (v.v->isComplex)

@@ -306,8 +306,9 @@ class Node {
                                     : "(relative to the vehicle file's folder " +
                                           (c_->dir.empty() ? std::string(".") : c_->dir) + ")";
       fail("an existing file " + where, shown_json(*j_) + " (" + full + ")",
-           "a vehicle file copied to another folder keeps its relative map paths: copy the maps "
-           "beside it, or give absolute paths (e.g. to the repository's data/ folder)");
+           "a vehicle file copied to another folder, or reached through a symbolic link (the "
+           "link's folder counts), keeps its relative map paths: copy the maps beside it, or "
+           "give absolute paths (e.g. to the repository's data/ folder)");
     }
     return full;
   }
