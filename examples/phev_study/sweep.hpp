@@ -788,10 +788,17 @@ inline std::string sweep_plot_script(const Sweep& sw, const std::vector<json>& r
   std::vector<std::string> cycles;
   for (const auto& c : sw.cycles)
     if (std::find(cycles.begin(), cycles.end(), c) == cycles.end()) cycles.push_back(c);
+  // a cycle by its file name in the key where no other has the same one (paths made a trial's
+  // key of 27 series as wide as the plot)
+  const auto short_cycle = [&](const std::string& c) {
+    const std::string b = std::filesystem::path(c).filename().string();
+    for (const auto& o : cycles)
+      if (o != c && std::filesystem::path(o).filename().string() == b) return c;
+    return b;
+  };
   std::ostringstream g;
-  g << "set datafile separator ','\nset datafile missing ''\nset grid\nset key outside top center "
-       "horizontal\nset terminal "
-    << term << "\n";
+  g << "set datafile separator ','\nset datafile missing ''\nset grid\nset terminal " << term
+    << "\n";
   for (const auto& col : numeric_columns(sw)) {
     // one series per cycle, study and combination of the other varied values (as sweep.csv
     // writes them), so that a curve never mixes values of another path
@@ -811,22 +818,31 @@ inline std::string sweep_plot_script(const Sweep& sw, const std::vector<json>& r
       << "set title "
       << gp_quote("Fuel against " + col + (sw.name.empty() ? "" : " (" + sw.name + ")"))
       << " noenhanced\nset xlabel " << gp_quote(col) << " noenhanced\n"
-      << "set ylabel 'fuel [L/100 km]'\nplot ";
+      << "set ylabel 'fuel [L/100 km]'\n";
+    // many series (a trial's 27): the key at the right in a small font, so that the data keep
+    // the width, and each series its own colour and point shape (8 colours x 8 shapes)
+    const std::size_t n = cycles.size() * studies.size() * others.size();
+    g << (n > 8 ? "set key outside right top vertical font ',7' spacing 0.8\n"
+                : "set key outside top center horizontal\n")
+      << "plot ";
+    static constexpr int shapes[] = {7, 5, 9, 11, 13, 15, 1, 2};
+    std::size_t i = 0;
     std::string sep;
     for (const auto& cy : cycles)
       for (const auto& st : studies)
         for (const auto& o : others) {
           std::string when = "strcol('cycle') eq " + gp_quote(cy) + " && strcol('study') eq " +
                              gp_quote(st),
-                      title = cy + ", study " + st;
+                      title = short_cycle(cy) + ", study " + st;
           for (const auto& [other, text] : o) {
             when += " && strcol(" + gp_quote(other) + ") eq " + gp_quote(text);
             title += ", " + other + " = " + text;
           }
           g << sep << "'sweep.csv' using (column(" << gp_quote(col) << ")):(" << when
-            << " ? column('fuel_l_per_100km') : NaN) with points pt 7 ps 1.2 title "
-            << gp_quote(title) << " noenhanced";
+            << " ? column('fuel_l_per_100km') : NaN) with points pt " << shapes[(i / 8) % 8]
+            << " lc " << i % 8 + 1 << " ps 1.2 title " << gp_quote(title) << " noenhanced";
           sep = ", ";
+          ++i;
         }
     g << "\n";
   }
