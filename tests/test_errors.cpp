@@ -378,9 +378,10 @@ TEST_CASE("forward notices other data at any stage where most controls are vetoe
     INFO("price changed at stage " << k);
     auto q = p;
     q.exogenous[k].price = 1.5;
-    CHECK_THROWS_WITH(dpems::forward(q, b, {0.0}),
-                      Contains("model gives other arcs") &&
-                          Contains("(its arcs differ at stage " + std::to_string(k) + ")"));
+    CHECK_THROWS_WITH(
+        dpems::forward(q, b, {0.0}),
+        Contains("model gives other arcs") &&
+            Contains("(its arcs or bounds differ at stage " + std::to_string(k) + ")"));
   }
   // the refusal names the stages that differ (a trial asked which one), the first 8
   auto two = p;
@@ -390,6 +391,41 @@ TEST_CASE("forward notices other data at any stage where most controls are vetoe
   for (std::size_t k = 20; k < 30; ++k) many.exogenous[k].price = 2;
   CHECK_THROWS_WITH(dpems::forward(many, b, {0.0}),
                     Contains("differ at stages 20, 21, 22, 23, 24, 25, 26, 27 and 2 more)"));
+  // other bounds at one stage (a trial's passed, and its path broke at stage 87)
+  auto bounded = p;
+  bounded.bounds.assign(p.stages() + 1, dpems::Box<1>{{0.0}, {2.0}});
+  bounded.bounds[12] = {{0.0}, {1.0}};
+  CHECK_THROWS_WITH(dpems::forward(bounded, b, {0.0}),
+                    Contains("(its arcs or bounds differ at stage 12)"));
+  bounded.bounds[12] = {{0.0}, {2.0}};
+  CHECK_NOTHROW(dpems::forward(bounded, b, {0.0}));  // the same bounds, written out
+  bounded.bounds.back() = {{0.0}, {1.5}};
+  CHECK_THROWS_WITH(dpems::forward(bounded, b, {0.0}),
+                    Contains("(its terminal cost or final bounds differ)"));
+}
+
+namespace {
+// a parameter that only the terminal cost uses
+struct Priced : MostlyVetoed {
+  double end_price = 1;
+  double terminal_cost(const dpems::State<1>& x) const { return end_price * (2.0 - x[0]); }
+};
+}  // namespace
+
+TEST_CASE("forward refuses a backward result of another terminal cost", "[errors][session17]") {
+  // a trial's parameter used only by terminal_cost: forward took the old result as optimal
+  dpems::Problem<Priced> p{.states = dpems::Grid<1>(Axis::uniform(0, 2, 41)),
+                           .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 22)),
+                           .exogenous = std::vector<Priced::Exogenous>(40),
+                           .target = {.lo = {0.0}, .hi = {2.0}}};
+  const auto b = dpems::backward(p);
+  CHECK_NOTHROW(dpems::forward(p, b, {0.0}));
+  auto q = p;
+  q.model.end_price = 1.5;
+  CHECK_THROWS_WITH(dpems::forward(q, b, {0.0}),
+                    Contains("model gives other arcs or terminal costs") &&
+                        Contains("(its terminal cost or final bounds differ)") &&
+                        !Contains("differ at stage"));
 }
 
 TEST_CASE("an unreachable target names the stage where no control is admissible",

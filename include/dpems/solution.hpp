@@ -331,6 +331,8 @@ struct BackwardResult {
   /// The same per stage (the arcs of stage k): `forward()`'s refusal names the stages whose
   /// arcs differ. Empty: not recorded.
   std::vector<std::uint64_t> stage_hash;
+  /// A hash of the final bounds and the terminal cost at 17 grid points (0: not recorded).
+  std::uint64_t terminal_hash = 0;
 
   /// Optimal control index at stage k and grid point `point`.
   std::uint32_t control_index(std::size_t k, std::size_t point) const noexcept {

@@ -131,6 +131,9 @@ void for_sample_arcs(const Problem<M>& p, F&& f) {
 struct ArcHashes {
   std::uint64_t all = 0;
   std::vector<std::uint64_t> stage;
+  /// the final bounds and the terminal cost at 17 grid points inside them (a trial changed a
+  /// parameter only the terminal cost uses, and forward() took the old result as optimal)
+  std::uint64_t terminal = 0;
 };
 
 template <class M>
@@ -149,6 +152,24 @@ ArcHashes arc_hashes(const Problem<M>& p, ModelForm form) {
     for (const double e : v) mix(r.all, e), mix(r.stage[k], e);
     return a.feasible;
   });
+  // each stage's bounds (a trial's changed Problem::bounds passed), and the terminal stage's
+  const auto mix_box = [&](std::uint64_t& h, const Box<M::state_dim>& b) {
+    for (std::size_t d = 0; d < M::state_dim; ++d) mix(h, b.lo[d]), mix(h, b.hi[d]);
+  };
+  const std::size_t K = p.stages(), P = p.states.size();
+  for (std::size_t k = 0; k < K; ++k)
+    mix_box(r.stage[k], p.bounds_at(k)), mix_box(r.all, p.bounds_at(k));
+  r.terminal = basis;
+  const Box<M::state_dim> bN = p.bounds_at(K);
+  mix_box(r.terminal, bN);
+  if constexpr (HasTerminalCost<M>) {
+    const State<M::state_dim> slack = bound_slack(p.states);
+    for (std::size_t i = 0; P != 0 && i <= 16; ++i) {
+      const State<M::state_dim> x = p.states.point(i * (P - 1) / 16);
+      if (inside(x, bN, slack)) mix(r.terminal, static_cast<double>(p.model.terminal_cost(x)));
+    }
+  }
+  mix(r.all, static_cast<double>(r.terminal));
   if (r.all == 0) r.all = 1;  // (0 means "not recorded")
   return r;
 }
@@ -243,7 +264,9 @@ void check_backward_matches(const Problem<M>& p, const BackwardOf<M>& b) {
     same = h.all == b.arc_hash;
     if (!same) {
       const std::string ks = differing_stages(b.stage_hash, h.stage);
-      if (!ks.empty()) at = " (its arcs differ at " + ks + ")";
+      if (!ks.empty()) at = " (its arcs or bounds differ at " + ks + ")";
+      if (b.terminal_hash != 0 && h.terminal != b.terminal_hash)
+        at += " (its terminal cost or final bounds differ)";
     }
   }
   const Box<M::state_dim> band = target_band(p.target, p.states);
@@ -254,8 +277,9 @@ void check_backward_matches(const Problem<M>& p, const BackwardOf<M>& b) {
            p.states.axis(d).hi() == b.states.axis(d).hi();
   if (!same)
     fail_input("forward", "a backward result of this problem",
-               "one whose model gives other arcs, or whose grid or target differ, with the same "
-               "sizes (other exogenous data, model parameters or stage durations)" +
+               "one whose model gives other arcs or terminal costs, or whose bounds, grid or "
+               "target differ, with the same sizes (other exogenous data, model parameters, "
+               "stage durations or bounds)" +
                    at,
                "run backward() again on this problem, or call solve()");
 }
@@ -312,6 +336,7 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
     detail::ArcHashes h = detail::arc_hashes(p, form);
     r.arc_hash = h.all;
     r.stage_hash = std::move(h.stage);
+    r.terminal_hash = h.terminal;
   }
   detail::with_method(opt.final_state, detail::setting_of(r), [&](auto method) {
     detail::BackwardPass<M, decltype(method)>(p, opt, method, r).run();
