@@ -206,6 +206,22 @@ user-files)
   [ "$(results "$work/part")" = 10 ] || fail "the refused merge computed cases"
   kill "$holder" 2>/dev/null
   wait "$holder" 2>/dev/null
+  # a sweep refused for the lock leaves no cases/ behind
+  mkdir -p "$work/held"
+  flock -o -x "$work/held" sleep 30 </dev/null >/dev/null 2>&1 &
+  holder=$!
+  sleep 0.3
+  run 2 "$exe" sweep "$sweep" --out "$work/held" --quiet
+  expect_msg "got one in use"
+  [ ! -e "$work/held/cases" ] || fail "a refused sweep created cases/"
+  kill "$holder" 2>/dev/null
+  wait "$holder" 2>/dev/null
+  # a user's plots.gp stops the merge before it solves anything (it solved every case first)
+  mkdir -p "$work/gp" && echo "my script" >"$work/gp/plots.gp"
+  run 2 "$exe" sweep "$sweep" --out "$work/gp" --merge --quiet
+  expect_msg "plots.gp: expected a file that phev_study created in an earlier run \(or none\)"
+  [ ! -e "$work/gp/cases" ] || [ "$(results "$work/gp")" = 0 ] || fail "the refused merge solved cases"
+  [ "$(cat "$work/gp/plots.gp")" = "my script" ] || fail "the user's plots.gp changed"
   ;;
 
 *)

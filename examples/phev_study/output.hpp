@@ -162,8 +162,8 @@ class OutputDir {
       if (e == EWOULDBLOCK)
         throw OutputError("phev_study: output folder " + dir_.string() +
                           ": expected a folder no other run is writing to, got one in use by "
-                          "another phev_study run (it holds the folder's lock). Hint: wait for "
-                          "that run to finish, or choose another --out");
+                          "another phev_study run or sweep (it holds the folder's lock). Hint: "
+                          "wait for that run to finish, or choose another --out");
       throw OutputError("phev_study: output folder " + dir_.string() +
                         ": expected a folder that can be locked, got: " + err(e) +
                         ". Hint: choose another --out (on a local file system)");

@@ -867,9 +867,10 @@ inline std::string duration_text(double s) {
 /// phev_study runs and the merge (OutputDir).
 class SharedLock {
  public:
-  /// `merge`: the folder must be free at the start too (no shard computing into it): the merge
-  /// needs it alone at the end, and a trial's merge started beside running shards solved 56
-  /// of their cases again before it was refused.
+  /// `merge`: the folder is the merge's alone from the start (no shard computing into it, and
+  /// none starts): a trial's merge started beside running shards solved 56 of their cases
+  /// again before it was refused, and one that shared the folder with a shard started later
+  /// was refused at its end.
   SharedLock(const std::filesystem::path& dir, bool merge) {
     fd_ = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     if (fd_ < 0)
@@ -888,9 +889,10 @@ class SharedLock {
           ". Hint: wait for the shards to finish, then run --merge (it solves only the cases "
           "that are missing); or run this shard without --merge");
     }
-    if (::flock(fd_, LOCK_SH | LOCK_NB) != 0) {
+    if (!merge && ::flock(fd_, LOCK_SH | LOCK_NB) != 0) {
       const int e = errno;
       ::close(fd_);
+      fd_ = -1;
       throw OutputError(
           "phev_study sweep: " + dir.string() +
           ": expected a folder no phev_study run or sweep merge is writing to, got " +
@@ -985,13 +987,32 @@ inline int sweep_main(int argc, char** argv) {
                       "results of a phev_study run (summary.json, study_*.csv), which --merge "
                       "would replace. Hint: choose another --out for the sweep, or move those "
                       "results away");
+  // files of the user's under the merge's names: refused now, not after solving every case
+  if (a.merge) {
+    std::vector<std::string> names{"sweep.csv", "plots.gp"};
+    if (a.plots)
+      for (const auto& col : numeric_columns(sw))
+        for (const char* ext : {".png", ".svg"}) names.push_back(plot_name(col) + ext);
+    for (const auto& n : names) {
+      std::error_code e;
+      if (std::filesystem::symlink_status(out / n, e).type() !=
+              std::filesystem::file_type::not_found &&
+          !manifest_lists(out, n))
+        throw OutputError("phev_study sweep: " + (out / n).string() +
+                          ": expected a file that phev_study created in an earlier run (or "
+                          "none), got one it did not create, which --merge would replace. Hint: "
+                          "move it away, or choose another --out");
+    }
+  }
   std::error_code ec;
+  // the folder, then its lock, then cases/: a refused sweep leaves no cases/ behind
+  std::filesystem::create_directories(out, ec);
+  SharedLock lock(out, a.merge);
   std::filesystem::create_directories(cases_dir, ec);
   if (ec || !std::filesystem::is_directory(cases_dir))
     throw OutputError("phev_study sweep: " + cases_dir.string() +
                       ": expected a folder that can be created, got: " +
                       (ec ? ec.message() : std::string("a file")) + ". Hint: choose another --out");
-  SharedLock lock(out, a.merge);
   const int cases_fd = ::open(cases_dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (cases_fd < 0)
     throw OutputError("phev_study sweep: cannot open " + cases_dir.string() + ": " +
