@@ -160,6 +160,14 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: a motor torque limit short of its map is warned about"
     PROPERTIES PASS_REGULAR_EXPRESSION
     "warning: the motor's torque limit ends at 300 rad/s, below its efficiency map's highest speed, 600 rad/s")
+  # a transposed map whose axes look alike both ways round (the transposition check cannot
+  # tell): warned about (a re-trial's ran optimal at +20 % fuel without a word)
+  add_test(NAME "phev_study: a motor map short of its torque limit's speeds is warned about"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/transposed-series.json
+                   --study A --soc-points 21 --no-plots --quiet --out ${out}-transposed)
+  set_tests_properties("phev_study: a motor map short of its torque limit's speeds is warned about"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "warning: the traction motor's efficiency map covers speeds up to 400 rad/s and torques up to 600 N m, its torque limit speeds up to 600 rad/s.*if the map is transposed")
   # 11 SOC points widen the target [0.55, 0.56] to [0.54, 0.57]: the path ends at 0.54, below
   # the target as given, with less fuel than a charge-sustaining one; the run says so
   add_test(NAME "phev_study: a final SOC outside the target is warned about"

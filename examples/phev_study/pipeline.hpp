@@ -184,6 +184,26 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
                    dpems::detail::num(wm).c_str(), dpems::detail::num(wm).c_str(),
                    dpems::detail::num(m.max_torque_Nm(wm), 4).c_str(),
                    dpems::detail::num(m.max_torque_Nm(wm) * wm / 1e3, 4).c_str());
+    // and the other way round: a map short of the limit's speeds, or far beyond its torques,
+    // is what a transposed map looks like where the two ranges are alike (a re-trial's maps
+    // passed the transposition check at +4 to +29 % fuel)
+    double tl = 0;
+    for (const double v : m.max_torque_Nm.values()) tl = std::max(tl, v);
+    const double tm = m.efficiency.y_axis().hi();
+    if (wm < 0.9 * wl || tm > 1.5 * tl) {
+      const std::string what = wm < 0.9 * wl ? "above " + dpems::detail::num(wm) +
+                                                   " rad/s the motor cannot run (outside its map)"
+                                             : std::string("most of the map lies beyond the limit");
+      std::fprintf(stderr,
+                   "phev_study: warning: the %smotor's efficiency map covers speeds up to %s "
+                   "rad/s and torques up to %s N m, its torque limit speeds up to %s rad/s and "
+                   "torques up to %s N m: %s. Hint: if the map is transposed (torques down the "
+                   "first column, speeds in the header row), write one row per speed; otherwise "
+                   "give the map over the limit's speeds\n",
+                   series ? "traction " : "", dpems::detail::num(wm).c_str(),
+                   dpems::detail::num(tm).c_str(), dpems::detail::num(wl).c_str(),
+                   dpems::detail::num(tl).c_str(), what.c_str());
+    }
   }
   const double bound =
       series ? vf->series.genset.fuel_kg_s(vf->series.genset.max_power_W()) * cyc.duration_s()
