@@ -168,6 +168,14 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: a motor map short of its torque limit's speeds is warned about"
     PROPERTIES PASS_REGULAR_EXPRESSION
     "warning: the traction motor's efficiency map covers speeds up to 400 rad/s and torques up to 600 N m, its torque limit speeds up to 600 rad/s.*if the map is transposed")
+  # a thermal mass 100x too small: study B's pack heats to 700 degC (a re-trial's was optimal
+  # without a word)
+  add_test(NAME "phev_study: a pack that heats beyond any cell's limit is warned about"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/light-pack.json
+                   --study B --soc-points 21 --no-plots --quiet --out ${out}-light-pack)
+  set_tests_properties("phev_study: a pack that heats beyond any cell's limit is warned about"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "warning: study B: the pack's temperature peaks at [0-9.]+ degC, above what lithium-ion cells survive")
   # 11 SOC points widen the target [0.55, 0.56] to [0.54, 0.57]: the path ends at 0.54, below
   # the target as given, with less fuel than a charge-sustaining one; the run says so
   add_test(NAME "phev_study: a final SOC outside the target is warned about"

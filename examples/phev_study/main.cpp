@@ -454,6 +454,8 @@ int run(int argc, char** argv) {
       std::fprintf(stderr, "phev_study: warning: %s\n", w.c_str());
     if (const std::string w = dpems::hev::detail::grid_gap_warning(r, st); !w.empty())
       std::fprintf(stderr, "phev_study: warning: %s\n", w.c_str());
+    if (const std::string w = dpems::hev::detail::pack_temperature_warning(r); !w.empty())
+      std::fprintf(stderr, "phev_study: warning: %s\n", w.c_str());
   }
   phase("writing");
   for (const auto& r : rs)

@@ -652,6 +652,19 @@ inline BatteryElectricByTemp coupled_pack(const StudySettings& st) {
 /// studies, 5-11 % where a one-cell target left the fuel 3-19 % above a fine grid's.
 inline constexpr double grid_gap_warn = 0.03;
 
+/// The warning for a study whose pack temperature peaks above 80 degC ("" otherwise): no
+/// lithium-ion cell survives that (a re-trial's thermal mass in kg per tonne gave study B a
+/// 663 degC peak, reported optimal without a word).
+inline std::string pack_temperature_warning(const StudyResult& r) {
+  if (!std::isfinite(r.peak_temp_C) || !(r.peak_temp_C > 80)) return "";
+  return "study " + r.study + ": the pack's temperature peaks at " +
+         dpems::detail::num(r.peak_temp_C, 4) +
+         " degC, above what lithium-ion cells survive (about 60 degC): the result says little "
+         "about a real pack. Hint: check the vehicle file's thermal data for a unit slip "
+         "(/thermal/mass_kg in kg, specific_heat_J_per_kgK in J/(kg K), air_flow_m3_s in "
+         "m^3/s), and the battery's resistances";
+}
+
 /// The warning for a study whose fuel departs from the cost-to-go its grid gave x0 by more
 /// than grid_gap_warn ("" otherwise, and for a study without a trajectory).
 inline std::string grid_gap_warning(const StudyResult& r, const StudySettings& st) {
