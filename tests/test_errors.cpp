@@ -454,6 +454,18 @@ TEST_CASE("an unreachable target names the stage where no control is admissible"
         s.message.find("which says little: no path passes stage 17") != std::string::npos;
     CHECK(says_little == (s.lost_at_stage < 17));
   }
+  // the boundary line admits only arcs between the next stage's lines: every stage before 17
+  // has none too, and the message names 17 without counting them (it said "nor at 17 other
+  // stages")
+  {
+    dpems::Options o;
+    o.final_state = dpems::FinalStateMethod::boundary_line;
+    const auto s = dpems::solve(p, {0.0}, o);
+    INFO(s.message);
+    CHECK(s.status == dpems::Status::target_unreachable);
+    CHECK_THAT(s.message, Contains("at stage 17 no grid point has any admissible control") &&
+                              !Contains("other stages"));
+  }
   // without a dead stage the message says nothing of one
   p.exogenous[17].price = 1;
   p.target = {.lo = {1.9}, .hi = {2.0}};

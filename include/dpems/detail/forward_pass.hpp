@@ -411,7 +411,11 @@ class ForwardPass {
     const auto dead = static_cast<std::size_t>(std::count(arcs.begin(), arcs.end(), 0));
     const std::string s = std::to_string(last), s1 = std::to_string(last + 1);
     return "at stage " + s + " no grid point has any admissible control" +
-           (dead > 1 ? " (nor at " + std::to_string(dead - 1) + " other stages)" : "") +
+           // (the boundary line counts only arcs between the next stage's lines: before a
+           // stage no path passes there are none, and those stages say nothing more)
+           (dead > 1 && Method::id != FinalStateMethod::boundary_line
+                ? " (nor at " + std::to_string(dead - 1) + " other stages)"
+                : "") +
            " (Diagnostics::admissible_arcs): every arc there is infeasible, vetoed or leaves the "
            "grid or the bounds of stage " +
            s1 + ", so no path passes it. Look at the model and at the exogenous input of stage " +
