@@ -22,6 +22,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -120,21 +121,27 @@ class BlockSignals {
 };
 }  // namespace detail
 
-/// Whether the manifest of the result set in `dir` lists `name` (false without one): a study
-/// run and a sweep's merge check that the folder does not hold the other's results.
-inline bool manifest_lists(const std::filesystem::path& dir, const std::string& name) {
+/// The names the manifest of the result set in `dir` lists (none without one): a study run
+/// and a sweep's merge check that the folder does not hold the other's results.
+inline std::set<std::string> manifest_names(const std::filesystem::path& dir) {
   std::error_code ec;
   const auto p = dir / ".phev_study-manifest";
+  std::set<std::string> names;
   if (!std::filesystem::is_regular_file(p, ec) || std::filesystem::file_size(p, ec) > (1U << 20))
-    return false;
+    return names;
   std::FILE* f = std::fopen(p.c_str(), "rb");
-  if (!f) return false;
+  if (!f) return names;
   std::string text(1U << 20, '\0');
   text.resize(std::fread(text.data(), 1, text.size(), f));
   std::fclose(f);
-  const std::string line = "\n" + text;
-  return line.find("\n" + name + "\t") != std::string::npos ||
-         line.find("\n" + name + "\n") != std::string::npos;
+  // one line per file: "name<TAB>size<TAB>mtime_ns", or the name alone
+  for (std::size_t at = 0; at < text.size();) {
+    const std::size_t end = std::min(text.find('\n', at), text.size());
+    const std::string line = text.substr(at, end - at);
+    names.insert(line.substr(0, line.find('\t')));
+    at = end + 1;
+  }
+  return names;
 }
 
 class OutputDir {

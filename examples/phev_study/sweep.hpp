@@ -777,6 +777,15 @@ inline std::vector<std::string> numeric_columns(const Sweep& sw) {
   return out;
 }
 
+/// The plot files a merge writes (none without plots).
+inline std::vector<std::string> merge_plots(const Sweep& sw, bool plots) {
+  std::vector<std::string> names;
+  if (plots)
+    for (const auto& col : numeric_columns(sw))
+      for (const char* ext : {".png", ".svg"}) names.push_back(plot_name(col) + ext);
+  return names;
+}
+
 inline std::string sweep_plot_script(const Sweep& sw, const std::vector<json>& results,
                                      const std::string& term, const std::string& ext) {
   std::vector<std::string> studies;
@@ -981,7 +990,8 @@ inline int sweep_main(int argc, char** argv) {
   }
   const std::filesystem::path out = a.out, cases_dir = out / "cases";
   // the merged result set would replace a phev_study run's results in the same folder
-  if (a.merge && manifest_lists(out, "summary.json"))
+  const std::set<std::string> listed = manifest_names(out);
+  if (a.merge && listed.count("summary.json"))
     throw OutputError("phev_study sweep: " + out.string() +
                       ": expected a folder for the sweep's results, got one that holds the "
                       "results of a phev_study run (summary.json, study_*.csv), which --merge "
@@ -989,15 +999,13 @@ inline int sweep_main(int argc, char** argv) {
                       "results away");
   // files of the user's under the merge's names: refused now, not after solving every case
   if (a.merge) {
-    std::vector<std::string> names{"sweep.csv", "plots.gp"};
-    if (a.plots)
-      for (const auto& col : numeric_columns(sw))
-        for (const char* ext : {".png", ".svg"}) names.push_back(plot_name(col) + ext);
+    std::vector<std::string> names = merge_plots(sw, a.plots);
+    names.insert(names.end(), {"sweep.csv", "plots.gp"});
     for (const auto& n : names) {
       std::error_code e;
       if (std::filesystem::symlink_status(out / n, e).type() !=
               std::filesystem::file_type::not_found &&
-          !manifest_lists(out, n))
+          !listed.count(n))
         throw OutputError("phev_study sweep: " + (out / n).string() +
                           ": expected a file that phev_study created in an earlier run (or "
                           "none), got one it did not create, which --merge would replace. Hint: "
@@ -1171,10 +1179,7 @@ inline int sweep_main(int argc, char** argv) {
     inputs.insert(inputs.end(), sw.cycle_paths.begin(), sw.cycle_paths.end());
     od.protect(inputs, {});  // the sweep's own files are never moved aside with the old set
   }
-  std::vector<std::string> plots;
-  if (a.plots)
-    for (const auto& col : numeric_columns(sw))
-      for (const char* ext : {".png", ".svg"}) plots.push_back(plot_name(col) + ext);
+  const std::vector<std::string> plots = merge_plots(sw, a.plots);
   od.claim("sweep.csv");
   if (a.plots) od.claim("plots.gp");
   for (const auto& p : plots) od.claim(p);
