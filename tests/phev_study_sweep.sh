@@ -222,6 +222,16 @@ user-files)
   expect_msg "plots.gp: expected a file that phev_study created in an earlier run \(or none\)"
   [ ! -e "$work/gp/cases" ] || [ "$(results "$work/gp")" = 0 ] || fail "the refused merge solved cases"
   [ "$(cat "$work/gp/plots.gp")" = "my script" ] || fail "the user's plots.gp changed"
+  # a merged sweep.csv edited since is refused before any case is solved, and the hint does not
+  # offer --force (sweep has none)
+  echo "my note" >>"$work/whole/sweep.csv"
+  cp "$work/whole/sweep.csv" "$work/edited.csv"
+  rm "$(find "$work/whole/cases" -maxdepth 1 -name '*.json' | head -n 1)"
+  run 2 "$exe" sweep "$sweep" --out "$work/whole" --merge --no-plots --quiet
+  expect_msg "sweep.csv: expected a result file as an earlier merge wrote it, got one changed since"
+  ! grep -q -- "--force" "$work/stderr" || fail "the hint offers --force, which sweep does not have"
+  [ "$(results "$work/whole")" = $((ncases - 1)) ] || fail "the refused merge solved a case"
+  cmp -s "$work/whole/sweep.csv" "$work/edited.csv" || fail "the edited sweep.csv changed"
   ;;
 
 *)

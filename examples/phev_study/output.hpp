@@ -121,16 +121,19 @@ class BlockSignals {
 };
 }  // namespace detail
 
-/// The names the manifest of the result set in `dir` lists (none without one): a study run
-/// and a sweep's merge check that the folder does not hold the other's results.
-inline std::set<std::string> manifest_names(const std::filesystem::path& dir) {
+/// The files the manifest of the result set in `dir` lists (none without one), each with the
+/// size and modification time (ns) it had when written ({-1, -1}: a manifest of before session
+/// 10, the name alone): a study run and a sweep's merge check that the folder does not hold the
+/// other's results, and the merge that it would not replace a result the user changed.
+inline std::map<std::string, std::pair<long long, long long>> manifest_stamps(
+    const std::filesystem::path& dir) {
   std::error_code ec;
   const auto p = dir / ".phev_study-manifest";
-  std::set<std::string> names;
+  std::map<std::string, std::pair<long long, long long>> files;
   if (!std::filesystem::is_regular_file(p, ec) || std::filesystem::file_size(p, ec) > (1U << 20))
-    return names;
+    return files;
   std::FILE* f = std::fopen(p.c_str(), "rb");
-  if (!f) return names;
+  if (!f) return files;
   std::string text(1U << 20, '\0');
   text.resize(std::fread(text.data(), 1, text.size(), f));
   std::fclose(f);
@@ -138,9 +141,21 @@ inline std::set<std::string> manifest_names(const std::filesystem::path& dir) {
   for (std::size_t at = 0; at < text.size();) {
     const std::size_t end = std::min(text.find('\n', at), text.size());
     const std::string line = text.substr(at, end - at);
-    names.insert(line.substr(0, line.find('\t')));
+    const std::size_t tab = line.find('\t');
+    std::pair<long long, long long> stamp{-1, -1};
+    if (tab == std::string::npos ||
+        std::sscanf(line.c_str() + tab, "\t%lld\t%lld", &stamp.first, &stamp.second) != 2)
+      stamp = {-1, -1};
+    files[line.substr(0, tab)] = stamp;
     at = end + 1;
   }
+  return files;
+}
+
+/// The names manifest_stamps lists.
+inline std::set<std::string> manifest_names(const std::filesystem::path& dir) {
+  std::set<std::string> names;
+  for (const auto& [n, stamp] : manifest_stamps(dir)) names.insert(n);
   return names;
 }
 
@@ -151,7 +166,9 @@ class OutputDir {
 
   /// Creates the folder if needed, locks it, reads the manifest, recovers staging folders of
   /// killed runs and creates this run's staging folder. Throws OutputError.
-  OutputDir(std::filesystem::path dir, bool force) : dir_(std::move(dir)), force_(force) {
+  /// `force_option`: the program has --force (the hints offer it).
+  OutputDir(std::filesystem::path dir, bool force, bool force_option = true)
+      : dir_(std::move(dir)), force_(force), force_option_(force_option) {
     using detail::err;
     std::error_code ec;
     std::filesystem::create_directories(dir_, ec);
@@ -284,17 +301,21 @@ class OutputDir {
       throw OutputError("phev_study: " + p +
                         ": expected a result file as an earlier run wrote it, got one changed "
                         "since (its size or modification time differ). Hint: move it away to "
-                        "keep your changes, pass --force to overwrite it, or choose another "
-                        "--out");
+                        "keep your changes, " +
+                        std::string(force_option_ ? "pass --force to overwrite it, " : "") +
+                        "or choose another --out");
     if (why == "read-only")
       throw OutputError("phev_study: " + p +
                         ": expected a result file that phev_study may replace, got one made "
-                        "read-only since an earlier run wrote it. Hint: move it away to keep it, "
-                        "pass --force to replace it, or choose another --out");
-    throw OutputError("phev_study: " + p +
-                      ": expected a file that phev_study created in an earlier run, got a file "
-                      "it did not create. Hint: pass --force to overwrite it, or choose "
-                      "another --out");
+                        "read-only since an earlier run wrote it. Hint: move it away to keep it, " +
+                        std::string(force_option_ ? "pass --force to replace it, " : "") +
+                        "or choose another --out");
+    throw OutputError(
+        "phev_study: " + p +
+        ": expected a file that phev_study created in an earlier run, got a file "
+        "it did not create. Hint: " +
+        std::string(force_option_ ? "pass --force to overwrite it, or " : "move it away, or ") +
+        "choose another --out");
   }
 
   /// Writes `content` to `name` in the staging folder and adds it to the new result set.
@@ -607,6 +628,7 @@ class OutputDir {
 
   std::filesystem::path dir_;
   bool force_;
+  bool force_option_;
   int dirfd_ = -1, stagefd_ = -1;
   std::string staging_name_;
   bool keep_old_ = false;

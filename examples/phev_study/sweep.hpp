@@ -990,26 +990,41 @@ inline int sweep_main(int argc, char** argv) {
   }
   const std::filesystem::path out = a.out, cases_dir = out / "cases";
   // the merged result set would replace a phev_study run's results in the same folder
-  const std::set<std::string> listed = manifest_names(out);
+  const auto listed = manifest_stamps(out);
   if (a.merge && listed.count("summary.json"))
     throw OutputError("phev_study sweep: " + out.string() +
                       ": expected a folder for the sweep's results, got one that holds the "
                       "results of a phev_study run (summary.json, study_*.csv), which --merge "
                       "would replace. Hint: choose another --out for the sweep, or move those "
                       "results away");
-  // files of the user's under the merge's names: refused now, not after solving every case
+  // files of the user's under the merge's names, or results the user changed or made
+  // read-only since: refused now, not after solving every case
   if (a.merge) {
     std::vector<std::string> names = merge_plots(sw, a.plots);
     names.insert(names.end(), {"sweep.csv", "plots.gp"});
     for (const auto& n : names) {
-      std::error_code e;
-      if (std::filesystem::symlink_status(out / n, e).type() !=
-              std::filesystem::file_type::not_found &&
-          !listed.count(n))
-        throw OutputError("phev_study sweep: " + (out / n).string() +
+      struct stat st {};
+      if (::lstat((out / n).c_str(), &st) != 0) continue;
+      const auto it = listed.find(n);
+      const std::string p = (out / n).string();
+      if (it == listed.end())
+        throw OutputError("phev_study sweep: " + p +
                           ": expected a file that phev_study created in an earlier run (or "
                           "none), got one it did not create, which --merge would replace. Hint: "
                           "move it away, or choose another --out");
+      const long long mtime =
+          static_cast<long long>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec;
+      if (it->second.first >= 0 && (it->second.first != st.st_size || it->second.second != mtime))
+        throw OutputError("phev_study sweep: " + p +
+                          ": expected a result file as an earlier merge wrote it, got one changed "
+                          "since (its size or modification time differ), which --merge would "
+                          "replace. Hint: move it away to keep your changes, or choose another "
+                          "--out");
+      if (S_ISREG(st.st_mode) && (st.st_mode & (S_IWUSR | S_IWGRP | S_IWOTH)) == 0)
+        throw OutputError("phev_study sweep: " + p +
+                          ": expected a result file that --merge may replace, got one made "
+                          "read-only since an earlier merge wrote it. Hint: move it away to keep "
+                          "it, or choose another --out");
     }
   }
   std::error_code ec;
@@ -1172,8 +1187,8 @@ inline int sweep_main(int argc, char** argv) {
                  missing.size() > 10 ? ", ..." : "");
     return 5;
   }
-  lock.release();  // the result set takes the folder's exclusive lock
-  OutputDir od(out, false);
+  lock.release();                   // the result set takes the folder's exclusive lock
+  OutputDir od(out, false, false);  // (sweep has no --force)
   {
     std::vector<std::string> inputs{sw.path, sw.vehicle_path};
     inputs.insert(inputs.end(), sw.cycle_paths.begin(), sw.cycle_paths.end());
