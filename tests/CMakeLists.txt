@@ -176,6 +176,15 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: a pack that heats beyond any cell's limit is warned about"
     PROPERTIES PASS_REGULAR_EXPRESSION
     "warning: study B: the pack's temperature peaks at [0-9.]+ degC, above what lithium-ion cells survive")
+  # one row of the engine's full-load curve ten times its neighbours (194 N m written 1940): a
+  # trial's typo passed every check at -1.0 % fuel
+  add_test(NAME "phev_study: a typo in a full-load curve is warned about"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/engine-typo.json
+                   --study A --soc-points 31 --control-points 5 --no-plots --quiet
+                   --out ${out}-engine-typo)
+  set_tests_properties("phev_study: a typo in a full-load curve is warned about"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "warning: the engine's full-load torque is 1940 N m at 280 rad/s, over 3 times its neighbours' \\(190 N m at 224 rad/s, 197 N m at 336 rad/s\\)")
   # 11 SOC points widen the target [0.55, 0.56] to [0.54, 0.57]: the path ends at 0.54, below
   # the target as given, with less fuel than a charge-sustaining one; the run says so
   add_test(NAME "phev_study: a final SOC outside the target is warned about"
