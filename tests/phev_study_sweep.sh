@@ -115,6 +115,35 @@ resume)
     expect_msg "computed $((ncases - have)) cases"
     same_table "$out"
   done
+  # a map edited while the sweep runs (here: while it is stopped after 2 cases) stops it before
+  # a case is solved with the new content under the old content's key; with the map put back,
+  # the resumed sweep gives the whole table (a trial's merged 40 of 72 rows solved with the
+  # edited map)
+  cp -r "$root/data" "$work/data"
+  map="$work/data/parallel_hev/engine.csv"
+  cp "$map" "$work/engine.orig"
+  env PHEV_SWEEP_TEST_SIGNAL="2:STOP" "$exe" sweep "$work/data/sweeps/capacity-x-final-drive.json" \
+    --out "$work/edited" --jobs 1 --quiet >"$work/stdout" 2>"$work/stderr" &
+  pid=$!
+  for _ in $(seq 600); do
+    [ "$(ps -o stat= -p "$pid" 2>/dev/null | cut -c1)" = T ] && break
+    sleep 0.05
+  done
+  [ "$(ps -o stat= -p "$pid" 2>/dev/null | cut -c1)" = T ] || fail "the sweep did not stop itself"
+  sed -i '3s/0\.420/0.336/' "$map"
+  cmp -s "$map" "$work/engine.orig" && fail "the map was not edited"
+  kill -CONT "$pid"
+  wait "$pid"
+  rc=$?
+  [ "$rc" != 0 ] || { cat "$work/stderr"; fail "the sweep went on with an edited map"; }
+  expect_msg "engine.csv: expected the sweep's input files to stay as they were when it started, got one changed since"
+  have="$(results "$work/edited")"
+  [ "$have" -lt $ncases ] || fail "every case was solved beside the edited map"
+  cp "$work/engine.orig" "$map"
+  run 0 "$exe" sweep "$work/data/sweeps/capacity-x-final-drive.json" --out "$work/edited" \
+    --merge --no-plots --quiet
+  expect_msg "computed $((ncases - have)) cases"
+  same_table "$work/edited"
   ;;
 
 bad-input)

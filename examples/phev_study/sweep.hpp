@@ -414,6 +414,7 @@ struct Prepared {
   Args args;
   std::optional<dpems::hev::VehicleFile> vf;
   dpems::hev::DriveCycle cycle;
+  std::set<std::string> files;  ///< the files the case read (its maps and cycle)
 };
 
 /// Reads files once per path (map files and cycles), for the hash; thread-safe.
@@ -432,6 +433,22 @@ class FileCache {
     const std::lock_guard<std::mutex> l(m_);
     files_[path] = content;
     return content;
+  }
+
+  /// True when `path` holds what get() read (read again now, not from the cache): a case is
+  /// stored under the key of the content it was solved with.
+  bool unchanged(const std::string& path) {
+    const std::optional<std::string> was = get(path);
+    std::optional<std::string> now;
+    struct stat st {};
+    if (::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode)) {
+      try {
+        now = dpems::hev::read_text_file(path, std::size_t{256} << 20);
+      } catch (const std::exception&) {
+        return false;
+      }
+    }
+    return now == was;
   }
 
  private:
@@ -510,6 +527,8 @@ inline Prepared prepare(const Sweep& sw, const Case& c, const dpems::hev::ArrayR
     p.cycle = load_study_cycle(p.args);
     prepare_studies(p.args, &*p.vf, p.vf->parallel, p.cycle, false);
     if (key) *key = case_key(v, dir_of(sw.vehicle_path), sw.cycle_paths[c.cycle], p.args, cache);
+    referenced_files(v, dir_of(sw.vehicle_path), p.files, cache);
+    p.files.insert(sw.cycle_paths[c.cycle]);
   } catch (const dpems::InvalidInput& e) {
     throw dpems::InvalidInput("phev_study sweep: " + sw.path + ": case " + std::to_string(c.index) +
                               " (" + point_text(sw, c.point) + ", cycle " + sw.cycles[c.cycle] +
@@ -922,16 +941,24 @@ class SharedLock {
 };
 
 /// Test hook: PHEV_SWEEP_TEST_SIGNAL=<n>:<INT|TERM|HUP|KILL> makes the sweep send itself that
-/// signal once n cases of this run are done (tests/phev_study_sweep.sh: resume after a kill).
-inline void test_signal_hook(std::size_t done, bool& sent) {
+/// signal once n cases of this run are done (tests/phev_study_sweep.sh: resume after a kill);
+/// `<n>:STOP` stops the process from the worker that finished the n-th case, before it takes
+/// the next (the test edits an input while it is stopped).
+inline void test_signal_hook(std::size_t done, bool& sent, bool worker = false) {
   const char* hook = std::getenv("PHEV_SWEEP_TEST_SIGNAL");
   if (!hook || sent) return;
   const std::string h = hook;
   const auto colon = h.find(':');
-  if (done < std::strtoull(h.substr(0, colon).c_str(), nullptr, 10)) return;
-  sent = true;
   const std::string s = colon == std::string::npos ? "INT" : h.substr(colon + 1);
-  ::kill(::getpid(), s == "KILL" ? SIGKILL : s == "TERM" ? SIGTERM : s == "HUP" ? SIGHUP : SIGINT);
+  if ((s == "STOP") != worker) return;
+  const auto n = std::strtoull(h.substr(0, colon).c_str(), nullptr, 10);
+  if (worker ? done != n : done < n) return;
+  sent = true;
+  ::kill(::getpid(), s == "KILL"   ? SIGKILL
+                     : s == "STOP" ? SIGSTOP
+                     : s == "TERM" ? SIGTERM
+                     : s == "HUP"  ? SIGHUP
+                                   : SIGINT);
 }
 
 inline int sweep_main(int argc, char** argv) {
@@ -1084,6 +1111,19 @@ inline int sweep_main(int argc, char** argv) {
       const Case& c = sw.cases[todo[n]];
       try {
         Prepared p = prepare(sw, c, mat, cache, nullptr);
+        // the key hashes the files as they were at the start; a file edited since would be
+        // solved and stored under the old content's key (a trial's resumed sweep then merged
+        // 40 of 72 rows solved with a map it had restored since)
+        for (const auto& f : p.files)
+          if (!cache.unchanged(f))
+            throw dpems::InvalidInput(
+                "phev_study sweep: " + f +
+                ": expected the sweep's input files to stay as they were when it started, got "
+                "one changed since (case " +
+                std::to_string(c.index) +
+                " would be solved with the new content under the old content's key). Hint: "
+                "leave the inputs alone while a sweep runs; run the same command again to "
+                "solve the rest with the files as they are then (finished cases are kept)");
         auto st = p.args.st;
         st.options.threads = stage_threads;
         st.options.cancel = &g_cancel;
@@ -1093,7 +1133,8 @@ inline int sweep_main(int argc, char** argv) {
               if (g_cancel) throw dpems::Cancelled("cancelled");
             });
         write_atomically(cases_fd, cases_dir.string(), c.key + ".json", result_text(sw, c, rs));
-        ++done;
+        bool stopped = false;
+        test_signal_hook(++done, stopped, true);
       } catch (const dpems::Cancelled&) {
         const std::lock_guard<std::mutex> l(err_mutex);
         cancelled_solve = true;
