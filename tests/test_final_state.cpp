@@ -326,3 +326,31 @@ TEST_CASE("level set: controls that tie in level are broken by cost, alike on ev
     }
   }
 }
+
+TEST_CASE(
+    "penalty: a target out of reach is unreachable, also where negative stage costs take "
+    "the start's cost below the infeasible cost",
+    "[final_state][session18]") {
+  // no fishing at all ends at 948 from 250: a population of at least 995 is out of reach. The
+  // catch is a negative cost: the penalised start cost 4000 - 1100 of catch was below the
+  // infeasible cost, and a trial got target_missed at a cost of -1098.9
+  auto p = fishery();
+  p.target = {.lo = {995.0}, .hi = {1000.0}};
+  const auto none = dpems::simulate(p, {250.0}, std::vector<dpems::Control<1>>(1000, {0.0}));
+  REQUIRE(none.states.back()[0] < 995.0);
+  for (const auto fs : {dpems::FinalStateMethod::penalty, dpems::FinalStateMethod::level_set,
+                        dpems::FinalStateMethod::boundary_line}) {
+    INFO(dpems::to_string(fs));
+    const auto s = dpems::solve(p, {250.0}, {.final_state = fs, .threads = 1});
+    CHECK(s.status == dpems::Status::target_unreachable);
+    if (fs == dpems::FinalStateMethod::penalty) {
+      CHECK(s.diagnostics.start_cost < s.diagnostics.infeasible_cost);
+      CHECK(s.diagnostics.start_cost > 0.5 * s.diagnostics.infeasible_cost);
+    }
+  }
+  // the reachable target of the docs' example stays optimal on the penalty method
+  const auto ok =
+      dpems::solve(fishery(), {250.0}, {.final_state = dpems::FinalStateMethod::penalty});
+  CHECK(ok.status == dpems::Status::optimal);
+  CHECK(ok.total_cost < 0);
+}

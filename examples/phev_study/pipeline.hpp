@@ -204,6 +204,16 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
                    dpems::detail::num(tm).c_str(), dpems::detail::num(wl).c_str(),
                    dpems::detail::num(tl).c_str(), what.c_str());
     }
+    // a map that stops below the limit's torques derates the motor to the map (a trial's map
+    // to 100 N m under a 250 N m limit ran optimal at +2.2 % fuel without a word)
+    if (tm < 0.95 * tl && !(wm < 0.9 * wl || tm > 1.5 * tl))
+      std::fprintf(stderr,
+                   "phev_study: warning: the %smotor's efficiency map covers torques up to %s N m, "
+                   "its torque limit reaches %s N m: the motor gives at most %s N m (beyond the "
+                   "map's torques it has no efficiency). Hint: give the map up to the limit's "
+                   "torques, or lower the limit to the map\n",
+                   series ? "traction " : "", dpems::detail::num(tm).c_str(),
+                   dpems::detail::num(tl).c_str(), dpems::detail::num(tm).c_str());
   }
   // a torque curve's single row far above (or below) both neighbours: a typo (137 -> 1370 in
   // one row of a trial's full-load curve passed every check at -1.0 % fuel)

@@ -310,6 +310,10 @@ struct BackwardResult {
   std::size_t stages = 0;                                 ///< horizon
   FinalStateMethod method = FinalStateMethod::level_set;  ///< the final-state method used
   double infeasible_cost = 1e10;  ///< penalty method: cost of unreachable points (as used)
+  /// Penalty method with the automatic infeasible cost: the bound of any path's cost it is
+  /// twice of (0 otherwise). A start whose cost-to-go is above infeasible_cost minus it
+  /// carries the penalty, even where negative stage costs took it below infeasible_cost.
+  double path_cost_bound = 0.0;
   /// The target as every pass sees it (docs/theory.md, "Targets"): the problem's target,
   /// widened on each axis to at least one grid cell, and the tolerance band around it in
   /// normalised units (level-set values at or below it count as inside).

@@ -92,7 +92,12 @@ decltype(auto) with_method(FinalStateMethod method, const MethodSetting<N>& s, F
 /// The method setting recorded in a backward result.
 template <std::size_t N, std::size_t Mc>
 MethodSetting<N> setting_of(const BackwardResult<N, Mc>& b) {
-  return {&b.states, b.target, b.target_tolerance, b.infeasible_cost, bound_slack(b.states)};
+  return {&b.states,
+          b.target,
+          b.target_tolerance,
+          b.infeasible_cost,
+          bound_slack(b.states),
+          b.infeasible_cost - b.path_cost_bound};
 }
 
 /// The (stage, grid point, control) triples of `arc_hash`: the first, middle and last of
@@ -331,6 +336,10 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
                       : opt.final_state == FinalStateMethod::penalty
                           ? detail::automatic_infeasible_cost(p, form)
                           : 1e10;  // level set and boundary line: only a marker
+  // (the automatic cost is twice a path-cost bound; 1e10 and 1 say the bound was not finite or 0)
+  if (opt.infeasible_cost <= 0 && opt.final_state == FinalStateMethod::penalty &&
+      r.infeasible_cost != 1e10 && r.infeasible_cost != 1.0)
+    r.path_cost_bound = 0.5 * r.infeasible_cost;
   detail::check_forms_agree(p, form);
   {
     detail::ArcHashes h = detail::arc_hashes(p, form);

@@ -27,6 +27,9 @@ struct MethodSetting {
   double tolerance = 0.0;  ///< the target tolerance, normalised (target_tolerance)
   double inf_cost = 1e10;  ///< cost of unreachable points
   State<N> slack{};        ///< rounding slack around bounds
+  /// Penalty method: a start cost-to-go at or above it carries the infeasible cost
+  /// (inf_cost less the path-cost bound it was made from, or inf_cost)
+  double reach_cost = 1e10;
 };
 
 /// The one final test of every method: x ends inside the target band within the tolerance.

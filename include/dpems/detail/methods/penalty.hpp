@@ -35,7 +35,10 @@ struct PenaltyMethod {
   // forward pass
   template <std::size_t Mc>
   bool start_reachable(const BackwardResult<N, Mc>& b, const State<N>& x0) const {
-    return interpolate(b.states, b.cost0.data(), x0) < s.inf_cost;
+    // (below reach_cost, not inf_cost: with negative stage costs a start that carries the
+    // penalty costs less than it; a trial's unreachable fishery target was target_missed at
+    // a cost of -1098.9, the penalty 4000 less 5100 of catch)
+    return interpolate(b.states, b.cost0.data(), x0) < std::min(s.inf_cost, s.reach_cost);
   }
   /// Policy-based forward: how well a next state keeps the target reachable (1: fully).
   template <std::size_t Mc>
