@@ -185,6 +185,15 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: a typo in a full-load curve is warned about"
     PROPERTIES PASS_REGULAR_EXPRESSION
     "warning: the engine's full-load torque is 1940 N m at 280 rad/s, over 3 times its neighbours' \\(190 N m at 224 rad/s, 197 N m at 336 rad/s\\)")
+  # a motor map that stops at 80 N m under a 130 N m limit: the motor gives 80 N m at most (a
+  # trial's map to 100 N m under 250 ran optimal at +2.2 % fuel without a word)
+  add_test(NAME "phev_study: a motor map short of its torque limit's torques is warned about"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/short-torque-motor-map.json
+                   --study A --soc-points 31 --control-points 5 --no-plots --quiet
+                   --out ${out}-short-torque-map)
+  set_tests_properties("phev_study: a motor map short of its torque limit's torques is warned about"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "warning: the motor's efficiency map covers torques up to 80 N m, its torque limit reaches 130 N m: the motor gives at most 80 N m")
   # 11 SOC points widen the target [0.55, 0.56] to [0.54, 0.57]: the path ends at 0.54, below
   # the target as given, with less fuel than a charge-sustaining one; the run says so
   add_test(NAME "phev_study: a final SOC outside the target is warned about"
