@@ -354,3 +354,46 @@ TEST_CASE(
   CHECK(ok.status == dpems::Status::optimal);
   CHECK(ok.total_cost < 0);
 }
+
+namespace {
+/// x0 steered by u in [-0.1, 0.1], x1 drifting up by 0.037 a stage: points at x1 = 1 have no
+/// admissible control (every next state leaves the grid), and their marker spreads.
+struct Drift {
+  static constexpr std::size_t state_dim = 2, control_dim = 1;
+  struct Exogenous {};
+  dpems::StepResult<2> step(const dpems::State<2>& x, const dpems::Control<1>& u, const Exogenous&,
+                            const dpems::Stage&) const {
+    return {{x[0] + u[0], x[1] + 0.037}, u[0] * u[0] + 0.01, true};
+  }
+};
+}  // namespace
+
+TEST_CASE("level set: a level that holds the marker of dead ends says so, not the target's width",
+          "[final_state][session18]") {
+  // u = 0 for 10 stages ends at (0.5, 0.87), inside the grid and the target; on 11 points of
+  // x1 the marker of the points at x1 = 1 reaches x0's level (a trial's hint blamed the target's
+  // width in state 0). The penalty method keeps the path.
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  const dpems::Problem<Drift> p{
+      .states = dpems::Grid<2>(Axis::uniform(0, 1, 21), Axis::uniform(0, 1, 11)),
+      .controls = dpems::ControlGrid<1>(Axis::uniform(-0.1, 0.1, 5)),
+      .exogenous = std::vector<Drift::Exogenous>(10),
+      .target = {{0.4, -inf}, {0.6, inf}}};
+  const auto none = dpems::simulate(p, {0.5, 0.5}, std::vector<dpems::Control<1>>(10, {0.0}));
+  REQUIRE(none.states.back()[1] < 1.0);
+  const auto b = dpems::backward(p, {.threads = 1});
+  REQUIRE(dpems::interpolate(p.states, b.level0.data(), {0.5, 0.5}) > 1e3);
+  const auto s = dpems::solve(p, {0.5, 0.5}, {.threads = 1});
+  CHECK_FALSE(s.status == dpems::Status::optimal);
+  CHECK_THAT(s.message, Catch::Matchers::Contains("not a distance to the target") &&
+                            Catch::Matchers::Contains("no admissible control") &&
+                            Catch::Matchers::Contains("FinalStateMethod::penalty"));
+  CHECK_THAT(s.message, !Catch::Matchers::Contains("grid cells wide"));
+  const auto pen = dpems::solve(p, {0.5, 0.5}, {.final_state = FinalStateMethod::penalty});
+  CHECK(pen.status == dpems::Status::optimal);
+  // a level that is a distance gets no such note (21 points of x1)
+  auto fine = p;
+  fine.states = dpems::Grid<2>(Axis::uniform(0, 1, 21), Axis::uniform(0, 1, 21));
+  const auto f = dpems::solve(fine, {0.5, 0.5}, {.threads = 1});
+  CHECK(f.status == dpems::Status::optimal);
+}

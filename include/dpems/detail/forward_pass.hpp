@@ -359,7 +359,7 @@ class ForwardPass {
                 " (the best-effort path " +
                 (broke ? "breaks at stage " + std::to_string(tried.lost_at_stage) + says_little
                        : "ends at " + state_str(tried.states.back())) +
-                "). Hint: " + dead_stage_note() + unreachable_hint();
+                "). Hint: " + dead_stage_note() + marker_then(x0) + unreachable_hint();
     init_signals<M>(s, 0);
     return s;
   }
@@ -383,14 +383,47 @@ class ForwardPass {
                 "agree";
   }
 
-  /// A penalty below the path's own cost hid the path from the grid; else the target's width.
+  /// A penalty below the path's own cost hid the path from the grid; the level set's marker in
+  /// x0's level; else the target's width.
   std::string suboptimal_hint(const SolutionOf<M>& s) const {
     if constexpr (Method::id == FinalStateMethod::penalty)
       if (s.total_cost >= m_.s.inf_cost)
         return "the penalty method's infeasible cost (" + num(m_.s.inf_cost) +
                ") is below this path's cost: raise Options::infeasible_cost above it (0 sets it "
                "automatically)";
+    if (const std::string m = level_marker_note(s.states.front()); !m.empty()) return m;
     return narrow_target_hint();
+  }
+
+  /// level_marker_note(x0) leading the other hints, or nothing.
+  std::string marker_then(const State<N>& x0) const {
+    const std::string m = level_marker_note(x0);
+    return m.empty() ? m : m + "; otherwise ";
+  }
+
+  /// The level set: where x0's level is no distance (those are at most 1 in normalised units)
+  /// but the marker of points with no admissible control, blended in by interpolation and
+  /// carried from stage to stage (a trial's drift towards a grid edge lost a reachable target
+  /// so, and the hint blamed the target's width). Empty otherwise.
+  std::string level_marker_note(const State<N>& x0) const {
+    if constexpr (Method::id != FinalStateMethod::level_set) {
+      (void)x0;
+      return "";
+    } else {
+      if (b_.level0.size() != b_.states.size()) return "";
+      const double l = interpolate(b_.states, b_.level0.data(), x0);
+      if (!(l > 1.5) || !std::isfinite(l)) return "";
+      return "x0's level is " + num(l, 3) +
+             ", not a distance to the target (those are at most 1): it holds the marker " +
+             num(b_.infeasible_cost) +
+             " of grid points with no admissible control (every control infeasible, or leaving "
+             "the grid or the bounds), which interpolation blends into their neighbours' levels "
+             "stage by stage, so that points next to such dead ends count as outside even where "
+             "a path exists (a state that drifts towards a grid edge makes them). Widen the grid "
+             "or the bounds where the state leaves them, set Options::out_of_grid = "
+             "OutOfGrid::clamp where leaving the grid is only the grid's matter, or use "
+             "FinalStateMethod::penalty, which keeps such paths";
+    }
   }
 
   /// The last stage without any admissible arc at any grid point (K when there is none).
