@@ -11,10 +11,12 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "dpems/detail/forms.hpp"
 #include "dpems/detail/methods/common.hpp"
+#include "dpems/error.hpp"
 #include "dpems/options.hpp"
 #include "dpems/problem.hpp"
 #include "dpems/solution.hpp"
@@ -197,6 +199,7 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
   const double none = std::numeric_limits<double>::quiet_NaN();
   const std::size_t C = p.controls.size();
   std::vector<double> line_lo(C, none), line_hi(C, none);  // per control, NaN: none
+  std::vector<double> broken(C, none);  // per control: a state it reaches from, unseen
   const double tol = boundary_tolerance * span;
   run(C, [&](std::size_t c) {
     // lower line: the smallest x that is not "too low" (infeasible, or below the next lower
@@ -210,7 +213,27 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
     if (!k.pa.left) {
       if (k.pa.reaches) line_lo[c] = lo;
     } else if ((k.pb = below(hi)).left) {
-      return;  // this control cannot reach from anywhere in the box
+      // this control cannot reach from anywhere in the box, if "too low" is monotone; where it
+      // holds at both ends for another reason (a control infeasible above some state, as a
+      // derating makes it), the search would drop the control silently (a trial's lines came
+      // out 2 cells too high, its cost 3 % above the optimum, `optimal`): grid points tell
+      // where it is feasible at lo and not at hi: the state its feasibility ends at (by
+      // bisection), just below it; and 16 grid points
+      if (go(lo, c).feasible && !go(hi, c).feasible) {
+        double a = lo, b = hi;
+        for (int j = 0; j < boundary_iterations && b - a > tol; ++j) {
+          const double m = 0.5 * (a + b);
+          (go(m, c).feasible ? a : b) = m;
+        }
+        if (a > lo && go(a, c).reaches) broken[c] = a;
+      }
+      constexpr std::size_t samples = 16;
+      const std::size_t n = ax.size();
+      for (std::size_t j = 0; j < samples && n > 0 && std::isnan(broken[c]); ++j) {
+        const double x = ax[j * (n - 1) / (samples - 1)];
+        if (x > lo && x < hi && go(x, c).reaches) broken[c] = x;
+      }
+      return;
     } else {
       k = line_edge(below, k, tol);
       if (k.pb.reaches) line_lo[c] = k.b;
@@ -232,6 +255,26 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
       if (k.pa.reaches) line_hi[c] = k.a;
     }
   });
+  for (std::size_t c = 0; c < C; ++c) {
+    if (std::isnan(broken[c])) continue;
+    const Where a = go(lo, c), b = go(hi, c);
+    const auto why = [](const Where& g) {
+      return std::string(g.feasible ? "lands below the next lower line" : "is infeasible");
+    };
+    throw InvalidInput(
+        "boundary line, stage " + std::to_string(k) +
+        ": expected each control's arcs to miss "
+        "the next stage's lines below its line only (infeasible, or short of the next lower "
+        "line), got control " +
+        std::to_string(c) + " (u = " + vec_str(p.controls.control(c).data(), M::control_dim) +
+        "), which reaches them from x = " + num(broken[c]) +
+        " but not from either end of the stage's bounds: at " + num(lo) + " it " + why(a) +
+        ", at " + num(hi) + " it " + why(b) +
+        ". The line search would drop it and the lines come out too narrow (a cost above the "
+        "optimum, or a reachable target called unreachable). Hint: where feasibility depends on "
+        "the state this way (a derating, a current limit), use FinalStateMethod::level_set or "
+        "FinalStateMethod::penalty");
+  }
   double best_lo = std::numeric_limits<double>::infinity(), best_hi = -best_lo;
   for (std::size_t c = 0; c < C; ++c) {
     if (line_lo[c] < best_lo) best_lo = line_lo[c];  // (NaN compares false)
