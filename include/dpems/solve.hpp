@@ -69,9 +69,18 @@ MemoryEstimate check_backward_inputs(const Problem<M>& p, const Options& opt) {
         std::string("an estimated peak memory within the limit of ") + std::to_string(limit) +
             " bytes",
         std::to_string(mem.total()) + " bytes (control maps " + std::to_string(mem.control_maps) +
-            ", cost tables " + std::to_string(mem.cost_tables) + ", per-stage records " +
-            std::to_string(mem.per_stage) + ")",
-        mem.total() - mem.cost_tables > limit
+            ", reachability " + std::to_string(mem.reachability) + ", cost tables " +
+            std::to_string(mem.cost_tables) + ", per-stage records " +
+            std::to_string(mem.per_stage) + ", workspace " + std::to_string(mem.workspace) + ")",
+        // the part that is most of it decides the hint (a trial's 2^32 - 1 threads made the
+        // workspace all of it, and the hint named the control maps)
+        mem.workspace > mem.total() / 2
+            ? "the workspace (prepared controls and per-thread scratch, for " +
+                  std::to_string(opt.threads) +
+                  " threads) is most of it: use fewer Options::threads (0: the cores this "
+                  "process may use; a count of -1 converts to 4294967295), fewer controls, or "
+                  "raise Options::memory_limit_bytes"
+        : mem.total() - mem.cost_tables > limit
             ? "use fewer state points, controls or stages (the control maps and records alone "
               "exceed the limit), or raise Options::memory_limit_bytes"
             : "use fewer state points, controls or stages, do not keep every cost-to-go table "

@@ -109,7 +109,7 @@ MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
     axes += AxisLookup::bytes_for(p.states.axis(d));  // the vector kernels' cell look-up
   }
   const std::size_t per_control = sizeof(Control<Mc>) + 1 + sizeof(PreparedT<M>);
-  const std::size_t threads = threads_for(opt, P, C);
+  const std::size_t threads = threads_for(opt, P, C, segments_of(p.states));
   using Work = Scratch<N, PointDataT<M>, PreparedT<M>>;
   e.workspace = Bytes::add(axes, heap(C, per_control, "prepared controls"));
   e.workspace = Bytes::add(e.workspace, Bytes::mul(threads, sizeof(Work), "scratch"));

@@ -2,6 +2,7 @@
 /// \file detail/workspace.hpp
 /// What a backward pass allocates besides its result, and the one kernel choice.
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -70,9 +71,14 @@ std::size_t segments_of(const Grid<N>& g) noexcept {
   return (g.size() / n0) * ((n0 + segment_length - 1) / segment_length);
 }
 
-/// Threads the backward pass asks for on a problem of this size.
-inline unsigned threads_for(const Options& opt, std::size_t points, std::size_t controls) {
-  if (opt.threads != 0) return opt.threads;  // an explicit request is honoured
+/// Threads the backward pass asks for on a problem of this size, `tasks` segments a stage.
+inline unsigned threads_for(const Options& opt, std::size_t points, std::size_t controls,
+                            std::size_t tasks) {
+  // an explicit request is honoured up to one thread a segment: more have nothing to do (a
+  // trial's 5000 threads on 21 points took 1.9 s and 447 MB)
+  if (opt.threads != 0)
+    return static_cast<unsigned>(
+        std::min<std::size_t>(opt.threads, std::max<std::size_t>(tasks, 1)));
   // Each stage costs one fork/join, which small stages do not repay: with all threads by
   // default, stages of fewer than 5*10^4 evaluations run on one (measured: study A at
   // 1001 x 21 gained at most 10 % from a second thread; docs/performance.md).
