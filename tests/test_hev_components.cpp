@@ -373,6 +373,19 @@ TEST_CASE("map axes name the file: unsorted or NaN breakpoints", "[table][issue1
                                    "engine.csv")),
       Contains("engine.csv:3 T_max_Nm: expected full-load torques of at most 10000 N m") &&
           Contains("got 1e+300"));
+  // a full-load torque at or below the drag (a trial's T_max_Nm in kW: 12 N m against 18 of
+  // drag, blamed on the grid); 0 marks a speed where the engine gives nothing
+  CHECK_THROWS_WITH(
+      Engine::from_table(parse_csv("w_rad_s,T_drag_Nm,eta_internal,T_max_Nm\n80,18,0.3,12\n"
+                                   "200,20,0.35,150\n300,22,0.33,140\n",
+                                   "engine.csv")),
+      Contains("engine.csv:2 column T_max_Nm: expected a full-load torque above the drag "
+               "torque (18 N m in this row)") &&
+          Contains("got 12 N m") && Contains("not kW"));
+  CHECK_NOTHROW(
+      Engine::from_table(parse_csv("w_rad_s,T_drag_Nm,eta_internal,T_max_Nm\n"
+                                   "100,18,0.3,120\n200,20,0.35,150\n300,22,0.33,0\n",
+                                   "engine.csv")));
   CHECK_THROWS_WITH(Engine::from_table(parse_csv("w_rad_s,T_drag_Nm,eta_internal,T_max_Nm\n"
                                                  "100,20,0.3,100\n200,20,0.4,150\n"
                                                  "150,20,0.4,140\n",
@@ -540,6 +553,11 @@ TEST_CASE("cycle files: unit and column slips are refused", "[cycle][session14]"
                                                       "rename it"));
   CHECK_THROWS_WITH(cycle_from_table(parse_csv("time_s,speed_kmh\n0,0\n1,1\n", "k.csv")),
                     Contains("the speed column is speed_mps, in m/s: rename it"));
+  // a speed trace with a gear column (it read as a per-stage table, and time_s was "unknown")
+  CHECK_THROWS_WITH(
+      cycle_from_table(parse_csv("time_s,speed_mps,gear\n0,0,1\n1,1,1\n2,2,1\n", "tg.csv")),
+      Contains("got a speed trace with a gear column") &&
+          Contains("a speed trace cannot carry gears"));
   CHECK_THROWS_WITH(cycle_from_table(parse_csv("time_s,speed_mps,note\n0,0,1\n1,1,1\n", "n.csv")),
                     Contains("'note'") && Contains("misnamed"));
   // two rows swapped: times that fall, not an uneven step

@@ -149,7 +149,23 @@ struct Engine {
       if (drag[i] > drag[id]) id = i;
       if (full[i] > full[im]) im = i;
     }
-    if (full.empty() || full[im] > drag[id]) return;
+    if (full.empty() || full[im] > drag[id]) {
+      // and row by row: a full-load torque (inside the engine, drag included: docs/hev.md)
+      // below the drag leaves no torque at the wheels there (a trial's T_max_Nm in kW: 12 N m
+      // at 80 rad/s against 18 of drag; target_unreachable, blamed on the grid). 0 marks a
+      // speed where the engine gives nothing.
+      for (std::size_t i = 0; i < drag.size(); ++i)
+        if (full[i] > 0 && full[i] <= drag[i])
+          dpems::detail::fail_input(
+              t.where(i) + " column T_max_Nm",
+              "a full-load torque above the drag torque (" + num(drag[i], 6) +
+                  " N m in this row): T_max_Nm is the torque inside the engine at full load, "
+                  "the drag included (docs/hev.md), or 0 where it gives none",
+              num(full[i], 6) + " N m",
+              "the torque is in N m, not kW; from a brake full-load curve, add the drag: "
+              "T_max_Nm = brake torque + T_drag_Nm");
+      return;
+    }
     dpems::detail::fail_input(
         t.where(id) + " column T_drag_Nm",
         "drag torques below the full-load torques (the largest T_max_Nm is " + num(full[im], 6) +

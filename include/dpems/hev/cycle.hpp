@@ -63,6 +63,19 @@ inline void check_cycle_columns(const CsvTable& t, std::initializer_list<std::st
         lower.find("alt") != std::string::npos || lower.find("elev") != std::string::npos;
     const bool time = lower.rfind("time", 0) == 0 || lower == "t" || lower.rfind("t_", 0) == 0;
     const bool speed = lower.rfind("speed", 0) == 0 || lower == "v" || lower.rfind("v_", 0) == 0;
+    // a speed trace with a gear column reads as a per-stage table whose time_s is unknown (a
+    // trial was told to rename time_s to time_s)
+    bool per_stage = false;
+    for (const auto k : known) per_stage = per_stage || k == "accel_mps2";
+    if (per_stage && h == "time_s")
+      dpems::detail::fail_input(
+          t.source,
+          "a speed trace (time_s, speed_mps) or a per-stage table (stage, speed_mps, "
+          "accel_mps2, gear)",
+          "a speed trace with a gear column",
+          "a speed trace cannot carry gears: for the file's gears write the per-stage table "
+          "(one row per stage: stage, speed_mps, accel_mps2, gear; docs/vehicle-files.md), else "
+          "remove the gear column (the shift rule, or --gear-control, then chooses the gears)");
     dpems::detail::fail_input(
         t.source, "only the columns " + names,
         "the column '" + shown(h) + "', which the cycle reader would ignore",
