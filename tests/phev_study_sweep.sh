@@ -85,6 +85,16 @@ rerun)
   expect_msg "computed 0 cases"
   sums "$work/whole" | cmp -s - "$work/before" || fail "a rerun rewrote result files"
   same_table "$work/whole"
+  # a case result edited by hand is refused, not merged as it is (a trial's fuel_kg)
+  cp -a "$work/whole" "$work/edited"
+  f="$(find "$work/edited/cases" -maxdepth 1 -name '*.json' | LC_ALL=C sort | head -n 1)"
+  python3 -c 'import json, sys
+j = json.load(open(sys.argv[1]))
+j["studies"][0]["fuel_kg"] *= 1.5
+json.dump(j, open(sys.argv[1], "w"), indent=1)' "$f"
+  run 2 "$exe" sweep "$sweep" --out "$work/edited" --merge --no-plots --quiet
+  expect_msg "got one changed since \(its checksum differs\)"
+  table "$work/edited" | cmp -s - "$work/whole.table" || fail "the refused merge changed sweep.csv"
   # the plots: a series per cycle, study and value of the other varied path (capacity curves
   # at each final drive, not both final drives in one series)
   if command -v gnuplot >/dev/null 2>&1; then
@@ -180,7 +190,10 @@ EOF
   mk bad-study 's["study"] = "D"'
   expect_error bad-study '/study: expected A, B, C or all'
   mk bad-cycle 's["cycles"].append("/nonexistent.csv")'
-  expect_error bad-cycle '/nonexistent.csv: expected a readable file'
+  expect_error bad-cycle "/cycles/2: expected an existing cycle file, got '/nonexistent.csv', which is not there"
+  # a relative one: relative to the sweep file, not the working directory (a trial's hint)
+  mk rel-cycle 's["cycles"].append("missing/cycle.csv")'
+  expect_error rel-cycle "relative to the sweep file's folder"
   mk bad-format 's["format"] = "dpems-vehicle"'
   expect_error bad-format '/format: expected "dpems-sweep"'
   run 2 "$exe" sweep "$sweep" --out "$work/o" --shard 4/3

@@ -325,6 +325,14 @@ inline Sweep read_sweep(const std::string& path) {
            "'VariableNames', {'time_s', 'speed_mps'}), 'cycle.csv')");
     sw.cycles.push_back(c);
     sw.cycle_paths.push_back(resolve(dir, c));
+    // (the reader's own hint says paths are relative to the working directory: a sweep's are
+    // relative to the sweep file)
+    std::error_code ec;
+    if (!std::filesystem::exists(sw.cycle_paths.back(), ec))
+      fail(path + ": /cycles/" + std::to_string(i), "an existing cycle file",
+           "'" + c + "', which is not there (" + sw.cycle_paths.back() + ")",
+           "a sweep's relative paths are relative to the sweep file's folder" +
+               (dir.empty() ? std::string() : " (" + dir + ")") + ", not the working directory");
   }
   if (j.contains("study")) {
     sw.study = text_of(j["study"], path + ": /study", "A, B, C or all");
@@ -541,6 +549,16 @@ inline Prepared prepare(const Sweep& sw, const Case& c, const dpems::hev::ArrayR
 
 inline json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
+/// The checksum of a case result: FNV-1a 128 over its compact JSON without the checksum (keys
+/// sorted, numbers round-tripped: a parsed result gives the bytes it was written from).
+inline std::string result_checksum(json j) {
+  j.erase("checksum");
+  Fnv1a128 h;
+  h.field("dpems-sweep-case-checksum 1");
+  h.field(j.dump(-1, ' ', false, json::error_handler_t::replace));
+  return h.hex();
+}
+
 inline std::string result_text(const Sweep& sw, const Case& c,
                                const std::vector<dpems::hev::StudyResult>& rs) {
   json j;
@@ -566,6 +584,7 @@ inline std::string result_text(const Sweep& sw, const Case& c,
                        {"threads", r.diagnostics.threads}});
   j["studies"] = studies;
   j["vehicle"] = varied_vehicle(sw, c.point);
+  j["checksum"] = result_checksum(j);
   return j.dump(1, ' ', false, json::error_handler_t::replace) + "\n";
 }
 
@@ -579,9 +598,12 @@ inline bool write_atomically(int dirfd, const std::string& shown_dir, const std:
                           std::to_string(serial.fetch_add(1)) + ".tmp";
   auto fail_io = [&](int e) {
     ::unlinkat(dirfd, tmp.c_str(), 0);
+    const bool perm = e == EACCES || e == EPERM || e == EROFS;
     throw OutputError("phev_study sweep: cannot write " + shown_dir + "/" + name +
                       ": expected a writable folder with free space, got: " + std::strerror(e) +
-                      ". Hint: free space, then rerun the same command (it resumes)");
+                      (perm ? ". Hint: make the folder writable (chmod u+w), or choose another "
+                              "--out, then rerun the same command (it resumes)"
+                            : ". Hint: free space, then rerun the same command (it resumes)"));
   };
   const int fd =
       ::openat(dirfd, tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0644);
@@ -614,6 +636,14 @@ inline std::optional<json> read_result(const std::filesystem::path& cases, const
                       ": expected the result of a case written by phev_study sweep (key " + key +
                       "), got another file. Hint: move it away (the sweep never overwrites a "
                       "file), then rerun");
+  // a result edited by hand would be merged as it is (a trial's fuel_kg 9.63 beside its
+  // 5.12 L/100 km); results of before the checksum have none
+  if (j->contains("checksum") &&
+      (!(*j)["checksum"].is_string() || (*j)["checksum"].get<std::string>() != result_checksum(*j)))
+    throw OutputError("phev_study sweep: " + p +
+                      ": expected the result of a case as phev_study sweep wrote it (key " + key +
+                      "), got one changed since (its checksum differs). Hint: move it away or "
+                      "delete it, then rerun: the sweep solves the case again");
   return j;
 }
 
@@ -1075,6 +1105,14 @@ inline int sweep_main(int argc, char** argv) {
   std::vector<std::size_t> todo;
   for (std::size_t i : mine)
     if (!read_result(cases_dir, sw.cases[i].key)) todo.push_back(i);
+  // a folder the sweep cannot write into: refused now, not after the first solve
+  if (!todo.empty() && ::access(cases_dir.c_str(), W_OK | X_OK) != 0) {
+    const int e = errno;
+    throw OutputError("phev_study sweep: " + cases_dir.string() +
+                      ": expected a folder the sweep can write its results into, got: " +
+                      std::strerror(e) +
+                      ". Hint: make it writable (chmod u+w), or choose another --out");
+  }
   const std::size_t workers = std::max<std::size_t>(1, std::min(cores, todo.size()));
   // one solve per core with a single-threaded stage pass (docs/sweeps.md: faster than two
   // solves sharing threads); the cores of a sweep with fewer cases than cores go to the stage
