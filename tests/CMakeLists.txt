@@ -194,6 +194,15 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: a motor map short of its torque limit's torques is warned about"
     PROPERTIES PASS_REGULAR_EXPRESSION
     "warning: the motor's efficiency map covers torques up to 80 N m, its torque limit reaches 130 N m: the motor gives at most 80 N m")
+  # a temperature-dependent cell table from 25 degC under the 10-30 degC grid: clamped there (a
+  # trial's table from 25 under a start at 15: -0.7 % fuel without a word)
+  add_test(NAME "phev_study: a cell table short of the study's temperatures is warned about"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/cell-table-from-25C.json
+                   --study C --battery temp-dependent --soc-points 21 --temp-points 11 --control-points 5
+                   --no-plots --quiet --out ${out}-cell-table-from-25C)
+  set_tests_properties("phev_study: a cell table short of the study's temperatures is warned about"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "warning: the temperature-dependent pack's cell table covers 25 to 41 degC, the study's temperatures \\(grid and start\\) 10 to 30 degC")
   # 11 SOC points widen the target [0.55, 0.56] to [0.54, 0.57]: the path ends at 0.54, below
   # the target as given, with less fuel than a charge-sustaining one; the run says so
   add_test(NAME "phev_study: a final SOC outside the target is warned about"

@@ -113,11 +113,34 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
   if (!series && a.want_c_reference()) dpems::hev::check_study_c(hev, cyc, settings_c(false));
   if (!series && a.want_c_coupled()) dpems::hev::check_study_c(hev, cyc, settings_c(true));
   if (!warn) return;
+  // (the shift rule is applied only without --gear-control: here the gears are the file's)
+  if (!series && a.st.gear_control && cyc.has_gears)
+    std::fprintf(stderr,
+                 "phev_study: warning: --gear-control: the DP chooses the gears, and the cycle's "
+                 "gear column is not used. Hint: leave out --gear-control to drive the cycle's "
+                 "gears\n");
   warn_narrow_target("SOC", "--soc-points", a.st.soc_lo, a.st.soc_hi, a.st.soc_points,
                      a.st.soc_final_lo, a.st.soc_final_hi);
   if (a.want_c())
     warn_narrow_target("temperature", "--temp-points", a.st.temp_lo_C, a.st.temp_hi_C,
                        a.st.temp_points, a.st.temp_final_lo_C, a.st.temp_final_hi_C);
+  // a temperature-dependent pack whose table does not cover the study's temperatures: clamped
+  // there, silently (a trial's table from 25 degC under a start at 15: -0.7 % fuel)
+  if (a.want_c_coupled() && a.st.coupled_pack) {
+    const dpems::Axis& ta = a.st.coupled_pack->open_circuit_V.x_axis();
+    const double lo = std::min(a.st.temp_lo_C, a.st.temp0_C),
+                 hi = std::max(a.st.temp_hi_C, a.st.temp0_C);
+    if (lo < ta.lo() - 1e-9 || hi > ta.hi() + 1e-9)
+      std::fprintf(stderr,
+                   "phev_study: warning: the temperature-dependent pack's cell table covers %s "
+                   "to %s degC, the study's temperatures (grid and start) %s to %s degC: outside "
+                   "the table its first or last temperature's values are used (clamped). Hint: "
+                   "give the cell table rows down to %s and up to %s degC, or narrow the "
+                   "temperature grid (/grids/temperature_C of the vehicle file)\n",
+                   dpems::detail::num(ta.lo()).c_str(), dpems::detail::num(ta.hi()).c_str(),
+                   dpems::detail::num(lo).c_str(), dpems::detail::num(hi).c_str(),
+                   dpems::detail::num(lo).c_str(), dpems::detail::num(hi).c_str());
+  }
   double top = 0;  // a cycle in km/h read as m/s
   std::size_t top_k = 0;
   for (std::size_t k = 0; k < cyc.size(); ++k)

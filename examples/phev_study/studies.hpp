@@ -537,13 +537,37 @@ inline bool explain_suboptimal(StudyResult& r, const StudySettings& st,
 /// study C), and a policy-based forward can miss one the value-based forward meets.
 inline void explain_grid_failure(StudyResult& r, const StudySettings& st) {
   const bool temp = r.study.rfind('C', 0) == 0;
+  // the start on (or within a cell of) a grid edge: a path that leaves the grid for one stage
+  // is lost, whatever the grid's fineness (a trial's --soc0 0.3 on a grid from 0.3)
+  std::string edge;
+  const double cell = (st.soc_hi - st.soc_lo) / static_cast<double>(st.soc_points - 1);
+  if (st.soc0 <= st.soc_lo + cell || st.soc0 >= st.soc_hi - cell)
+    edge = "the start SOC " + dpems::detail::num(st.soc0) +
+           " lies within a cell of the SOC grid's " +
+           (st.soc0 <= st.soc_lo + cell ? "lower edge " + dpems::detail::num(st.soc_lo)
+                                        : "upper edge " + dpems::detail::num(st.soc_hi)) +
+           ", where a path that leaves the grid for one stage is lost: widen the grid "
+           "(/grids/soc/min and max of the vehicle file) well beyond the start; ";
+  // controls: the few that keep the path in reach can fall between the control points (a
+  // trial's pack reached the target at 201 control points, not at 21 or 41)
+  const std::string controls =
+      "a control grid too coarse can miss the controls that keep the target in reach: "
+      "--control-points " +
+      std::to_string(2 * st.control_points - 1) + " (twice as fine)";
   if (r.status == Status::target_unreachable && !finer_grid(st, temp).empty())
     r.message +=
         ". Hint: every stage of the cycle can be followed, and a grid this coarse can "
         "lose a target that a finer one reaches (" +
-        target_widths(st, temp) + "): " + refine_hint(st, temp) +
-        "; if the finer grid loses it too, the target itself is out of reach for this "
+        target_widths(st, temp) + "): " + edge + refine_hint(st, temp) + "; " + controls +
+        "; if finer grids lose it too, the target itself is out of reach for this "
         "vehicle on this cycle (compare the targets with where the path ends)";
+  else if (r.status == Status::target_unreachable)
+    r.message +=
+        ". Hint: every stage of the cycle can be followed, and the state grid is as "
+        "fine as the reference's: " +
+        edge + controls +
+        "; if that loses it too, the target itself is out of reach for this vehicle "
+        "on this cycle (compare the targets with where the path ends)";
   else if (r.status == Status::target_missed && r.diagnostics.forward_mode == ForwardMode::policy)
     r.message +=
         ". Hint: the value-based forward re-minimises at the simulated state and "
