@@ -397,3 +397,37 @@ TEST_CASE("level set: a level that holds the marker of dead ends says so, not th
   const auto f = dpems::solve(fine, {0.5, 0.5}, {.threads = 1});
   CHECK(f.status == dpems::Status::optimal);
 }
+
+namespace {
+/// x+ = x + u on integers, u = +2 infeasible above x = 7 (a derating): the boundary line's
+/// search per control needs "too low" to be monotone in x, which this breaks.
+struct Derated {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  struct Exogenous {};
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u, const Exogenous&,
+                            const dpems::Stage&) const {
+    return {{x[0] + u[0]}, u[0] * u[0] + 0.05 * x[0], !(x[0] > 7 && u[0] > 1)};
+  }
+};
+}  // namespace
+
+TEST_CASE(
+    "boundary line: a control infeasible above some state is an error, not lines too "
+    "narrow",
+    "[final_state][session18]") {
+  // a trial's lines came out 2 cells too high and its cost 3 % above brute force, `optimal`
+  dpems::Problem<Derated> p{.states = dpems::Grid<1>(Axis::uniform(0, 12, 13)),
+                            .controls = dpems::ControlGrid<1>(Axis::uniform(-2, 2, 5)),
+                            .exogenous = std::vector<Derated::Exogenous>(8),
+                            .target = {{10.0}, {11.0}}};
+  CHECK_THROWS_WITH(dpems::solve(p, {0.0}, {.final_state = FinalStateMethod::boundary_line}),
+                    Catch::Matchers::Contains("boundary line, stage") &&
+                        Catch::Matchers::Contains("u = (2)") &&
+                        Catch::Matchers::Contains("it is infeasible") &&
+                        Catch::Matchers::Contains("FinalStateMethod::level_set"));
+  // the level set and the penalty solve it (from 0, +2 per stage reaches 10 by stage 5)
+  for (const auto fs : {FinalStateMethod::level_set, FinalStateMethod::penalty}) {
+    const auto s = dpems::solve(p, {0.0}, {.final_state = fs});
+    CHECK(s.status == dpems::Status::optimal);
+  }
+}
