@@ -391,7 +391,7 @@ class ForwardPass {
         return "the penalty method's infeasible cost (" + num(m_.s.inf_cost) +
                ") is below this path's cost: raise Options::infeasible_cost above it (0 sets it "
                "automatically)";
-    if (const std::string m = level_marker_note(s.states.front()); !m.empty()) return m;
+    if (std::string m = level_marker_note(s.states.front()); !m.empty()) return m;
     return narrow_target_hint();
   }
 
