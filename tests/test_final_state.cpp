@@ -348,6 +348,16 @@ TEST_CASE(
       CHECK(s.diagnostics.start_cost > 0.5 * s.diagnostics.infeasible_cost);
     }
   }
+  // and with an explicit infeasible cost (a re-trial's 1e5: target_missed at -1098.9). (A huge
+  // one, 1e12, blends into the start's cost-to-go, 0.9994 of it: still target_missed, as the
+  // docs say of fixed large costs)
+  for (const double ic : {1e5, 1e6}) {
+    INFO("infeasible cost " << ic);
+    const auto s = dpems::solve(
+        p, {250.0},
+        {.final_state = FinalStateMethod::penalty, .infeasible_cost = ic, .threads = 1});
+    CHECK(s.status == dpems::Status::target_unreachable);
+  }
   // the reachable target of the docs' example stays optimal on the penalty method
   const auto ok =
       dpems::solve(fishery(), {250.0}, {.final_state = dpems::FinalStateMethod::penalty});

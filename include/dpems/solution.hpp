@@ -310,10 +310,11 @@ struct BackwardResult {
   std::size_t stages = 0;                                 ///< horizon
   FinalStateMethod method = FinalStateMethod::level_set;  ///< the final-state method used
   double infeasible_cost = 1e10;  ///< penalty method: cost of unreachable points (as used)
-  /// Penalty method with the automatic infeasible cost: the bound of any path's cost it is
-  /// twice of (0 otherwise). A start whose cost-to-go is above infeasible_cost minus it
-  /// carries the penalty, even where negative stage costs took it below infeasible_cost.
-  double path_cost_bound = 0.0;
+  /// Penalty method: how far below zero negative stage and terminal costs can take a path's
+  /// cost (a bound from a sample; 0 when costs are never negative, or the infeasible cost is
+  /// too small to tell). A start whose cost-to-go is at or above infeasible_cost minus it
+  /// carries the penalty, even where negative costs took it below infeasible_cost.
+  double negative_cost_bound = 0.0;
   /// The target as every pass sees it (docs/theory.md, "Targets"): the problem's target,
   /// widened on each axis to at least one grid cell, and the tolerance band around it in
   /// normalised units (level-set values at or below it count as inside).

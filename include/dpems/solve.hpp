@@ -106,7 +106,7 @@ MethodSetting<N> setting_of(const BackwardResult<N, Mc>& b) {
           b.target_tolerance,
           b.infeasible_cost,
           bound_slack(b.states),
-          b.infeasible_cost - b.path_cost_bound};
+          b.infeasible_cost - b.negative_cost_bound};
 }
 
 /// The (stage, grid point, control) triples of `arc_hash`: the first, middle and last of
@@ -341,14 +341,18 @@ BackwardOf<M> backward(const Problem<M>& p, const Options& opt = {}) {
   r.method = opt.final_state;
   r.target = detail::target_band(p.target, p.states);
   r.target_tolerance = detail::target_tolerance(p.states, opt.target_tolerance);
+  const bool penalty = opt.final_state == FinalStateMethod::penalty;
+  const detail::CostBounds bounds =
+      penalty ? detail::path_cost_bounds(p, form) : detail::CostBounds{};
   r.infeasible_cost = opt.infeasible_cost > 0 ? opt.infeasible_cost
-                      : opt.final_state == FinalStateMethod::penalty
-                          ? detail::automatic_infeasible_cost(p, form)
-                          : 1e10;  // level set and boundary line: only a marker
-  // (the automatic cost is twice a path-cost bound; 1e10 and 1 say the bound was not finite or 0)
-  if (opt.infeasible_cost <= 0 && opt.final_state == FinalStateMethod::penalty &&
-      r.infeasible_cost != 1e10 && r.infeasible_cost != 1.0)
-    r.path_cost_bound = 0.5 * r.infeasible_cost;
+                      : penalty               ? detail::automatic_infeasible_cost(bounds.abs)
+                                              : 1e10;  // level set and boundary line: only a marker
+  // negative costs take a start that carries the penalty below the infeasible cost, by up to
+  // `negative`; a clean start costs at most `abs` (a trial's fishery: target_missed at -1098.9
+  // for a target out of reach, automatic or explicit cost alike)
+  if (penalty && std::isfinite(bounds.abs) && bounds.negative > 0 &&
+      r.infeasible_cost - bounds.negative >= bounds.abs)
+    r.negative_cost_bound = bounds.negative;
   detail::check_forms_agree(p, form);
   {
     detail::ArcHashes h = detail::arc_hashes(p, form);

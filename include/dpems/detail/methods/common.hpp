@@ -27,8 +27,8 @@ struct MethodSetting {
   double tolerance = 0.0;  ///< the target tolerance, normalised (target_tolerance)
   double inf_cost = 1e10;  ///< cost of unreachable points
   State<N> slack{};        ///< rounding slack around bounds
-  /// Penalty method: a start cost-to-go at or above it carries the infeasible cost
-  /// (inf_cost less the path-cost bound it was made from, or inf_cost)
+  /// Penalty method: a start cost-to-go at or above it carries the infeasible cost (inf_cost
+  /// less BackwardResult::negative_cost_bound)
   double reach_cost = 1e10;
 };
 

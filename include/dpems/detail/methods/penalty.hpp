@@ -58,43 +58,57 @@ struct PenaltyMethod {
   }
 };
 
-/// Points per stage at which `automatic_infeasible_cost` evaluates every control.
+/// Points per stage at which `path_cost_bounds` evaluates every control.
 inline constexpr std::size_t infeasible_cost_samples = 32;
 
-/// The penalty method's automatic infeasible cost: twice an upper bound of any path's cost,
-/// sum over the stages of the largest |stage cost| of a feasible arc from a sample of grid
-/// points (up to 32, spread over the grid) under every control, plus the largest |terminal
-/// cost| on the grid. Large enough that no real path costs as much, small enough that blending
-/// it into the cost-to-go next to unreachable points does not swamp the real costs (a fixed
-/// 1e10 does: docs/final-state.md). 1 when every cost is 0.
+/// Bounds of any path's cost from a sample: `abs` sums over the stages the largest |stage cost|
+/// of a feasible arc from a sample of grid points (up to 32, spread over the grid) under every
+/// control, plus the largest |terminal cost| on the grid (the penalty method's automatic
+/// infeasible cost is twice it: large enough that no real path costs as much, small enough that
+/// blending it into the cost-to-go next to unreachable points does not swamp the real costs; a
+/// fixed 1e10 does: docs/final-state.md); `negative` sums the largest negative parts alike, how
+/// far below zero costs can take a path (0 for costs that are never negative).
+struct CostBounds {
+  double abs = 0.0, negative = 0.0;
+};
 template <class M>
-double automatic_infeasible_cost(const Problem<M>& p, ModelForm form) {
+CostBounds path_cost_bounds(const Problem<M>& p, ModelForm form) {
   constexpr std::size_t N = M::state_dim;
   const std::size_t P = p.states.size(), C = p.controls.size();
   const std::size_t n = std::min(P, infeasible_cost_samples);
   std::vector<State<N>> xs(n);
   for (std::size_t i = 0; i < n; ++i) xs[i] = p.states.point(n == 1 ? 0 : i * (P - 1) / (n - 1));
-  double bound = 0.0;
+  CostBounds b;
   for (std::size_t k = 0; k < p.stages(); ++k) {
     const Stage st = p.stage(k);
-    double worst = 0.0;
+    double worst = 0.0, below = 0.0;
     for (std::size_t c = 0; c < C; ++c) {
       const Control<M::control_dim> u = p.controls.control(c);
       for (const State<N>& x : xs) {
         const StepResult<N> r = evaluate_arc(p.model, form, x, u, p.exogenous[k], st);
-        if (r.feasible && std::isfinite(r.cost)) worst = std::max(worst, std::abs(r.cost));
+        if (r.feasible && std::isfinite(r.cost)) {
+          worst = std::max(worst, std::abs(r.cost));
+          below = std::max(below, -r.cost);
+        }
       }
     }
-    bound += worst;
+    b.abs += worst;
+    b.negative += below;
   }
   if constexpr (HasTerminalCost<M>) {
-    double tmax = 0.0;
+    double tmax = 0.0, tbelow = 0.0;
     for (std::size_t q = 0; q < P; ++q) {
       const double tc = static_cast<double>(p.model.terminal_cost(p.states.point(q)));
-      if (std::isfinite(tc)) tmax = std::max(tmax, std::abs(tc));
+      if (std::isfinite(tc)) tmax = std::max(tmax, std::abs(tc)), tbelow = std::max(tbelow, -tc);
     }
-    bound += tmax;
+    b.abs += tmax;
+    b.negative += tbelow;
   }
+  return b;
+}
+
+/// The automatic infeasible cost of a path-cost bound (CostBounds::abs of path_cost_bounds).
+inline double automatic_infeasible_cost(double bound) {
   const double inf = 2.0 * bound;
   return std::isfinite(inf) && inf > 0 ? inf : (inf > 0 ? 1e10 : 1.0);
 }
