@@ -468,7 +468,13 @@ int run(int argc, char** argv) {
   check_signal();
   PlotOutcome plots = PlotOutcome::drawn;
   std::string plot_problem;
-  if (a.plots) {
+  // no study with a trajectory: nothing to draw (the script read a study file that is not
+  // there, and the run said gnuplot failed)
+  const bool drawable = has_trajectory(rs, "A") || has_trajectory(rs, "B") ||
+                        has_trajectory(rs, "C") || has_trajectory(rs, "C-coupled");
+  if (a.plots && !drawable && !a.quiet)
+    std::fprintf(stderr, "phev_study: no plots: no study has a trajectory to draw\n");
+  if (a.plots && drawable) {
     plots = make_plots(out, rs, a.st, a.quiet, series, a.vehicle.empty(), plot_problem);
     if (plots == PlotOutcome::failed) phev::keep_plot_log(out, plot_problem);
     check_signal();

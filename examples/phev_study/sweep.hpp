@@ -305,6 +305,15 @@ inline Sweep read_sweep(const std::string& path) {
   const std::string dir = dir_of(path);
   if (!j.contains("vehicle")) fail(path + ": /vehicle", "the base vehicle file", "nothing", "");
   sw.vehicle_path = resolve(dir, text_of(j["vehicle"], path + ": /vehicle", "a file path"));
+  {
+    std::error_code ec;
+    if (!std::filesystem::exists(sw.vehicle_path, ec))
+      fail(
+          path + ": /vehicle", "an existing vehicle file",
+          "'" + j["vehicle"].get<std::string>() + "', which is not there (" + sw.vehicle_path + ")",
+          "a sweep's relative paths are relative to the sweep file's folder" +
+              (dir.empty() ? std::string() : " (" + dir + ")") + ", not the working directory");
+  }
   try {
     sw.vehicle = dpems::hev::detail::parse_json_unique_keys<json>(
         dpems::hev::read_text_file(sw.vehicle_path, std::size_t{16} << 20), sw.vehicle_path);
@@ -1054,6 +1063,14 @@ inline int sweep_main(int argc, char** argv) {
                       "results of a phev_study run (summary.json, study_*.csv), which --merge "
                       "would replace. Hint: choose another --out for the sweep, or move those "
                       "results away");
+  // a folder the merge cannot write its result set into: refused now, not after solving
+  if (a.merge && std::filesystem::exists(out) && ::access(out.c_str(), W_OK | X_OK) != 0) {
+    const int e = errno;
+    throw OutputError(
+        "phev_study sweep: " + out.string() +
+        ": expected a folder --merge can write sweep.csv into, got: " + std::strerror(e) +
+        ". Hint: make it writable (or ask its owner), or choose another --out");
+  }
   // files of the user's under the merge's names, or results the user changed or made
   // read-only since: refused now, not after solving every case
   if (a.merge) {
@@ -1108,10 +1125,11 @@ inline int sweep_main(int argc, char** argv) {
   // a folder the sweep cannot write into: refused now, not after the first solve
   if (!todo.empty() && ::access(cases_dir.c_str(), W_OK | X_OK) != 0) {
     const int e = errno;
-    throw OutputError("phev_study sweep: " + cases_dir.string() +
-                      ": expected a folder the sweep can write its results into, got: " +
-                      std::strerror(e) +
-                      ". Hint: make it writable (chmod u+w), or choose another --out");
+    throw OutputError(
+        "phev_study sweep: " + cases_dir.string() +
+        ": expected a folder the sweep can write its results into, got: " + std::strerror(e) +
+        ". Hint: make it writable (chmod u+w, or ask its owner), or choose another "
+        "--out");
   }
   const std::size_t workers = std::max<std::size_t>(1, std::min(cores, todo.size()));
   // one solve per core with a single-threaded stage pass (docs/sweeps.md: faster than two
