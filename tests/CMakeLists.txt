@@ -309,7 +309,7 @@ endif()
 # and as 3 shards under GNU parallel, rerun, resume after SIGINT/SIGTERM/SIGKILL, bad input,
 # users' files. Label "sweep": scripts/run-tests.sh runs them in the gcc stage only.
 if(TARGET phev_study)
-  foreach(case shards rerun resume bad-input user-files)
+  foreach(case shards rerun resume bad-input warnings user-files)
     add_test(NAME "phev_study sweep: ${case}"
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/phev_study_sweep.sh ${case}
                      $<TARGET_FILE:phev_study> ${PROJECT_SOURCE_DIR}

@@ -5,7 +5,8 @@
 #   tests/phev_study_sweep.sh <case> <phev_study> <repo-root> <work-dir>
 # Cases: shards (whole vs 3 shards under GNU parallel), rerun (computes nothing), resume (a
 # sweep interrupted by SIGINT and one killed by SIGKILL in the middle), bad-input (every bad key
-# is an error before anything runs), user-files (files the sweep did not create are never
+# is an error before anything runs), warnings (printed once per text, kept in results and
+# sweep.csv), user-files (files the sweep did not create are never
 # overwritten). Exit 0 pass, 1 fail, 77 skipped (with a message).
 set -uo pipefail
 case_name="$1"
@@ -207,6 +208,40 @@ EOF
   [ ! -e "$work/o" ] || fail "the output folder was created before the error"
   ;;
 
+warnings)
+  # the warnings phev_study prints about a case's inputs and after its solve: printed once per
+  # text with the cases they concern, kept in each case's result and in sweep.csv
+  python3 - "$sweep" "$work/warn.json" <<'EOF'
+import json, sys, os
+s = json.load(open(sys.argv[1]))
+d = os.path.dirname(os.path.abspath(sys.argv[1]))
+s["vehicle"] = os.path.join(d, s["vehicle"])
+s["cycles"] = [os.path.join(d, s["cycles"][0])]
+s["settings"] = {"soc-points": 21, "control-points": 11, "soc-final": [0.55, 0.551]}
+s["vary"] = {"/engine/idle_speed_rad_s": [80, 100]}
+json.dump(s, open(sys.argv[2], "w"))
+EOF
+  run 0 "$exe" sweep "$work/warn.json" --out "$work/w" --merge --no-plots --quiet
+  expect_msg '^phev_study sweep: warning: every case: the final SOC target \[0.55, 0.551\] is narrower than one grid cell'
+  expect_msg '^phev_study sweep: warning: case 0 \(/engine/idle_speed_rad_s = 80, cycle .*\): the engine map starts at 112 rad/s, above the idle speed 80 rad/s'
+  expect_msg '^phev_study sweep: warning: every case: study A: its final SOC .* lies outside the target'
+  expect_msg '^sweep: 2 rows with warnings'
+  [ "$(grep -c 'narrower than one grid cell' "$work/stderr")" = 1 ] || fail "a warning printed twice"
+  head -n 1 "$work/w/sweep.csv" | grep -q ',peak_temp_c,warnings,key,wall_s$' || fail "no warnings column"
+  # (the CSV quotes the cells: they hold commas)
+  sed -n 2p "$work/w/sweep.csv" | grep -q 'engine map starts at 112 rad/s.* | study A: its final SOC' ||
+    fail "case 0's row lacks its warnings"
+  ! sed -n 3p "$work/w/sweep.csv" | grep -q 'engine map starts' || fail "case 1's row has case 0's warning"
+  # a rerun solves nothing and prints the input warnings again, not the solves' (none ran)
+  run 0 "$exe" sweep "$work/warn.json" --out "$work/w" --quiet
+  expect_msg 'computed 0 cases'
+  expect_msg 'narrower than one grid cell'
+  ! grep -q 'lies outside the target' "$work/stderr" || fail "a rerun printed solve warnings"
+  # the reference sweep warns about nothing
+  run 0 "$exe" sweep "$sweep" --out "$work/clean" --jobs 1 --quiet
+  ! grep -q 'sweep: warning' "$work/stderr" || { cat "$work/stderr"; fail "the example sweep warned"; }
+  ;;
+
 user-files)
   reference
   # a foreign file under a case's name is never overwritten, nor taken for a result
@@ -277,7 +312,7 @@ user-files)
   ;;
 
 *)
-  fail "unknown case (shards, rerun, resume, bad-input, user-files)"
+  fail "unknown case (shards, rerun, resume, bad-input, warnings, user-files)"
   ;;
 esac
 echo "PASS [$case_name]"

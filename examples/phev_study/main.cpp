@@ -406,7 +406,9 @@ int run(int argc, char** argv) {
                       : a.st.gear_control ? "dp"
                       : cyc.has_gears     ? "cycle"
                                           : "shift_rule";
-  phev::prepare_studies(a, vf ? &*vf : nullptr, hev, cyc, true);
+  std::vector<std::string> warnings;
+  phev::prepare_studies(a, vf ? &*vf : nullptr, hev, cyc, &warnings);
+  for (const auto& w : warnings) std::fprintf(stderr, "phev_study: warning: %s\n", w.c_str());
   check_signal();
 
   std::string current;

@@ -431,7 +431,8 @@ struct Prepared {
   Args args;
   std::optional<dpems::hev::VehicleFile> vf;
   dpems::hev::DriveCycle cycle;
-  std::set<std::string> files;  ///< the files the case read (its maps and cycle)
+  std::set<std::string> files;        ///< the files the case read (its maps and cycle)
+  std::vector<std::string> warnings;  ///< prepare_studies' warnings about the case's inputs
 };
 
 /// Reads files once per path (map files and cycles), for the hash; thread-safe.
@@ -542,7 +543,7 @@ inline Prepared prepare(const Sweep& sw, const Case& c, const dpems::hev::ArrayR
     p.args = parse_args(args, &p.vf->settings);
     apply_vehicle(p.args, *p.vf);
     p.cycle = load_study_cycle(p.args);
-    prepare_studies(p.args, &*p.vf, p.vf->parallel, p.cycle, false);
+    prepare_studies(p.args, &*p.vf, p.vf->parallel, p.cycle, &p.warnings);
     if (key) *key = case_key(v, dir_of(sw.vehicle_path), sw.cycle_paths[c.cycle], p.args, cache);
     referenced_files(v, dir_of(sw.vehicle_path), p.files, cache);
     p.files.insert(sw.cycle_paths[c.cycle]);
@@ -568,8 +569,23 @@ inline std::string result_checksum(json j) {
   return h.hex();
 }
 
+/// The warnings phev_study prints after a study's solve (a target missed by the trajectory, a
+/// coarse grid, an implausible pack temperature), one text each.
+inline std::vector<std::string> solve_warnings(const dpems::hev::StudyResult& r,
+                                               const dpems::hev::StudySettings& st) {
+  std::vector<std::string> w;
+  for (std::string t :
+       {dpems::hev::detail::target_met_warning(r, st), dpems::hev::detail::grid_gap_warning(r, st),
+        dpems::hev::detail::pack_temperature_warning(r)})
+    if (!t.empty()) w.push_back(std::move(t));
+  return w;
+}
+
+/// A case's result file: `warnings`, those about its inputs; each study's own after its solve.
 inline std::string result_text(const Sweep& sw, const Case& c,
-                               const std::vector<dpems::hev::StudyResult>& rs) {
+                               const std::vector<dpems::hev::StudyResult>& rs,
+                               const std::vector<std::string>& warnings,
+                               const dpems::hev::StudySettings& st) {
   json j;
   j["format"] = "dpems-sweep-case";
   j["version"] = 1;
@@ -590,8 +606,10 @@ inline std::string result_text(const Sweep& sw, const Case& c,
                        {"final_temp_c", num(r.final_temp_C)},
                        {"peak_temp_c", num(r.peak_temp_C)},
                        {"wall_s", num(r.wall_s)},
-                       {"threads", r.diagnostics.threads}});
+                       {"threads", r.diagnostics.threads},
+                       {"warnings", solve_warnings(r, st)}});
   j["studies"] = studies;
+  j["warnings"] = warnings;
   j["vehicle"] = varied_vehicle(sw, c.point);
   j["checksum"] = result_checksum(j);
   return j.dump(1, ' ', false, json::error_handler_t::replace) + "\n";
@@ -778,12 +796,27 @@ inline std::string csv_cell(const json& v) {
   return s;
 }
 
+/// The warnings of a row of sweep.csv: the case's about its inputs, then the study's own, " | "
+/// between them ("" for results written before sweeps kept them).
+inline std::string row_warnings(const json& result, const json& study) {
+  std::string out;
+  for (const json* w : {&result, &study})
+    if (w->contains("warnings") && (*w)["warnings"].is_array())
+      for (const auto& t : (*w)["warnings"])
+        if (t.is_string()) {
+          if (!out.empty()) out.append(" | ");
+          out.append(t.get<std::string>());
+        }
+  return out;
+}
+
 /// sweep.csv: one row per case and study; wall_s last.
 inline std::string table_text(const Sweep& sw, const std::vector<json>& results) {
   std::ostringstream o;
   o << "case,cycle";
   for (const auto& c : sw.columns) o << "," << c;
-  o << ",study,status,fuel_kg,fuel_l_per_100km,final_soc,final_temp_c,peak_temp_c,key,wall_s\n";
+  o << ",study,status,fuel_kg,fuel_l_per_100km,final_soc,final_temp_c,peak_temp_c,warnings,key,"
+       "wall_s\n";
   for (const auto& c : sw.cases) {
     const json& r = results[c.index];
     for (const auto& s : r["studies"]) {
@@ -798,6 +831,7 @@ inline std::string table_text(const Sweep& sw, const std::vector<json>& results)
       for (const char* k :
            {"fuel_kg", "fuel_l_per_100km", "final_soc", "final_temp_c", "peak_temp_c"})
         o << "," << (s.contains(k) && s[k].is_number() ? fmt(s[k].get<double>()) : "");
+      o << "," << csv_cell(row_warnings(r, s));
       o << "," << c.key << ","
         << (s.contains("wall_s") && s["wall_s"].is_number() ? fmt(s["wall_s"].get<double>()) : "")
         << "\n";
@@ -1000,6 +1034,48 @@ inline void test_signal_hook(std::size_t done, bool& sent, bool worker = false) 
                                    : SIGINT);
 }
 
+/// The cases a warning concerns: "every case", "case 3 (<point>, cycle <c>)" or "cases 0, 2, 5
+/// (3 of 8)".
+inline std::string cases_text(const Sweep& sw, const std::vector<std::size_t>& cs) {
+  if (cs.size() > 1 && cs.size() == sw.cases.size()) return "every case";
+  if (cs.size() == 1) {
+    const Case& c = sw.cases[cs[0]];
+    return "case " + std::to_string(c.index) + " (" + point_text(sw, c.point) + ", cycle " +
+           sw.cycles[c.cycle] + ")";
+  }
+  std::string s = "cases ";
+  for (std::size_t i = 0; i < cs.size() && i < 8; ++i) {
+    if (i) s.append(", ");
+    s.append(std::to_string(cs[i]));
+  }
+  if (cs.size() > 8) s.append(", ...");
+  return s + " (" + std::to_string(cs.size()) + " of " + std::to_string(sw.cases.size()) + ")";
+}
+
+/// Prints the warnings of the cases (per_case[i]: case i's), each text once with the cases it
+/// concerns, in the order they first appear; at most `shown` texts, then how many more.
+inline void print_warnings(const Sweep& sw, const std::vector<std::vector<std::string>>& per_case,
+                           const char* where) {
+  constexpr std::size_t shown = 12;
+  std::vector<std::pair<std::string, std::vector<std::size_t>>> groups;
+  std::map<std::string, std::size_t> at;
+  for (std::size_t i = 0; i < per_case.size(); ++i)
+    for (const auto& w : per_case[i]) {
+      const auto [it, fresh] = at.emplace(w, groups.size());
+      if (fresh) groups.push_back({w, {}});
+      auto& cs = groups[it->second].second;
+      if (cs.empty() || cs.back() != i) cs.push_back(i);
+    }
+  for (std::size_t g = 0; g < groups.size() && g < shown; ++g)
+    std::fprintf(stderr, "phev_study sweep: warning: %s: %s\n",
+                 cases_text(sw, groups[g].second).c_str(), groups[g].first.c_str());
+  if (groups.size() > shown)
+    std::fprintf(stderr,
+                 "phev_study sweep: warning: %zu more warnings %s; every case's are in its "
+                 "result (cases/<key>.json, \"warnings\") and in sweep.csv's warnings column\n",
+                 groups.size() - shown, where);
+}
+
 inline int sweep_main(int argc, char** argv) {
   const SweepArgs a = parse_sweep_args(argc, argv);
   if (a.help) {
@@ -1022,10 +1098,11 @@ inline int sweep_main(int argc, char** argv) {
   {
     std::atomic<std::size_t> next{0};
     std::vector<std::string> errors(sw.cases.size());
+    std::vector<std::vector<std::string>> warnings(sw.cases.size());
     std::atomic<bool> failed{false};
     auto work = [&] {
       for (std::size_t i; !failed && (i = next.fetch_add(1)) < sw.cases.size();) try {
-          (void)prepare(sw, sw.cases[i], mat, cache, &sw.cases[i].key);
+          warnings[i] = prepare(sw, sw.cases[i], mat, cache, &sw.cases[i].key).warnings;
         } catch (const std::exception& e) {
           errors[i] = e.what();
           failed = true;
@@ -1040,6 +1117,8 @@ inline int sweep_main(int argc, char** argv) {
     for (auto& t : ts) t.join();
     for (const auto& e : errors)
       if (!e.empty()) throw dpems::InvalidInput(e);
+    // the warnings phev_study prints about questionable inputs, once per text
+    print_warnings(sw, warnings, "about the inputs");
   }
   check_signal();
 
@@ -1159,6 +1238,7 @@ inline int sweep_main(int argc, char** argv) {
                workers == 1 ? "" : "s", stage_threads, stage_threads == 1 ? "" : "s");
 
   std::atomic<std::size_t> next{0}, done{0};
+  std::vector<std::vector<std::string>> solved_warnings(sw.cases.size());  // (one writer each)
   std::mutex err_mutex;
   std::string error;
   bool cancelled_solve = false;
@@ -1188,7 +1268,10 @@ inline int sweep_main(int argc, char** argv) {
             [] {
               if (g_cancel) throw dpems::Cancelled("cancelled");
             });
-        write_atomically(cases_fd, cases_dir.string(), c.key + ".json", result_text(sw, c, rs));
+        write_atomically(cases_fd, cases_dir.string(), c.key + ".json",
+                         result_text(sw, c, rs, p.warnings, p.args.st));
+        for (const auto& r : rs)
+          for (const auto& w : solve_warnings(r, p.args.st)) solved_warnings[c.index].push_back(w);
         bool stopped = false;
         test_signal_hook(++done, stopped, true);
       } catch (const dpems::Cancelled&) {
@@ -1256,6 +1339,7 @@ inline int sweep_main(int argc, char** argv) {
                  signal_name(g_signal), done.load(), todo.size(), cases_dir.string().c_str());
     return 128 + g_signal;
   }
+  print_warnings(sw, solved_warnings, "after this run's solves");
   std::fprintf(stderr, "sweep: computed %zu cases in %.2f s (%.2f s in all)%s; results in %s\n",
                done.load(), dpems::detail::seconds_since(t_run), dpems::detail::seconds_since(t0),
                shard_text.c_str(), cases_dir.string().c_str());
@@ -1309,11 +1393,12 @@ inline int sweep_main(int argc, char** argv) {
   check_signal();
   phase("commit");
   if (!od.commit([] { return g_signal != 0; }, [] { phase("swap"); })) throw Interrupted{"commit"};
-  std::size_t rows = 0, not_optimal = 0;
+  std::size_t rows = 0, not_optimal = 0, warned = 0;
   for (const auto& r : results)
     for (const auto& s : r["studies"]) {
       ++rows;
       if (s.value("status", "") != "optimal") ++not_optimal;
+      if (!row_warnings(r, s).empty()) ++warned;
     }
   std::fprintf(stderr, "sweep: merged %zu cases (%zu rows) into %s%s\n", sw.cases.size(), rows,
                (out / "sweep.csv").string().c_str(),
@@ -1321,6 +1406,9 @@ inline int sweep_main(int argc, char** argv) {
   if (not_optimal)
     std::fprintf(stderr, "sweep: %zu rows without optimum (see their status in sweep.csv)\n",
                  not_optimal);
+  if (warned)
+    std::fprintf(stderr, "sweep: %zu rows with warnings (see their warnings column in sweep.csv)\n",
+                 warned);
   if (po == PlotOutcome::failed) {
     std::fprintf(stderr, "phev_study sweep: plotting failed: %s. sweep.csv is complete; hint: %s\n",
                  problem.c_str(), plot_hint(problem).c_str());
