@@ -448,6 +448,13 @@ validate-first)
   run 0 "$exe" --study A --soc-points 26 --control-points 5 --no-plots --quiet --out "$work/out4"
   expect_msg "warning: the final SOC target \[0.55, 0.56\] is narrower than one grid cell \(0.012\): the DP solves for \[0.549, 0.561\]"
   expect_msg "Hint: use --soc-points 31 or more"
+  # ... kept in summary.json too (a trial's 98.8 degC pack read as plain optimal there)
+  python3 - "$work/out4/summary.json" <<'EOF' || fail "summary.json lacks the warnings stderr showed"
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert any("narrower than one grid cell" in w for w in j["warnings"]), j["warnings"]
+assert all(isinstance(s["warnings"], list) for s in j["studies"])
+EOF
   # --json: stdout is the JSON alone, the table goes to stderr
   run 0 "$exe" --study A --soc-points 11 --control-points 5 --no-plots --json --out "$work/out3"
   python3 -c 'import json,sys; json.load(open(sys.argv[1]))' "$work/stdout" ||

@@ -635,3 +635,43 @@ TEST_CASE("motor tables: a transposed map and swapped limit values are named",
   CHECK_THROWS_WITH(Motor::from_tables(parse_csv(w, "w.csv"), parse_csv(lim, "l.csv")),
                     Contains("a loss map in W needs converting"));
 }
+
+// A trial's battery table with depth of discharge as its soc column (V_oc falling as "SOC"
+// rises) ran optimal with the level set and stopped the boundary line's search with an error
+// about controls; a per-stage table exported at 2 s ran as 1 s stages (half the distance and
+// fuel), its accelerations half of what 1 s stages have, inside the sums' 1/3..3 window.
+TEST_CASE("a DoD battery column and a stage table of 2 s stages are refused", "[hev][session19]") {
+  const std::string head = "soc,voc_V,r_dis_ohm,r_chg_ohm\n";
+  CHECK_THROWS_WITH(BatteryElectric::from_table(parse_csv(
+                        head + "0,214,0.3,0.9\n0.5,200,0.27,0.3\n1,180,0.3,0.3\n", "dod.csv")),
+                    Contains("dod.csv voc_V: expected open-circuit voltages that rise with SOC") &&
+                        Contains("got 214 V at SOC 0 and 180 V at SOC 1") &&
+                        Contains("depth of discharge"));
+  // a constant voltage (a simplified pack) is fine, and so is the reference table
+  CHECK_NOTHROW(
+      BatteryElectric::from_table(parse_csv(head + "0,200,0.3,0.3\n1,200,0.3,0.3\n", "flat.csv")));
+  CHECK_NOTHROW(BatteryElectric::from_csv(data + "/parallel_hev/battery_pack.csv"));
+  const std::string cell = "temp_C,soc,voc_V,r_dis_15Ah_ohm,r_chg_15Ah_ohm\n";
+  CHECK_THROWS_WITH(BatteryElectricByTemp::from_table(
+                        parse_csv(cell + "10,0.4,3.5,0.002,0.002\n10,0.8,3.7,0.002,0.002\n" +
+                                      "20,0.4,3.7,0.002,0.002\n20,0.8,3.5,0.002,0.002\n",
+                                  "cell.csv")),
+                    Contains("cell.csv voc_V (temp_C 20): expected open-circuit voltages that "
+                             "rise with SOC"));
+
+  // JN-1015's stage table, and the same speeds with the accelerations of 2 s stages
+  const DriveCycle ref = load_cycle(data + "/cycles/jn1015_with_gears.csv");
+  std::string one = "stage,speed_mps,accel_mps2,gear\n", two = one;
+  for (std::size_t k = 0; k < ref.size(); ++k) {
+    const auto& w = ref.stages[k];
+    const std::string row = std::to_string(k) + "," + dpems::detail::num(w.speed_mps) + ",";
+    one += row + dpems::detail::num(w.accel_mps2) + "," + std::to_string(w.gear) + "\n";
+    two += row + dpems::detail::num(w.accel_mps2 / 2) + "," + std::to_string(w.gear) + "\n";
+  }
+  CHECK_NOTHROW(stage_table_from_table(parse_csv(one, "one.csv")));
+  CHECK_THROWS_WITH(stage_table_from_table(parse_csv(two, "two.csv")),
+                    Contains("two.csv accel_mps2: expected stages of 1 s") &&
+                        Contains("a table of 2 s stages") && Contains("speed trace"));
+  // read at its own stage duration, the 2 s table is fine
+  CHECK_NOTHROW(stage_table_from_table(parse_csv(two, "two.csv"), 2.0));
+}

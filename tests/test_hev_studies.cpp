@@ -483,3 +483,38 @@ TEST_CASE("the engine gives no torque above its map's highest speed and the stud
                  Catch::Contains("rad/s is above its map's highest speed, 224 rad/s") &&
                  Catch::Contains("Hint: add engine map rows up to the engine's maximum speed"));
 }
+
+// A trial's boundary-line error in phev_study said "use FinalStateMethod::level_set", with no
+// prefix; in a sweep it did not name the case.
+TEST_CASE("library messages in phev_study's words", "[study][session19]") {
+  CHECK(detail::cli_text("use FinalStateMethod::level_set or FinalStateMethod::penalty") ==
+        "use --final-state level-set or --final-state penalty");
+  CHECK(detail::cli_text("ForwardMode::value; try FinalStateMethod::penalty with a large "
+                         "infeasible_cost") ==
+        "--forward value; try --final-state penalty with a large --infeasible-cost");
+  CHECK(detail::cli_text("no names here") == "no names here");
+  const auto rethrown = [](auto e) {
+    try {
+      try {
+        throw e;
+      } catch (...) {
+        detail::rethrow_in_cli_words("phev_study: study A: ");
+      }
+    } catch (const std::exception& x) {
+      return std::string(x.what());
+    }
+    return std::string();
+  };
+  CHECK(rethrown(dpems::InvalidInput("boundary line: use FinalStateMethod::level_set")) ==
+        "phev_study: study A: boundary line: use --final-state level-set");
+  CHECK(rethrown(dpems::RuntimeFailure("NaN")) == "phev_study: study A: NaN");
+  CHECK_THROWS_AS(
+      [] {
+        try {
+          throw std::logic_error("other");
+        } catch (...) {
+          detail::rethrow_in_cli_words("x");
+        }
+      }(),
+      std::logic_error);
+}

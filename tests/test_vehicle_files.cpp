@@ -499,6 +499,47 @@ TEST_CASE("a .mat time/speed trace equals the CSV trace, names are selectable") 
   CHECK_THROWS_WITH(load_mat_cycle("/dev/null"), Catch::Contains("expected a regular file"));
 }
 
+// A trial's MATLAB workspaces: two cycles in one file (t, v and time_s, speed_mps; one ran
+// without a word), a road grade beside the cycle (run flat without a word; a CSV column is
+// refused), and a stage duration given for a time trace (ignored without a word).
+TEST_CASE("a .mat file with two cycles, a road grade, or a stage duration for a trace is refused",
+          "[session19]") {
+  const CsvTable t = read_csv(data + "/cycles/jn1015.csv");
+  const auto time = column(t.values("time_s")), speed = column(t.values("speed_mps"));
+  const std::string two = tmp_dir() + "/two.mat";
+  REQUIRE(write_mat(two, {{"t", time}, {"v", speed}, {"time_s", time}, {"speed_mps", speed}}));
+  CHECK_THROWS_WITH(load_mat_cycle(two), Catch::Contains("expected one speed variable") &&
+                                             Catch::Contains("'speed_mps' and 'v'") &&
+                                             Catch::Contains("--mat-speed"));
+  MatCycleNames n;
+  n.speed = "v";
+  CHECK_THROWS_WITH(load_mat_cycle(two, n),
+                    Catch::Contains("expected one time variable") && Catch::Contains("--mat-time"));
+  n.time = "t";
+  CHECK(load_mat_cycle(two, n).size() == t.rows.size());
+  n.dt_s = 2;
+  CHECK_THROWS_WITH(load_mat_cycle(two, n),
+                    Catch::Contains("expected a per-stage cycle for a stage duration") &&
+                        Catch::Contains("leave out --mat-dt"));
+  std::vector<double> g(t.rows.size(), 0.0);
+  const std::string flat = tmp_dir() + "/flat.mat";
+  REQUIRE(write_mat(flat, {{"time_s", time}, {"speed_mps", speed}, {"grade_pct", column(g)}}));
+  CHECK(load_mat_cycle(flat).size() == t.rows.size());  // a grade of 0 everywhere is flat
+  g[100] = 2.5;
+  const std::string hill = tmp_dir() + "/hill.mat";
+  REQUIRE(write_mat(hill, {{"time_s", time}, {"speed_mps", speed}, {"grade_pct", column(g)}}));
+  CHECK_THROWS_WITH(load_mat_cycle(hill), Catch::Contains("variable 'grade_pct': expected a cycle "
+                                                          "on a flat road") &&
+                                              Catch::Contains("no road grade"));
+  std::vector<double> alt(t.rows.size(), 250.0);
+  const std::string level = tmp_dir() + "/level.mat";
+  REQUIRE(write_mat(level, {{"time_s", time}, {"speed_mps", speed}, {"altitude_m", column(alt)}}));
+  CHECK(load_mat_cycle(level).size() == t.rows.size());  // a constant altitude is flat
+  alt.back() = 300;
+  REQUIRE(write_mat(level, {{"time_s", time}, {"speed_mps", speed}, {"altitude_m", column(alt)}}));
+  CHECK_THROWS_WITH(load_mat_cycle(level), Catch::Contains("variable 'altitude_m'"));
+}
+
 TEST_CASE("a vehicle file reads its maps from a .mat file") {
   const CsvTable l = read_csv(data + "/parallel_hev/motor_max_torque.csv");
   const CsvTable e = read_csv(data + "/parallel_hev/motor_efficiency.csv");

@@ -220,7 +220,8 @@ json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 /// bytes (nlohmann's replace handler), so the file is always valid JSON.
 std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& a,
                     const dpems::hev::DriveCycle& cyc, const std::string& vehicle_name, bool series,
-                    const char* gears) {
+                    const char* gears, const std::vector<std::string>& warnings,
+                    const dpems::hev::StudySettings& st) {
   json j;
   j["dpems_version"] = dpems::version;
   j["vehicle"] = {{"file", a.vehicle.empty() ? json(nullptr) : json(a.vehicle)},
@@ -284,9 +285,12 @@ std::string json_of(const std::vector<dpems::hev::StudyResult>& rs, const Args& 
                        {"infeasible_cost", num(d.infeasible_cost)},
                        {"window_blocks", d.kernel_paths.window},
                        {"gather_blocks", d.kernel_paths.gather},
-                       {"consecutive_blocks", d.kernel_paths.consecutive}});
+                       {"consecutive_blocks", d.kernel_paths.consecutive},
+                       {"warnings", dpems::hev::detail::solve_warnings(r, st)}});
   }
   j["studies"] = studies;
+  // (what stderr said about the inputs; a trial's 98.8 degC pack read as plain optimal here)
+  j["warnings"] = warnings;
   return j.dump(2, ' ', false, json::error_handler_t::replace) + "\n";
 }
 
@@ -442,8 +446,12 @@ int run(int argc, char** argv) {
     phev::g_phase = "study " + s;
   };
 
-  const std::vector<dpems::hev::StudyResult> rs =
-      phev::run_studies(a, vf ? &*vf : nullptr, hev, cyc, st, begin, phev::check_signal);
+  std::vector<dpems::hev::StudyResult> rs;
+  try {
+    rs = phev::run_studies(a, vf ? &*vf : nullptr, hev, cyc, st, begin, phev::check_signal);
+  } catch (...) {
+    dpems::hev::detail::rethrow_in_cli_words("phev_study: study " + current + ": ");
+  }
 
   for (const auto& r : rs)
     if (r.diagnostics.threads < r.diagnostics.threads_requested)
@@ -451,21 +459,16 @@ int run(int argc, char** argv) {
                    "phev_study: warning: study %s ran on %u of the %u threads asked for: the "
                    "system refused to start more (a process limit, ulimit -u?)\n",
                    r.study.c_str(), r.diagnostics.threads, r.diagnostics.threads_requested);
-  for (const auto& r : rs) {
-    if (const std::string w = dpems::hev::detail::target_met_warning(r, st); !w.empty())
+  for (const auto& r : rs)
+    for (const auto& w : dpems::hev::detail::solve_warnings(r, st))
       std::fprintf(stderr, "phev_study: warning: %s\n", w.c_str());
-    if (const std::string w = dpems::hev::detail::grid_gap_warning(r, st); !w.empty())
-      std::fprintf(stderr, "phev_study: warning: %s\n", w.c_str());
-    if (const std::string w = dpems::hev::detail::pack_temperature_warning(r); !w.empty())
-      std::fprintf(stderr, "phev_study: warning: %s\n", w.c_str());
-  }
   phase("writing");
   for (const auto& r : rs)
     if (!r.columns.empty()) {
       out.write("study_" + r.study + ".csv", csv_of(r));
       check_signal();
     }
-  const std::string js = json_of(rs, a, cyc, vehicle_name, series, gears);
+  const std::string js = json_of(rs, a, cyc, vehicle_name, series, gears, warnings, st);
   out.write("summary.json", js);
   check_signal();
   PlotOutcome plots = PlotOutcome::drawn;
@@ -497,8 +500,12 @@ int run(int argc, char** argv) {
 
   std::FILE* table = a.json ? stderr : stdout;  // with --json, stdout carries only the JSON
   if (!a.quiet) {
-    std::fprintf(table, "dpems %s — %s on %s (%zu stages, %.1f m)\n", dpems::version,
-                 vehicle_name.c_str(), cyc.name.c_str(), cyc.size(), cyc.distance_m());
+    // (the top speed shows a cycle in km/h read as m/s that no warning caught)
+    double top = 0;
+    for (const auto& w : cyc.stages) top = std::max(top, w.speed_mps);
+    std::fprintf(table, "dpems %s — %s on %s (%zu stages, %.1f m, top speed %.1f km/h)\n",
+                 dpems::version, vehicle_name.c_str(), cyc.name.c_str(), cyc.size(),
+                 cyc.distance_m(), top * 3.6);
     print_table(table, rs, paper_setup(a, cyc));
     std::fprintf(table, "results in %s/ (study_*.csv, summary.json)\n",
                  out.path().string().c_str());

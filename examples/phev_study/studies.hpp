@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstddef>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -150,12 +151,49 @@ struct StudyResult {
 namespace detail {
 inline double nan() { return std::numeric_limits<double>::quiet_NaN(); }
 
+/// Rethrows the InvalidInput or RuntimeFailure a solve threw with `where` ("phev_study: study
+/// A: ") before it and the library's names in phev_study's words (cli_text); others as they
+/// are. Call in a catch block.
+[[noreturn]] inline void rethrow_in_cli_words(const std::string& where);
+
+/// A library message in phev_study's words: the C++ names of the options phev_study has
+/// become its command-line options (a trial's error said "use FinalStateMethod::level_set").
+inline std::string cli_text(std::string m) {
+  static const std::pair<const char*, const char*> names[] = {
+      {"FinalStateMethod::level_set", "--final-state level-set"},
+      {"FinalStateMethod::penalty", "--final-state penalty"},
+      {"FinalStateMethod::boundary_line", "--final-state boundary-line"},
+      {"ForwardMode::value", "--forward value"},
+      {"ForwardMode::policy", "--forward policy"},
+      {"ForwardMode::automatic", "--forward auto"},
+      {"Options::infeasible_cost", "--infeasible-cost"},
+      {"a large infeasible_cost", "a large --infeasible-cost"},
+      {"Options::threads", "--threads"},
+      {"Options::kernel", "--kernel"}};
+  for (const auto& [cpp, cli] : names)
+    for (std::size_t at = m.find(cpp); at != std::string::npos; at = m.find(cpp, at))
+      m.replace(at, std::char_traits<char>::length(cpp), cli), at += std::strlen(cli);
+  return m;
+}
+
+inline void rethrow_in_cli_words(const std::string& where) {
+  try {
+    throw;
+  } catch (const Cancelled&) {
+    throw;  // (a Ctrl-C: the callers say so)
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(where + cli_text(e.what()));
+  } catch (const RuntimeFailure& e) {
+    throw RuntimeFailure(where + cli_text(e.what()));
+  }
+}
+
 template <class Sol>
 void fill(StudyResult& r, const Sol& s, const DriveCycle& cyc, bool has_temp, bool gear_ctrl) {
   constexpr std::size_t N = std::tuple_size_v<typename decltype(s.states)::value_type>;
   const std::size_t K = cyc.size();
   r.status = s.status;
-  r.message = s.message;
+  r.message = cli_text(s.message);
   r.diagnostics = s.diagnostics;
   r.distance_m = cyc.distance_m();
   if (s.states.size() != K + 1) return;  // no trajectory
@@ -322,11 +360,20 @@ inline OverSpeed engine_over_speed(const DriveCycle& cyc, const ParallelHev& hev
 
 /// A stage steeper than any test cycle's (US06 peaks at 3.8 m/s^2, urban cycles below 2): a
 /// cycle in km/h read as m/s is 3.6 times as steep, so the unit is named beside the hint.
+/// A gentler stage at a speed where it asks more power per kg than test cycles (WLTC class 3
+/// up to 21 W/kg) is named too: a 30 km/h delivery trace in km/h read as m/s reaches 35.
 inline std::string kmh_note(const CycleStage& w) {
-  if (!(std::abs(w.accel_mps2) > 2.5)) return "";
-  return "; or the cycle's speed unit: " + dpems::detail::num(w.accel_mps2, 3) +
-         " m/s^2 is steeper than most test cycles' (urban ones stay below 2), and a cycle in "
-         "km/h read as m/s is 3.6 times as steep (divide its speeds by 3.6)";
+  const double av = w.accel_mps2 * w.speed_mps;  // W per kg to accelerate
+  if (std::abs(w.accel_mps2) > 2.5)
+    return "; or the cycle's speed unit: " + dpems::detail::num(w.accel_mps2, 3) +
+           " m/s^2 is steeper than most test cycles' (urban ones stay below 2), and a cycle in "
+           "km/h read as m/s is 3.6 times as steep (divide its speeds by 3.6)";
+  if (av > 25)
+    return "; or the cycle's speed unit: " + dpems::detail::num(w.accel_mps2, 3) + " m/s^2 at " +
+           dpems::detail::num(w.speed_mps * 3.6, 4) + " km/h takes " + dpems::detail::num(av, 3) +
+           " W per kg of vehicle, more than test cycles ask (WLTC class 3: up to 21), and a "
+           "cycle in km/h read as m/s asks 13 times as much (divide its speeds by 3.6)";
+  return "";
 }
 
 /// Why no torque split follows stage k of the cycle, or "" when one does (a scan of 401 splits
@@ -740,6 +787,16 @@ inline std::string target_met_warning(const StudyResult& r, const StudySettings&
          "; its fuel is that of a path ending there, not of one that meets the target (lower "
          "when the SOC ends below it)";
 }
+/// The warnings phev_study prints after a study's solve (a target missed by the trajectory, a
+/// coarse grid, an implausible pack temperature), one text each.
+inline std::vector<std::string> solve_warnings(const StudyResult& r, const StudySettings& st) {
+  std::vector<std::string> w;
+  for (std::string t :
+       {target_met_warning(r, st), grid_gap_warning(r, st), pack_temperature_warning(r)})
+    if (!t.empty()) w.push_back(std::move(t));
+  return w;
+}
+
 }  // namespace detail
 
 /// Checks everything study A needs (settings, cycle, grid, memory) without solving; throws

@@ -569,18 +569,6 @@ inline std::string result_checksum(json j) {
   return h.hex();
 }
 
-/// The warnings phev_study prints after a study's solve (a target missed by the trajectory, a
-/// coarse grid, an implausible pack temperature), one text each.
-inline std::vector<std::string> solve_warnings(const dpems::hev::StudyResult& r,
-                                               const dpems::hev::StudySettings& st) {
-  std::vector<std::string> w;
-  for (std::string t :
-       {dpems::hev::detail::target_met_warning(r, st), dpems::hev::detail::grid_gap_warning(r, st),
-        dpems::hev::detail::pack_temperature_warning(r)})
-    if (!t.empty()) w.push_back(std::move(t));
-  return w;
-}
-
 /// A case's result file: `warnings`, those about its inputs; each study's own after its solve.
 inline std::string result_text(const Sweep& sw, const Case& c,
                                const std::vector<dpems::hev::StudyResult>& rs,
@@ -607,7 +595,7 @@ inline std::string result_text(const Sweep& sw, const Case& c,
                        {"peak_temp_c", num(r.peak_temp_C)},
                        {"wall_s", num(r.wall_s)},
                        {"threads", r.diagnostics.threads},
-                       {"warnings", solve_warnings(r, st)}});
+                       {"warnings", dpems::hev::detail::solve_warnings(r, st)}});
   j["studies"] = studies;
   j["warnings"] = warnings;
   j["vehicle"] = varied_vehicle(sw, c.point);
@@ -1263,15 +1251,26 @@ inline int sweep_main(int argc, char** argv) {
         auto st = p.args.st;
         st.options.threads = stage_threads;
         st.options.cancel = &g_cancel;
-        const auto rs = run_studies(
-            p.args, &*p.vf, p.vf->parallel, p.cycle, st, [](const std::string&) {},
-            [] {
-              if (g_cancel) throw dpems::Cancelled("cancelled");
-            });
+        std::string study;
+        std::vector<dpems::hev::StudyResult> rs;
+        try {
+          rs = run_studies(
+              p.args, &*p.vf, p.vf->parallel, p.cycle, st, [&](const std::string& s) { study = s; },
+              [] {
+                if (g_cancel) throw dpems::Cancelled("cancelled");
+              });
+        } catch (...) {
+          // (a trial's boundary-line error stopped the sweep without naming the case)
+          dpems::hev::detail::rethrow_in_cli_words("phev_study sweep: " + sw.path + ": case " +
+                                                   std::to_string(c.index) + " (" +
+                                                   point_text(sw, c.point) + ", cycle " +
+                                                   sw.cycles[c.cycle] + "), study " + study + ": ");
+        }
         write_atomically(cases_fd, cases_dir.string(), c.key + ".json",
                          result_text(sw, c, rs, p.warnings, p.args.st));
         for (const auto& r : rs)
-          for (const auto& w : solve_warnings(r, p.args.st)) solved_warnings[c.index].push_back(w);
+          for (const auto& w : dpems::hev::detail::solve_warnings(r, p.args.st))
+            solved_warnings[c.index].push_back(w);
         bool stopped = false;
         test_signal_hook(++done, stopped, true);
       } catch (const dpems::Cancelled&) {

@@ -372,7 +372,27 @@ struct BatteryElectric {
     b.r_discharge_ohm = Table1D(soc, t.values("r_dis_ohm"), path + " r_dis_ohm");
     b.r_charge_ohm = Table1D(soc, t.values("r_chg_ohm"), path + " r_chg_ohm");
     require_battery_values(t);
+    require_voltage_rises(path, soc, t.values("voc_V"), t.values("r_dis_ohm"), "");
     return b;
+  }
+  /// V_oc at the table's highest SOC not below that at its lowest: a column that falls is
+  /// depth of discharge (a trial's table with DoD as its soc column ran optimal, or stopped in
+  /// the boundary line's search with an error about controls). Not where a resistance is as
+  /// large as its voltage: the columns are swapped then (the vehicle file's pack-power check
+  /// says so).
+  static void require_voltage_rises(const std::string& path, const std::vector<double>& soc,
+                                    const std::vector<double>& voc, const std::vector<double>& r,
+                                    const std::string& at) {
+    if (soc.size() < 2 || !(voc.back() < voc.front())) return;
+    for (std::size_t i = 0; i < voc.size() && i < r.size(); ++i)
+      if (!(r[i] < voc[i])) return;
+    dpems::detail::fail_input(
+        path + " voc_V" + at,
+        "open-circuit voltages that rise with SOC (a charged battery has the higher voltage)",
+        dpems::detail::num(voc.front()) + " V at SOC " + dpems::detail::num(soc.front()) + " and " +
+            dpems::detail::num(voc.back()) + " V at SOC " + dpems::detail::num(soc.back()),
+        "a voltage that falls so belongs to a depth of discharge column (DoD = 1 - SOC): "
+        "write 1 - DoD in the soc column and sort the rows by it");
   }
   /// V_oc and the resistances of a battery table > 0, with the file and line of the first that
   /// is not (for a table per cell: before it is scaled to the pack).
@@ -493,6 +513,15 @@ struct BatteryElectricByTemp {
         got += dpems::detail::num(rc[i]);
         dpems::detail::fail_input(where, expected, got, "resistances are in ohm and must be > 0");
       }
+    }
+    for (std::size_t g = 0; g < temps.size(); ++g) {
+      const auto at = [&](const std::vector<double>& x, std::size_t i) {
+        return x.begin() + static_cast<std::ptrdiff_t>(i * socs.size());
+      };
+      BatteryElectric::require_voltage_rises(path, socs,
+                                             std::vector<double>(at(voc, g), at(voc, g + 1)),
+                                             std::vector<double>(at(rd, g), at(rd, g + 1)),
+                                             " (temp_C " + dpems::detail::num(temps[g]) + ")");
     }
     const double n = cells;
     std::vector<double> v(voc), a(rd), c(rc);

@@ -282,6 +282,36 @@ inline DriveCycle stage_table_from_table(const CsvTable& t, double dt_s = 1.0) {
         dpems::detail::num(adt) + " m/s",
         adt == 0 ? "fill the accel_mps2 column: (v_k - v_{k-1}) / dt"
                  : "check the column's unit (m/s^2) and the stage duration");
+  // the stage duration the table implies: the speed changes fitted against the accelerations
+  // (of the stage and the one before, as the mean-speed convention has them; or of either
+  // alone), where the fit is close. A table exported at 2 s passed the check above (sums 2:1)
+  // and ran as 1 s stages at half the distance and fuel.
+  if (dv > 1.0 && c.size() > 2) {
+    double best_r = 0, best_dt = dt_s;
+    for (int form = 0; form < 3; ++form) {
+      double sxy = 0, sxx = 0, syy = 0;
+      for (std::size_t k = 1; k < c.size(); ++k) {
+        const double a1 = c.stages[k].accel_mps2, a0 = c.stages[k - 1].accel_mps2;
+        const double x = form == 0 ? (a0 + a1) / 2 : form == 1 ? a1 : a0;
+        const double y = c.stages[k].speed_mps - c.stages[k - 1].speed_mps;
+        sxy += x * y, sxx += x * x, syy += y * y;
+      }
+      const double r = sxx > 0 && syy > 0 ? sxy / std::sqrt(sxx * syy) : 0;
+      if (r > best_r) best_r = r, best_dt = sxy / sxx;
+    }
+    if (best_r > 0.9 && !(best_dt > 0.7 * dt_s && best_dt < 1.4 * dt_s))
+      dpems::detail::fail_input(
+          path + " accel_mps2",
+          "stages of " + dpems::detail::num(dt_s) +
+              " s (a per-stage table's stage duration; its speeds change by about its "
+              "accelerations times that)",
+          "speeds that change by " + dpems::detail::num(best_dt, 3) +
+              " times the accelerations from stage to stage: a table of " +
+              dpems::detail::num(best_dt, 2) + " s stages",
+          "resample the table to " + dpems::detail::num(dt_s) +
+              " s stages, or give the cycle as a speed trace (time_s, speed_mps), whose times "
+              "set the step");
+  }
   return c;
 }
 

@@ -226,9 +226,52 @@ inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& n
   const std::string accel =
       !names.accel.empty() ? names.accel : pick(vars, {"acceleration_vector", "accel_mps2"});
   const std::string time = !names.time.empty() ? names.time : pick(vars, {"time_s", "time", "t"});
+  // two variables that could each be the one picked: a workspace with two cycles (a trial's
+  // file held HWFET as t, v and JN-1015 as time_s, speed_mps; one was run without a word)
+  const auto unique = [&](const std::string& given, const std::string& picked,
+                          std::initializer_list<const char*> candidates, const char* what,
+                          const char* option) {
+    if (!given.empty() || picked.empty()) return;
+    for (const char* c : candidates)
+      if (c != picked && has(vars, c))
+        dpems::detail::fail_input(
+            path, std::string("one ") + what + " variable",
+            "both '" + picked + "' and '" + c + "', either of which could be the cycle's",
+            std::string("name the one to use with phev_study ") + option +
+                " NAME (MatCycleNames), or save the cycle alone in its own file");
+  };
+  unique(names.speed, speed, {"speed_vector", "speed_mps", "speed", "v"}, "speed", "--mat-speed");
+  unique(names.accel, accel, {"acceleration_vector", "accel_mps2"}, "acceleration", "--mat-accel");
   const std::vector<double> v = vec(speed);
   // chosen names decide; otherwise per-stage vectors win over a time trace (DPM's files)
   const bool trace = names.accel.empty() && !time.empty() && (!names.time.empty() || accel.empty());
+  if (trace) unique(names.time, time, {"time_s", "time", "t"}, "time", "--mat-time");
+  // a road profile beside the cycle: the models drive a flat road (a CSV column is refused)
+  for (const auto& n : vars) {
+    std::string lower = n;
+    for (auto& ch : lower) ch = static_cast<char>(ch >= 'A' && ch <= 'Z' ? ch - 'A' + 'a' : ch);
+    if (lower.find("grade") == std::string::npos && lower.find("slope") == std::string::npos &&
+        lower.find("altitude") == std::string::npos && lower != "alt" &&
+        lower.rfind("alt_", 0) != 0 && lower.find("elev") == std::string::npos)
+      continue;
+    const NumericArray g = read(f, path, n);
+    bool flat = true;
+    for (const double x : g.values) flat = flat && (x == g.values.front());
+    if (lower.find("grade") != std::string::npos || lower.find("slope") != std::string::npos)
+      flat = flat && (g.values.empty() || g.values.front() == 0);
+    if (!flat)
+      dpems::detail::fail_input(
+          path + " variable '" + n + "'", "a cycle on a flat road (no grade or altitude)",
+          "a road profile that is not flat",
+          "the vehicle models have no road grade: a flat road is all they drive; save the "
+          "cycle without '" +
+              n + "' to run it flat");
+  }
+  if (trace && names.dt_s > 0)
+    dpems::detail::fail_input(
+        path, "a per-stage cycle for a stage duration (phev_study --mat-dt, MatCycleNames::dt_s)",
+        "the time trace '" + time + "', whose times set the step",
+        "leave out --mat-dt (or resample the times)");
   if (trace) return from_speed_trace(vec(time), v, base);
   if (accel.empty())
     dpems::detail::fail_input(path,
