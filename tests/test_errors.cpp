@@ -9,6 +9,7 @@
 
 using namespace testmodels;
 using Catch::Matchers::Contains;
+using Catch::Matchers::StartsWith;
 using dpems::Axis;
 
 namespace {
@@ -474,6 +475,50 @@ TEST_CASE("an unreachable target names the stage where no control is admissible"
   CHECK(far.status == dpems::Status::target_unreachable);
   CHECK_THAT(far.message,
              !Contains("no grid point has any admissible control") && !Contains("says little"));
+  // the target out of reach: stage 0's reaching points and x0 first (a trial got grid advice
+  // first, and the target's range only at the end)
+  CHECK_THAT(far.message, Contains("Hint: at stage 0 only grid points in [") &&
+                              Contains("reach the target, and x0 is 0; if x0 should reach it, "));
+  // a dead stage is the whole story: none of the level set's marker or grid advice after it
+  p.exogenous[17].price = std::numeric_limits<double>::quiet_NaN();
+  const auto dead = dpems::solve(p, {0.0});
+  CHECK_THAT(dead.message, Contains("no target or method lets a path through it") &&
+                               !Contains("marker") && !Contains("FinalStateMethod::penalty"));
+  // ... and without a target the message speaks of none
+  p.target = {};
+  const auto none = dpems::solve(p, {0.0});
+  CHECK(none.status == dpems::Status::target_unreachable);
+  CHECK_THAT(none.message, StartsWith("no path from x0 = (0) lasts to the end of the horizon") &&
+                               !Contains("target cannot"));
+}
+
+// A trial's start where every control is infeasible: the message said the path breaks at
+// stage 0 and that x0's level is 8e9, not that nothing is admissible at x0.
+struct HotAbove {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  struct Exogenous {};
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u, const Exogenous&,
+                            const dpems::Stage&) const {
+    return {.next = {x[0] - u[0]}, .cost = u[0], .feasible = x[0] < 1.5};
+  }
+};
+
+TEST_CASE("a start where no control is admissible says so", "[errors][session19]") {
+  const dpems::Problem<HotAbove> p{.states = dpems::Grid<1>(Axis::uniform(0, 2, 21)),
+                                   .controls = dpems::ControlGrid<1>(Axis::uniform(0, 0.1, 3)),
+                                   .exogenous = std::vector<HotAbove::Exogenous>(10),
+                                   .target = {.lo = {0.0}, .hi = {1.0}}};
+  CHECK(dpems::solve(p, {1.0}).ok());
+  for (const auto m : {dpems::FinalStateMethod::level_set, dpems::FinalStateMethod::penalty}) {
+    dpems::Options o;
+    o.final_state = m;
+    const auto s = dpems::solve(p, {1.8}, o);
+    INFO(s.message);
+    CHECK(s.status == dpems::Status::target_unreachable);
+    CHECK_THAT(s.message, Contains("breaks at stage 0") &&
+                              Contains("Hint: no control is admissible at x0 itself") &&
+                              !Contains("marker") && !Contains("refine"));
+  }
 }
 
 TEST_CASE("an infeasible start names the state and its bounds", "[errors][session14]") {

@@ -355,11 +355,29 @@ class ForwardPass {
         broke && dead < K() && tried.lost_at_stage < dead
             ? ", which says little: no path passes stage " + std::to_string(dead)
             : "";
-    s.message = std::string("the final-state target cannot be reached from x0 = ") + state_str(x0) +
+    // (no target: the default box; a trial's model infeasible everywhere was told about the
+    // target and the level set's marker)
+    bool target = false;
+    for (std::size_t d = 0; d < N; ++d)
+      target = target || std::isfinite(p_.target.lo[d]) || std::isfinite(p_.target.hi[d]);
+    s.message = (target ? std::string("the final-state target cannot be reached from x0 = ")
+                        : std::string("no path from x0 = ")) +
+                state_str(x0) + (target ? "" : " lasts to the end of the horizon") +
                 " (the best-effort path " +
                 (broke ? "breaks at stage " + std::to_string(tried.lost_at_stage) + says_little
                        : "ends at " + state_str(tried.states.back())) +
-                "). Hint: " + dead_stage_note() + marker_then(x0) + unreachable_hint();
+                "). Hint: ";
+    // a stage no path passes, or x0 without an admissible control, is the whole story: no
+    // target, grid or method lets a path through
+    if (dead < K())
+      s.message += dead_stage_note();
+    else if (broke && tried.lost_at_stage == 0)
+      s.message +=
+          "no control is admissible at x0 itself: every one is infeasible there, vetoed or "
+          "leaves the grid or the bounds of stage 1. Look at the model at x0 and at the "
+          "exogenous input of stage 0 (or start elsewhere)";
+    else
+      s.message += reach_note(x0) + marker_then(x0) + unreachable_hint();
     init_signals<M>(s, 0);
     return s;
   }
@@ -453,8 +471,22 @@ class ForwardPass {
            "grid or the bounds of stage " +
            s1 + ", so no path passes it. Look at the model and at the exogenous input of stage " +
            s +
-           " first (a NaN in it fails every comparison with it: a feasibility test on it is "
-           "false); then, ";
+           " (a NaN in it fails every comparison with it: a feasibility test on it is false); "
+           "no target or method lets a path through it. Where the admissible states lie "
+           "between grid points, a finer grid there finds them";
+  }
+
+  /// Stage 0's grid points that reach the target lie on one side of x0 in state 0 (a trial's
+  /// unreachable target got grid advice first): their range, and x0's. Empty otherwise.
+  std::string reach_note(const State<N>& x0) const {
+    const auto& lo = b_.diagnostics.reachable_lo;
+    const auto& hi = b_.diagnostics.reachable_hi;
+    if (lo.empty() || hi.empty()) return "";
+    if (std::isnan(lo[0])) return "no grid point of stage 0 reaches the target; if x0 should, ";
+    if (x0[0] >= lo[0] && x0[0] <= hi[0]) return "";
+    return "at stage 0 only grid points " + std::string(N == 1 ? "in [" : "with state 0 in [") +
+           num(lo[0]) + ", " + num(hi[0]) + "] reach the target, and x0" +
+           (N == 1 ? "" : "'s state 0") + " is " + num(x0[0]) + "; if x0 should reach it, ";
   }
 
   /// What to try when the grid saw no path: the penalty's cost may be too low (a path that
