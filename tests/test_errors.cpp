@@ -557,8 +557,36 @@ TEST_CASE("a NaN from a split model's prepare says so", "[errors][session14]") {
                                     .exogenous = std::vector<None>(3)};
   CHECK_THROWS_WITH(dpems::solve(p, {0.0}),
                     Contains("stage 1, state (0), control (0.3)") && Contains("cost = nan") &&
-                        Contains("not finite at state (1) either: the state-independent part "
-                                 "(prepare)"));
+                        Contains("not finite at the grid's corners and centre either (where it "
+                                 "is feasible there): the state-independent part (prepare)"));
+}
+
+namespace {
+// a NaN from the state-dependent part, above x = 0.7 only (a trial's NaN above 40 degC was
+// blamed on prepare: the one other state tried was above 40 degC too)
+struct NanAbove : NanPrepareModel {
+  Prepared prepare(const dpems::Control<1>& u, const None&, const dpems::Stage&) const {
+    return {u[0], 1.0};
+  }
+  dpems::StepResult<1> step_prepared(const dpems::State<1>& x, const Prepared& p,
+                                     const dpems::Stage&) const {
+    const double c = x[0] > 0.7 ? std::numeric_limits<double>::quiet_NaN() : p.u * p.u;
+    return {.next = {x[0] - p.u}, .cost = c, .feasible = true};
+  }
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u, const None& w,
+                            const dpems::Stage& s) const {
+    return step_prepared(x, prepare(u, w, s), s);
+  }
+};
+}  // namespace
+
+TEST_CASE("a NaN from the state-dependent part is not blamed on prepare", "[errors][session19]") {
+  dpems::Problem<NanAbove> p{.states = dpems::Grid<1>(Axis::uniform(0, 1, 101)),
+                             .controls = dpems::ControlGrid<1>(Axis::uniform(0, 0.1, 3)),
+                             .exogenous = std::vector<None>(3)};
+  CHECK_THROWS_WITH(dpems::solve(p, {0.5}),
+                    Contains("cost = nan") && Contains("it is finite at state (0)") &&
+                        Contains("the state-dependent part of the step") && !Contains("prepare"));
 }
 
 namespace {
@@ -597,4 +625,24 @@ TEST_CASE("a best-effort path that breaks before a stage no path passes is said 
   CHECK_THAT(s.message, Contains("breaks at stage " + std::to_string(s.lost_at_stage) +
                                  ", which says little: no path passes stage 20") &&
                             Contains("at stage 20 no grid point has any admissible control"));
+}
+
+// A trial's x0 of 2 values for 3 states compiled (std::array fills the rest with 0) and the
+// error spoke only of a start outside the grid on state 2; with 0 inside the grid it would have
+// solved from the wrong start.
+TEST_CASE("a braced x0 with too few or too many values is refused", "[errors][session19]") {
+  dpems::Problem<Integrator> p{.states = dpems::Grid<1>(Axis::uniform(0, 1, 11)),
+                               .controls = dpems::ControlGrid<1>(Axis::uniform(0, 0.5, 3)),
+                               .exogenous = std::vector<None>(2)};
+  CHECK(dpems::solve(p, {0.0}).ok());
+  CHECK_THROWS_WITH(dpems::solve(p, {0.0, 0.5}),
+                    Contains("x0: expected 1 value (one per state), got 2 values") &&
+                        Contains("give the start of every state"));
+  const auto b = dpems::backward(p);
+  CHECK_THROWS_WITH(dpems::forward(p, b, {}), Contains("expected 1 value (one per state), got 0"));
+  CHECK(dpems::forward(p, b, {0.5}).ok());
+  const dpems::State<1> x0{0.0};
+  CHECK(dpems::solve(p, x0).ok());  // a State still goes straight through
+  CHECK_THROWS_WITH(dpems::simulate(p, {0.0, 1.0}, {{0.0}, {0.0}}),
+                    Contains("x0: expected 1 value"));
 }

@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <initializer_list>
 #include <limits>
 #include <string>
 #include <vector>
@@ -429,6 +430,36 @@ SolutionOf<M> solve(const Problem<M>& p, const State<M::state_dim>& x0, Options 
   return forward(p, b, x0, opt);
 }
 
+namespace detail {
+/// x0 written as a braced list: exactly one value per state (a trial's {0.6, 25.0} for three
+/// states compiled, the third state 0, and the error spoke only of a start outside the grid).
+template <std::size_t N>
+State<N> start_of(std::initializer_list<double> x0) {
+  if (x0.size() != N)
+    fail_input("x0",
+               std::to_string(N) + (N == 1 ? " value (one per state)" : " values (one per state)"),
+               std::to_string(x0.size()) + (x0.size() == 1 ? " value" : " values"),
+               "give the start of every state, in the grid's order");
+  State<N> x{};
+  std::copy(x0.begin(), x0.end(), x.begin());
+  return x;
+}
+}  // namespace detail
+
+/// solve() with x0 as a braced list, {soc0, temp0}: one value per state, checked (a shorter
+/// list would otherwise fill the missing states with 0).
+template <class M>
+SolutionOf<M> solve(const Problem<M>& p, std::initializer_list<double> x0, Options opt = {}) {
+  return solve(p, detail::start_of<M::state_dim>(x0), std::move(opt));
+}
+
+/// forward() with x0 as a braced list: one value per state, checked.
+template <class M>
+SolutionOf<M> forward(const Problem<M>& p, const BackwardOf<M>& b, std::initializer_list<double> x0,
+                      const Options& opt = {}) {
+  return forward(p, b, detail::start_of<M::state_dim>(x0), opt);
+}
+
 /// Applies a given control sequence (one per stage) from x0 with the model alone: no grid, no
 /// bounds, no target; a control vetoed by a split model's prepared part is infeasible. Status
 /// `trajectory_infeasible` at the first infeasible step, else `optimal` with the message
@@ -484,6 +515,13 @@ SolutionOf<M> simulate(const Problem<M>& p, const State<M::state_dim>& x0,
       "the grid: compare the final state with them)";
   s.diagnostics.forward_s = detail::seconds_since(t0);
   return s;
+}
+
+/// simulate() with x0 as a braced list: one value per state, checked.
+template <class M>
+SolutionOf<M> simulate(const Problem<M>& p, std::initializer_list<double> x0,
+                       const std::vector<Control<M::control_dim>>& controls) {
+  return simulate(p, detail::start_of<M::state_dim>(x0), controls);
 }
 
 }  // namespace dpems

@@ -542,19 +542,38 @@ class BackwardPass {
     const std::size_t n0 = g_.extent(0), per_row = (n0 + L - 1) / L;
     State<N> x = g_.point((worst->task / per_row) * n0);
     x[0] = g_.axis(0)[worst->i];
-    // the same control elsewhere on the grid: non-finite there too points at the model's
-    // state-independent part (its prepare) rather than at this state
+    // the same control at the grid's corners and centre: non-finite wherever it is feasible
+    // points at the model's state-independent part (its prepare); finite somewhere, at the
+    // state-dependent part (a trial's NaN above 40 degC was blamed on prepare because the one
+    // other state tried was above 40 degC too)
     std::string also;
     if (form_ != ModelForm::plain) try {
-        const std::size_t qbad = (worst->task / per_row) * n0 + worst->i;
-        const State<N> y = g_.point(qbad + 1 == P() ? 0 : P() - 1);
-        const auto r2 =
-            evaluate_arc(p_.model, form_, y, cvals_[worst->c], p_.exogenous[k], p_.stage(k));
-        bool finite = std::isfinite(r2.cost);
-        for (std::size_t d = 0; d < N; ++d) finite = finite && std::isfinite(r2.next[d]);
-        if (r2.feasible && !finite)
-          also = "; this control's result is not finite at state " + state_str(y) +
-                 " either: the state-independent part (prepare) may be where it comes from";
+        std::size_t bad = 0, good = 0;
+        State<N> fine{};
+        for (std::size_t corner = 0; corner <= (std::size_t{1} << N); ++corner) {
+          State<N> y;
+          for (std::size_t d = 0; d < N; ++d) {
+            const std::size_t n = g_.extent(d);
+            y[d] = g_.axis(d)[corner == (std::size_t{1} << N) ? n / 2
+                              : ((corner >> d) & 1) != 0      ? n - 1
+                                                              : 0];
+          }
+          const auto r2 =
+              evaluate_arc(p_.model, form_, y, cvals_[worst->c], p_.exogenous[k], p_.stage(k));
+          if (!r2.feasible) continue;
+          bool finite = std::isfinite(r2.cost);
+          for (std::size_t d = 0; d < N; ++d) finite = finite && std::isfinite(r2.next[d]);
+          if (finite && good++ == 0) fine = y;
+          if (!finite) ++bad;
+        }
+        if (bad > 0 && good == 0)
+          also =
+              "; this control's result is not finite at the grid's corners and centre either "
+              "(where it is feasible there): the state-independent part (prepare) may be where "
+              "it comes from";
+        else if (good > 0)
+          also = "; it is finite at state " + state_str(fine) +
+                 ": the state-dependent part of the step gives it at states like this one";
       } catch (...) {
       }
     fail_non_finite(std::string("model step at stage ") + std::to_string(k) + ", state " +
