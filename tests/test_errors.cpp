@@ -584,9 +584,11 @@ TEST_CASE("a NaN from the state-dependent part is not blamed on prepare", "[erro
   dpems::Problem<NanAbove> p{.states = dpems::Grid<1>(Axis::uniform(0, 1, 101)),
                              .controls = dpems::ControlGrid<1>(Axis::uniform(0, 0.1, 3)),
                              .exogenous = std::vector<None>(3)};
-  CHECK_THROWS_WITH(dpems::solve(p, {0.5}),
-                    Contains("cost = nan") && Contains("it is finite at state (0)") &&
-                        Contains("the state-dependent part of the step") && !Contains("prepare"));
+  CHECK_THROWS_WITH(
+      dpems::solve(p, {0.5}),
+      Contains("cost = nan") && Contains("it is finite at state (0)") &&
+          Contains("it comes from the state-dependent part of the step, at states like (0.7)") &&
+          !Contains("prepare"));
 }
 
 namespace {

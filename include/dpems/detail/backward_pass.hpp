@@ -573,7 +573,8 @@ class BackwardPass {
               "it comes from";
         else if (good > 0)
           also = "; it is finite at state " + state_str(fine) +
-                 ": the state-dependent part of the step gives it at states like this one";
+                 ": it comes from the state-dependent part of the step, at states like " +
+                 state_str(x);
       } catch (...) {
       }
     fail_non_finite(std::string("model step at stage ") + std::to_string(k) + ", state " +
