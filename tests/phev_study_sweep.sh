@@ -237,6 +237,29 @@ EOF
   expect_msg 'computed 0 cases'
   expect_msg 'narrower than one grid cell'
   ! grep -q 'lies outside the target' "$work/stderr" || fail "a rerun printed solve warnings"
+  # no optimal row: no plots, said so, exit 0 (gnuplot failed on them, exit 4); a pack too
+  # large to move its SOC to the target
+  python3 - "$work/warn.json" "$work/none.json" <<'EOF'
+import json, sys
+s = json.load(open(sys.argv[1]))
+s["settings"]["soc-final"] = [0.65, 0.7]
+s["vary"] = {"/battery/capacity_Ah": [500, 600]}
+json.dump(s, open(sys.argv[2], "w"))
+EOF
+  run 0 "$exe" sweep "$work/none.json" --out "$work/none" --merge --quiet
+  expect_msg '^sweep: no plots: no row is optimal, so there is no fuel to draw'
+  expect_msg '^sweep: 2 rows without optimum \(see their status in sweep.csv\)'
+  [ ! -e "$work/none/fuel_vs_battery_capacity_Ah.png" ] || fail "a plot without an optimal row"
+  # 4 and 4.0 are one input: solved once (a trial's were two keys, solved twice)
+  python3 - "$work/warn.json" "$work/dup.json" <<'EOF'
+import json, sys
+s = json.load(open(sys.argv[1]))
+s["vary"] = {"/battery/capacity_Ah": [4, 4.0], "/transmission/final_drive_ratio": [1, 1.0]}
+json.dump(s, open(sys.argv[2], "w"))
+EOF
+  run 0 "$exe" sweep "$work/dup.json" --out "$work/dup" --quiet
+  expect_msg '^sweep dup.json: 4 cases \(1 distinct\)|^sweep .*: 4 cases \(1 distinct\)'
+  expect_msg 'computed 1 cases'
   # the reference sweep warns about nothing
   run 0 "$exe" sweep "$sweep" --out "$work/clean" --jobs 1 --quiet
   ! grep -q 'sweep: warning' "$work/stderr" || { cat "$work/stderr"; fail "the example sweep warned"; }

@@ -204,11 +204,21 @@ inline std::vector<std::string> settings_args(const ojson& s, const std::string&
 }
 
 /// Values of one variation: a list, or a range {"from", "to", "step"} / {"from", "to", "count"}.
+/// A whole number written as 4.0 the same as 4: the key hashes the vehicle's JSON text, and a
+/// trial's [4, 4.0] were solved twice as two inputs.
+inline json canonical(json x) {
+  if (x.is_number_float()) {
+    const double d = x.get<double>();
+    if (d == std::floor(d) && std::abs(d) < 1e15) return json(static_cast<std::int64_t>(d));
+  }
+  return x;
+}
+
 inline std::vector<json> variation_values(const ojson& v, const std::string& where) {
   std::vector<json> out;
   if (v.is_array()) {
     if (v.empty()) fail(where, "a non-empty list of values", "[]", "");
-    for (const auto& x : v) out.push_back(json::parse(x.dump()));
+    for (const auto& x : v) out.push_back(canonical(json::parse(x.dump())));
     return out;
   }
   if (!v.is_object())
@@ -245,7 +255,7 @@ inline std::vector<json> variation_values(const ojson& v, const std::string& whe
     const double x = i + 1 == n && v.contains("count") ? to : from + static_cast<double>(i) * step;
     char b[32];
     std::snprintf(b, sizeof b, "%.12g", x);
-    out.push_back(json(std::strtod(b, nullptr)));
+    out.push_back(canonical(json(std::strtod(b, nullptr))));
   }
   return out;
 }
@@ -696,10 +706,15 @@ inline std::pair<std::size_t, std::size_t> shard_of(const std::string& opt, cons
   const auto zero = [](const std::string& t) {
     return !t.empty() && t.find_first_not_of('0') == std::string::npos;
   };
-  if (zero(s.substr(0, slash)) || zero(s.substr(slash + 1)))
+  // (each part a whole number, checked here: to_count's error named one part only, 'b' of
+  // 'a/b', and phev_study's --help)
+  const auto whole = [](const std::string& t) {
+    return !t.empty() && t.size() <= 7 && t.find_first_not_of("0123456789") == std::string::npos;
+  };
+  const std::string si = s.substr(0, slash), sn = s.substr(slash + 1);
+  if (zero(si) || zero(sn) || !whole(si) || !whole(sn))
     bad(opt, "I/N (shard I of N, 1 <= I <= N)", s);
-  const std::size_t n = detail::to_count(opt, s.substr(slash + 1), 1, 1000000);
-  const std::size_t i = detail::to_count(opt, s.substr(0, slash), 1, 1000000);
+  const std::size_t n = std::stoul(sn), i = std::stoul(si);
   if (i > n) bad(opt, "I/N with I <= N", s);
   return {i, n};
 }
@@ -920,8 +935,8 @@ inline std::string sweep_plot_script(const Sweep& sw, const std::vector<json>& r
     for (const auto& cy : cycles)
       for (const auto& st : studies)
         for (const auto& o : others) {
-          std::string when = "strcol('cycle') eq " + gp_quote(cy) + " && strcol('study') eq " +
-                             gp_quote(st),
+          std::string when = "strcol('status') eq 'optimal' && strcol('cycle') eq " + gp_quote(cy) +
+                             " && strcol('study') eq " + gp_quote(st),
                       title = short_cycle(cy) + ", study " + st;
           for (const auto& [other, text] : o) {
             when += " && strcol(" + gp_quote(other) + ") eq " + gp_quote(text);
@@ -1374,7 +1389,16 @@ inline int sweep_main(int argc, char** argv) {
     inputs.insert(inputs.end(), sw.cycle_paths.begin(), sw.cycle_paths.end());
     od.protect(inputs, {});  // the sweep's own files are never moved aside with the old set
   }
-  const std::vector<std::string> plots = merge_plots(sw, a.plots);
+  // the plots draw optimal rows only (a suboptimal fuel is an upper bound; a trial's plots
+  // drew them alike); none of them: no plots (gnuplot failed on them, exit 4)
+  bool drawable = false;
+  for (const auto& r : results)
+    for (const auto& s : r["studies"])
+      drawable = drawable || (s.value("status", "") == "optimal" &&
+                              s.contains("fuel_l_per_100km") && s["fuel_l_per_100km"].is_number());
+  const std::vector<std::string> plots = merge_plots(sw, a.plots && drawable);
+  if (a.plots && !drawable && !merge_plots(sw, true).empty())
+    std::fprintf(stderr, "sweep: no plots: no row is optimal, so there is no fuel to draw\n");
   od.claim("sweep.csv");
   if (a.plots) od.claim("plots.gp");
   for (const auto& p : plots) od.claim(p);
@@ -1403,8 +1427,8 @@ inline int sweep_main(int argc, char** argv) {
                (out / "sweep.csv").string().c_str(),
                po == PlotOutcome::drawn && !plots.empty() ? " with plots fuel_vs_*.png/.svg" : "");
   if (not_optimal)
-    std::fprintf(stderr, "sweep: %zu rows without optimum (see their status in sweep.csv)\n",
-                 not_optimal);
+    std::fprintf(stderr, "sweep: %zu rows without optimum (see their status in sweep.csv%s)\n",
+                 not_optimal, plots.empty() ? "" : "; the plots draw optimal rows only");
   if (warned)
     std::fprintf(stderr, "sweep: %zu rows with warnings (see their warnings column in sweep.csv)\n",
                  warned);
