@@ -675,3 +675,41 @@ TEST_CASE("a DoD battery column and a stage table of 2 s stages are refused", "[
   // read at its own stage duration, the 2 s table is fine
   CHECK_NOTHROW(stage_table_from_table(parse_csv(two, "two.csv"), 2.0));
 }
+
+// A trial's engine map with an extra bsfc_g_kWh column ran without a word (the column was
+// ignored); cycle files refuse unknown columns, and so do the maps read by column name now.
+TEST_CASE("map tables with a column the reader would ignore are refused", "[hev][session19]") {
+  const auto refused = [](auto&& load, const std::string& what) {
+    try {
+      load();
+    } catch (const dpems::InvalidInput& e) {
+      const std::string m = e.what();
+      return m.find("expected only the columns") != std::string::npos &&
+             m.find("got the column '" + what + "'") != std::string::npos &&
+             m.find("remove the column") != std::string::npos;
+    }
+    return false;
+  };
+  CHECK(refused(
+      [] {
+        return Engine::from_table(
+            parse_csv("w_rad_s,T_drag_Nm,eta_internal,T_max_Nm,bsfc_g_kWh\n"
+                      "100,20,0.3,100,250\n300,25,0.35,150,240\n",
+                      "e.csv"));
+      },
+      "bsfc_g_kWh"));
+  CHECK(refused(
+      [] {
+        return BatteryElectric::from_table(parse_csv(
+            "soc,voc_V,r_dis_ohm,r_chg_ohm,temp_C\n0,200,0.3,0.3,25\n1,220,0.3,0.3,25\n", "b.csv"));
+      },
+      "temp_C"));
+  CHECK(refused(
+      [] {
+        return Motor::from_tables(
+            parse_csv("w_rad_s,0,100,250\n0,0.8,0.9,0.9\n1100,0.8,0.9,0.9\n", "m.csv"),
+            parse_csv("w_rad_s,T_max_Nm,P_max_W\n0,250,0\n1100,250,0\n", "l.csv"));
+      },
+      "P_max_W"));
+  CHECK_NOTHROW(Engine::from_csv(data + "/parallel_hev/engine.csv"));
+}

@@ -8,9 +8,11 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <initializer_list>
 #include <limits>
 #include <numbers>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "dpems/error.hpp"
@@ -105,6 +107,27 @@ inline void check_map_speeds(const CsvTable& t, const std::vector<double>& speed
     }
 }
 
+namespace detail {
+/// A map table has the columns it is read by and no others: an unknown one would be ignored
+/// (a trial's engine map with a bsfc_g_kWh column ran without a word; cycle files refuse them).
+inline void only_columns(const CsvTable& t, std::initializer_list<std::string_view> known) {
+  for (const auto& h : t.header) {
+    bool ok = false;
+    for (const auto k : known) ok = ok || h == k;
+    if (ok) continue;
+    std::string names;
+    for (const auto k : known) {
+      if (!names.empty()) names.append(", ");
+      names.append(k);
+    }
+    dpems::detail::fail_input(t.source, "only the columns " + names,
+                              "the column '" + shown(h) + "', which the reader would ignore",
+                              "remove the column (unknown columns are refused, so that a "
+                              "misnamed one is not silently ignored)");
+  }
+}
+}  // namespace detail
+
 /// Willans-type engine: internal efficiency, drag torque and full-load torque over speed.
 struct Engine {
   Table1D drag_Nm;        ///< T_drag(w), clamped to the table's speed range
@@ -180,6 +203,7 @@ struct Engine {
   /// The same from a parsed table (its `source` names it in messages).
   static Engine from_table(const CsvTable& t) {
     const std::string& path = t.source;
+    detail::only_columns(t, {"w_rad_s", "T_drag_Nm", "eta_internal", "T_max_Nm"});
     const auto w = t.values("w_rad_s");
     (void)detail::named_axis(w, path + " w_rad_s");  // the axis column named in its errors
     check_map_speeds(t, w, "w_rad_s", max_engine_map_rad_s, "an engine map");
@@ -236,6 +260,7 @@ struct Motor {
   /// The same from parsed tables.
   static Motor from_tables(const CsvTable& m, const CsvTable& l) {
     const std::string& map_path = m.source;
+    detail::only_columns(l, {"w_rad_s", "T_max_Nm"});
     if (m.header.size() < 3)
       dpems::detail::fail_input(map_path, "a speed column and at least 2 torque columns",
                                 std::to_string(m.header.size()) + " columns",
@@ -365,6 +390,7 @@ struct BatteryElectric {
   /// The same from a parsed table.
   static BatteryElectric from_table(const CsvTable& t) {
     const std::string& path = t.source;
+    detail::only_columns(t, {"soc", "voc_V", "r_dis_ohm", "r_chg_ohm"});
     const auto soc = t.values("soc");
     (void)detail::named_axis(soc, path + " soc");  // the axis column named in its errors
     BatteryElectric b;
