@@ -260,6 +260,17 @@ EOF
   run 0 "$exe" sweep "$work/dup.json" --out "$work/dup" --quiet
   expect_msg '^sweep dup.json: 4 cases \(1 distinct\)|^sweep .*: 4 cases \(1 distinct\)'
   expect_msg 'computed 1 cases'
+  # a varied pack a study does not drive is noted
+  python3 - "$work/warn.json" "$work/pack.json" <<'EOF'
+import json, sys
+s = json.load(open(sys.argv[1]))
+s["study"] = "C"
+s["settings"] = {"soc-points": 21, "temp-points": 11, "control-points": 11, "battery": "both"}
+s["vary"] = {"/battery/capacity_Ah": [5, 6]}
+json.dump(s, open(sys.argv[2], "w"))
+EOF
+  run 0 "$exe" sweep "$work/pack.json" --out "$work/pack" --quiet
+  expect_msg '^phev_study sweep: note: study C-coupled uses the pack of /battery_temperature_dependent: its rows do not change with /battery/capacity_Ah'
   # the reference sweep warns about nothing
   run 0 "$exe" sweep "$sweep" --out "$work/clean" --jobs 1 --quiet
   ! grep -q 'sweep: warning' "$work/stderr" || { cat "$work/stderr"; fail "the example sweep warned"; }

@@ -713,3 +713,24 @@ TEST_CASE("map tables with a column the reader would ignore are refused", "[hev]
       "P_max_W"));
   CHECK_NOTHROW(Engine::from_csv(data + "/parallel_hev/engine.csv"));
 }
+
+// A trial's exports: a headerless file (MATLAB's writematrix) and a header with units got "is
+// this the cycle? A map ...", trailing commas and a comment line the decimal-comma hint.
+TEST_CASE("cycle exports: no header, units in the header, trailing commas, a comment line",
+          "[cycle][session19]") {
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv("0,0.0\n1,0.5\n2,1.0\n", "nohead.csv")),
+                    Contains("got a first line of numbers (0, 0.0): the file has no header line") &&
+                        Contains("add the header line time_s,speed_mps"));
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv("time [s],speed [km/h]\n0,0\n1,3.6\n", "units.csv")),
+                    Contains("name the columns time_s and speed_mps") &&
+                        Contains("these speeds are in km/h, divide them by 3.6"));
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv("time_s,speed_mps\n0,0.0,\n1,0.5,\n", "trail.csv")),
+                    Contains("trail.csv:2: expected 2 comma-separated values, got 3") &&
+                        Contains("remove the trailing commas") && !Contains("decimal"));
+  CHECK_THROWS_WITH(
+      cycle_from_table(parse_csv("# exported from tool X\ntime_s,speed_mps\n0,0\n", "c.csv")),
+      Contains("is read as the header: remove the comment lines") && !Contains("decimal"));
+  // a decimal comma still gets its hint
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv("time_s,speed_mps\n0,0\n1,13,9\n", "dc.csv")),
+                    Contains("decimal comma"));
+}

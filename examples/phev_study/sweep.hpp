@@ -1103,9 +1103,15 @@ inline int sweep_main(int argc, char** argv) {
     std::vector<std::string> errors(sw.cases.size());
     std::vector<std::vector<std::string>> warnings(sw.cases.size());
     std::atomic<bool> failed{false};
+    bool coupled = false, plain = false;  // which packs case 0's studies use (one writer)
     auto work = [&] {
       for (std::size_t i; !failed && (i = next.fetch_add(1)) < sw.cases.size();) try {
-          warnings[i] = prepare(sw, sw.cases[i], mat, cache, &sw.cases[i].key).warnings;
+          Prepared p = prepare(sw, sw.cases[i], mat, cache, &sw.cases[i].key);
+          warnings[i] = std::move(p.warnings);
+          if (i == 0) {
+            coupled = p.args.want_c_coupled();
+            plain = p.args.want_a() || p.args.want_c_reference();
+          }
         } catch (const std::exception& e) {
           errors[i] = e.what();
           failed = true;
@@ -1122,6 +1128,20 @@ inline int sweep_main(int argc, char** argv) {
       if (!e.empty()) throw dpems::InvalidInput(e);
     // the warnings phev_study prints about questionable inputs, once per text
     print_warnings(sw, warnings, "about the inputs");
+    // a pack a study does not use (a trial's C-coupled rows did not change with
+    // /battery/capacity_Ah, and nothing said why)
+    for (const auto& col : sw.columns) {
+      if (coupled && col.rfind("/battery/", 0) == 0)
+        std::fprintf(stderr,
+                     "phev_study sweep: note: study C-coupled uses the pack of "
+                     "/battery_temperature_dependent: its rows do not change with %s\n",
+                     col.c_str());
+      if (plain && col.rfind("/battery_temperature_dependent/", 0) == 0)
+        std::fprintf(stderr,
+                     "phev_study sweep: note: studies A, B and C use the pack of /battery: "
+                     "their rows do not change with %s\n",
+                     col.c_str());
+    }
   }
   check_signal();
 

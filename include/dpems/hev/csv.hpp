@@ -223,7 +223,16 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
       dpems::detail::fail_input(
           source + ":" + std::to_string(lineno),
           std::to_string(t.header.size()) + " comma-separated values", std::to_string(cells.size()),
-          cells.size() > t.header.size()
+          // (a trial's trailing commas and comment line were both blamed on decimal commas)
+          cells.size() > t.header.size() && cells.back().empty()
+              ? "every row needs one value per header column; this row ends in an empty cell (a "
+                "trailing comma, as spreadsheets export): remove the trailing commas"
+          : cells.size() > t.header.size() && !t.header.empty() && !t.header[0].empty() &&
+                  t.header[0][0] == '#'
+              ? "the first line ('" + detail::shown(t.header[0]) +
+                    "') is read as the header: remove the comment lines above the header line "
+                    "of column names"
+          : cells.size() > t.header.size()
               ? "every row needs one value per header column; a decimal comma (13,9) splits a "
                 "number in two: use '.' as the decimal point"
           : nl == std::string_view::npos

@@ -12,6 +12,7 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <cstdlib>
 #include <initializer_list>
 #include <string>
 #include <string_view>
@@ -43,12 +44,31 @@ inline void check_cycle_columns(const CsvTable& t, std::initializer_list<std::st
     for (std::size_t i = 0; i < t.header.size() && i < 6; ++i)
       got += (i ? ", " : "") + shown(t.header[i]);
     if (t.header.size() > 6) got += ", ...";
-    dpems::detail::fail_input(t.source,
-                              "a drive cycle: a speed trace (time_s, speed_mps) or a per-stage "
-                              "table (stage, speed_mps, accel_mps2, gear)",
-                              "a table with the columns " + got + " and none of those",
-                              "is this the cycle? A map or a result table given as --cycle reads "
-                              "like this; see docs/vehicle-files.md for the cycle's columns");
+    // a first line of numbers: no header (MATLAB's writematrix); names with units in them
+    bool numbers = true, kmh = false, named = false;
+    for (const auto& h : t.header) {
+      char* end = nullptr;
+      (void)std::strtod(h.c_str(), &end);
+      numbers = numbers && !h.empty() && end == h.c_str() + h.size();
+      std::string l = h;
+      for (auto& ch : l) ch = static_cast<char>(ch >= 'A' && ch <= 'Z' ? ch - 'A' + 'a' : ch);
+      kmh = kmh || l.find("km/h") != std::string::npos || l.find("kmh") != std::string::npos ||
+            l.find("kph") != std::string::npos;
+      named = named || l.rfind("time", 0) == 0 || l.rfind("speed", 0) == 0;
+    }
+    dpems::detail::fail_input(
+        t.source,
+        "a drive cycle: a speed trace (time_s, speed_mps) or a per-stage table (stage, "
+        "speed_mps, accel_mps2, gear)",
+        numbers ? "a first line of numbers (" + got + "): the file has no header line"
+                : "a table with the columns " + got + " and none of those",
+        numbers ? "add the header line time_s,speed_mps (a speed trace) or "
+                  "stage,speed_mps,accel_mps2,gear (a per-stage table) above the data"
+        : named ? std::string("name the columns time_s and speed_mps (time in s, speed in m/s") +
+                      (kmh ? ": these speeds are in km/h, divide them by 3.6)" : ")") +
+                      "; see docs/vehicle-files.md for the cycle's columns"
+                : "is this the cycle? A map or a result table given as --cycle reads like this; "
+                  "see docs/vehicle-files.md for the cycle's columns");
   }
   for (const auto& h : t.header) {
     bool ok = false;
