@@ -185,6 +185,15 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: a typo in a full-load curve is warned about"
     PROPERTIES PASS_REGULAR_EXPRESSION
     "warning: the engine's full-load torque is 1940 N m at 280 rad/s, over 3 times its neighbours' \\(190 N m at 224 rad/s, 197 N m at 336 rad/s\\)")
+  # one engine efficiency a tenth of its neighbours' (0.446 written 0.0446): a trial's 0.04 for
+  # 0.40 ran optimal at +5 % fuel without a word
+  add_test(NAME "phev_study: a typo in the engine's efficiency is warned about"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/engine-eta-typo.json
+                   --study A --soc-points 31 --control-points 5 --no-plots --quiet
+                   --out ${out}-engine-eta-typo)
+  set_tests_properties("phev_study: a typo in the engine's efficiency is warned about"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "warning: the engine's efficiency eta_internal is 0.0446 at 336 rad/s, under a third of its neighbours' \\(0.445 at 280 rad/s, 0.445 at 392 rad/s\\)")
   # a motor map that stops at 80 N m under a 130 N m limit: the motor gives 80 N m at most (a
   # trial's map to 100 N m under 250 ran optimal at +2.2 % fuel without a word)
   add_test(NAME "phev_study: a motor map short of its torque limit's torques is warned about"

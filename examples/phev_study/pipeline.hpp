@@ -254,27 +254,31 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
   }
   // a torque curve's single row far above (or below) both neighbours: a typo (137 -> 1370 in
   // one row of a trial's full-load curve passed every check at -1.0 % fuel)
-  const auto spikes = [&out](const dpems::hev::Table1D& t, const char* what) {
+  // (and an efficiency: 0.04 for 0.40 in one row of a trial's engine map, +5 % fuel)
+  const auto spikes = [&out](const dpems::hev::Table1D& t, const char* what, const char* unit,
+                             const char* curve) {
     const auto& v = t.values();
     const auto& w = t.axis().points();
     for (std::size_t i = 1; i + 1 < v.size(); ++i) {
       const double hi = std::max(v[i - 1], v[i + 1]), lo = std::min(v[i - 1], v[i + 1]);
       if (!(v[i] > 3.0 * hi && hi > 0) && !(v[i] < lo / 3.0 && lo > 0)) continue;
       warnf(out,
-            "the %s is %s N m at %s rad/s, %s its neighbours' (%s N m "
-            "at %s rad/s, %s N m at %s rad/s): a full-load curve does not jump so. Hint: "
+            "the %s is %s%s at %s rad/s, %s its neighbours' (%s%s "
+            "at %s rad/s, %s%s at %s rad/s): %s does not jump so. Hint: "
             "check that row for a typo (a digit too many or too few)",
-            what, dpems::detail::num(v[i]).c_str(), dpems::detail::num(w[i]).c_str(),
+            what, dpems::detail::num(v[i]).c_str(), unit, dpems::detail::num(w[i]).c_str(),
             v[i] > hi ? "over 3 times" : "under a third of", dpems::detail::num(v[i - 1]).c_str(),
-            dpems::detail::num(w[i - 1]).c_str(), dpems::detail::num(v[i + 1]).c_str(),
-            dpems::detail::num(w[i + 1]).c_str());
+            unit, dpems::detail::num(w[i - 1]).c_str(), dpems::detail::num(v[i + 1]).c_str(), unit,
+            dpems::detail::num(w[i + 1]).c_str(), curve);
     }
   };
   if (series) {
-    spikes(vf->series.motor.max_torque_Nm, "traction motor's torque limit");
+    spikes(vf->series.motor.max_torque_Nm, "traction motor's torque limit", " N m",
+           "a full-load curve");
   } else {
-    spikes(hev.engine.max_torque_Nm, "engine's full-load torque");
-    spikes(hev.motor.max_torque_Nm, "motor's torque limit");
+    spikes(hev.engine.max_torque_Nm, "engine's full-load torque", " N m", "a full-load curve");
+    spikes(hev.motor.max_torque_Nm, "motor's torque limit", " N m", "a full-load curve");
+    spikes(hev.engine.efficiency, "engine's efficiency eta_internal", "", "an efficiency curve");
   }
   const double bound =
       series ? vf->series.genset.fuel_kg_s(vf->series.genset.max_power_W()) * cyc.duration_s()
