@@ -194,6 +194,15 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: a typo in the engine's efficiency is warned about"
     PROPERTIES PASS_REGULAR_EXPRESSION
     "warning: the engine's efficiency eta_internal is 0.0446 at 336 rad/s, under a third of its neighbours' \\(0.445 at 280 rad/s, 0.445 at 392 rad/s\\)")
+  # a valid vehicle the boundary line's search cannot follow: --final-state auto solves study A
+  # with the level set and says so (a trial's stopped with the boundary line's error, exit 2)
+  add_test(NAME "phev_study: auto falls back to the level set where the boundary line fails"
+           COMMAND phev_study --vehicle ${CMAKE_CURRENT_SOURCE_DIR}/data/boundary-fallback/city-car.json
+                   --study A --soc-points 41 --control-points 21 --no-plots --quiet
+                   --out ${out}-boundary-fallback)
+  set_tests_properties("phev_study: auto falls back to the level set where the boundary line fails"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "warning: study A: solved with the level set: --final-state auto's boundary line cannot follow this vehicle \\(boundary line, stage [0-9]+: expected each control's arcs")
   # a motor map that stops at 80 N m under a 130 N m limit: the motor gives 80 N m at most (a
   # trial's map to 100 N m under 250 ran optimal at +2.2 % fuel without a word)
   add_test(NAME "phev_study: a motor map short of its torque limit's torques is warned about"

@@ -719,8 +719,11 @@ TEST_CASE("map tables with a column the reader would ignore are refused", "[hev]
 TEST_CASE("cycle exports: no header, units in the header, trailing commas, a comment line",
           "[cycle][session19]") {
   CHECK_THROWS_WITH(cycle_from_table(parse_csv("0,0.0\n1,0.5\n2,1.0\n", "nohead.csv")),
-                    Contains("got a first line of numbers (0, 0.0): the file has no header line") &&
-                        Contains("add the header line time_s,speed_mps"));
+                    Contains("nohead.csv:1: expected a header line of column names, got a first "
+                             "line of numbers (0, 0.0): the file has no header line") &&
+                        Contains("add the header line above the data (a cycle: time_s,speed_mps"));
+  CHECK_THROWS_WITH(cycle_from_table(parse_csv("0,0\n1,0.5\n", "zero.csv")),
+                    Contains("the file has no header line"));
   CHECK_THROWS_WITH(cycle_from_table(parse_csv("time [s],speed [km/h]\n0,0\n1,3.6\n", "units.csv")),
                     Contains("name the columns time_s and speed_mps") &&
                         Contains("these speeds are in km/h, divide them by 3.6"));

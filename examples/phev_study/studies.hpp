@@ -126,6 +126,8 @@ struct StudyResult {
   std::string description;
   Status status = Status::optimal;
   std::string message;
+  /// Why --final-state auto left its first choice (the boundary line) for the level set, or "".
+  std::string fallback;
   double fuel_kg = std::numeric_limits<double>::quiet_NaN();
   double fuel_l_per_100km = std::numeric_limits<double>::quiet_NaN();
   double fuel_density_kg_per_l = 0.745;
@@ -791,6 +793,13 @@ inline std::string target_met_warning(const StudyResult& r, const StudySettings&
 /// coarse grid, an implausible pack temperature), one text each.
 inline std::vector<std::string> solve_warnings(const StudyResult& r, const StudySettings& st) {
   std::vector<std::string> w;
+  if (!r.fallback.empty())
+    w.push_back("study " + r.study +
+                ": solved with the level set: --final-state auto's boundary line cannot follow "
+                "this vehicle (" +
+                cli_text(r.fallback.substr(0, r.fallback.find(". Hint:"))) +
+                "). Hint: the level set's result is the optimum as well; --final-state "
+                "boundary-line shows the error");
   for (std::string t :
        {target_met_warning(r, st), grid_gap_warning(r, st), pack_temperature_warning(r)})
     if (!t.empty()) w.push_back(std::move(t));
@@ -854,11 +863,24 @@ inline StudyResult run_study_a(const ParallelHev& hev, const DriveCycle& cyc,
   r.study = "A";
   r.description = "DP, state SOC";
   r.fuel_density_kg_per_l = st.fuel_density_kg_per_l;
-  const Options opt = detail::options_a(st);
-  r.description += std::string(", ") + to_string(opt.final_state);
+  Options opt = detail::options_a(st);
   auto run = [&](auto model) {
     const auto p = detail::soc_problem(model, cyc, st, hev);
-    const auto s = solve(p, {st.soc0}, opt);
+    auto solved = [&] {
+      try {
+        return solve(p, {st.soc0}, opt);
+      } catch (const InvalidInput& e) {
+        // --final-state auto: where the boundary line's search cannot follow the vehicle (a
+        // control feasible at one end of the bounds only), the level set solves it (a trial's
+        // valid vehicle stopped with the error, exit 2)
+        const std::string m = e.what();
+        if (!st.accurate_final_state || m.find("boundary line, stage") == std::string::npos) throw;
+        opt.final_state = FinalStateMethod::level_set;
+        r.fallback = m.substr(m.find("boundary line, stage"));
+        return solve(p, {st.soc0}, opt);
+      }
+    };
+    const auto s = solved();
     detail::fill(r, s, cyc, false, st.gear_control);
     detail::explain_failure(r, hev, cyc, st);
     r.soc_points = st.soc_points;
@@ -870,6 +892,7 @@ inline StudyResult run_study_a(const ParallelHev& hev, const DriveCycle& cyc,
     run(SocModel<2>{hev});
   else
     run(SocModel<1>{hev});
+  r.description += std::string(", ") + to_string(opt.final_state);
   r.wall_s = dpems::detail::seconds_since(t0);
   return r;
 }

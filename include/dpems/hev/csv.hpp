@@ -183,6 +183,24 @@ inline void check_csv_header(const std::vector<std::string>& cells, const std::s
       dpems::detail::fail_input(where, "a header of column names",
                                 "an empty name in column " + std::to_string(i + 1),
                                 "the first non-empty line must name every column");
+  // a first line of numbers: no header (MATLAB's csvwrite; a trial's "0,0" was told to rename
+  // a duplicate column)
+  bool numbers = true;
+  std::string got;
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    char* end = nullptr;
+    (void)std::strtod(cells[i].c_str(), &end);
+    numbers = numbers && end == cells[i].c_str() + cells[i].size();
+    if (i < 6) got += (i ? ", " : "") + shown(cells[i]);
+  }
+  if (numbers)
+    dpems::detail::fail_input(where, "a header line of column names",
+                              "a first line of numbers (" + got +
+                                  (cells.size() > 6 ? ", ..." : "") +
+                                  "): the file has no header line",
+                              "add the header line above the data (a cycle: time_s,speed_mps, or "
+                              "stage,speed_mps,accel_mps2,gear; docs/vehicle-files.md has every "
+                              "table's)");
   for (std::size_t i = 0; i < cells.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
       if (cells[i] == cells[j])
