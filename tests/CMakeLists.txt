@@ -139,6 +139,10 @@ if(TARGET phev_study)
            COMMAND phev_study --soc-points two)
   set_tests_properties("phev_study: a bad option is rejected with a hint" PROPERTIES
     PASS_REGULAR_EXPRESSION "--soc-points: expected a whole number >= 2, got 'two'")
+  add_test(NAME "phev_study: a bad --stage-speeds is rejected with the choices"
+           COMMAND phev_study --stage-speeds middle)
+  set_tests_properties("phev_study: a bad --stage-speeds is rejected with the choices" PROPERTIES
+    PASS_REGULAR_EXPRESSION "--stage-speeds: expected mean, start or end, got 'middle'")
   # a trace in km/h read as m/s (432 km/h): warned about before the solve, whatever follows
   add_test(NAME "phev_study: a cycle in km/h is warned about"
            COMMAND phev_study --study A --soc-points 21 --no-plots --quiet
@@ -203,6 +207,23 @@ if(TARGET phev_study)
   set_tests_properties("phev_study: auto falls back to the level set where the boundary line fails"
     PROPERTIES PASS_REGULAR_EXPRESSION
     "warning: study A: solved with the level set: --final-state auto's boundary line cannot follow this vehicle \\(boundary line, stage [0-9]+: expected each control's arcs")
+  # JN-1015 as a QSS-style stage table: stage k holds the speed at its start and the forward
+  # difference (v_{k+1} - v_k) / 1 s, at 4 decimals, made from data/cycles/jn1015.csv with the
+  # reference gears of the stage it ends in. A trial's such table ran as mean speeds at -7 %
+  # fuel without a word; --stage-speeds start reads it as meant.
+  add_test(NAME "phev_study: a stage table of start speeds is warned about"
+           COMMAND phev_study --cycle ${CMAKE_CURRENT_SOURCE_DIR}/data/jn1015-start-speeds.csv
+                   --study A --soc-points 31 --control-points 5 --no-plots --quiet
+                   --out ${out}-start-speeds)
+  set_tests_properties("phev_study: a stage table of start speeds is warned about"
+    PROPERTIES PASS_REGULAR_EXPRESSION
+    "warning: [^ ]*jn1015-start-speeds.csv: its speeds fit start-of-stage speeds with forward-difference accelerations \\(QSS style\\).*read it with phev_study --stage-speeds start")
+  add_test(NAME "phev_study: --stage-speeds start reads a table of start speeds without a warning"
+           COMMAND phev_study --cycle ${CMAKE_CURRENT_SOURCE_DIR}/data/jn1015-start-speeds.csv
+                   --stage-speeds start --study A --soc-points 31 --control-points 5 --no-plots
+                   --quiet --out ${out}-start-speeds-read)
+  set_tests_properties("phev_study: --stage-speeds start reads a table of start speeds without a warning"
+    PROPERTIES FAIL_REGULAR_EXPRESSION "warning|error")
   # a motor map that stops at 80 N m under a 130 N m limit: the motor gives 80 N m at most (a
   # trial's map to 100 N m under 250 ran optimal at +2.2 % fuel without a word)
   add_test(NAME "phev_study: a motor map short of its torque limit's torques is warned about"

@@ -737,3 +737,82 @@ TEST_CASE("cycle exports: no header, units in the header, trailing commas, a com
   CHECK_THROWS_WITH(cycle_from_table(parse_csv("time_s,speed_mps\n0,0\n1,13,9\n", "dc.csv")),
                     Contains("decimal comma"));
 }
+
+// A trial's 1 s stage tables in other tools' conventions ran as mean speeds without a word:
+// start speeds with forward differences (QSS style) at -7 % fuel, end speeds with backward
+// differences at +7 % (JN-1015). They are legitimate: read so (StageSpeed), they are converted
+// to the mean speeds; read in the wrong convention, the reader warns.
+TEST_CASE("per-stage tables in the start or end speed convention: warned, and converted on request",
+          "[cycle][session20]") {
+  const std::vector<double> v = read_csv(data + "/cycles/jn1015.csv").values("speed_mps");
+  const DriveCycle mean = load_cycle(data + "/cycles/jn1015_with_gears.csv");
+  REQUIRE(mean.size() == v.size());
+  CHECK(mean.warnings.empty());
+  // the same cycle in the three conventions, speeds at `digits` decimals
+  const auto table = [&](StageSpeed s, int digits) {
+    std::string out = "stage,speed_mps,accel_mps2,gear\n";
+    const auto num = [&](double x) {
+      std::ostringstream o;
+      o.setf(std::ios::fixed);
+      o.precision(digits);
+      o << x;
+      return o.str();
+    };
+    const std::size_t n = v.size();
+    for (std::size_t k = 0; k < n; ++k) {
+      double speed = 0, accel = 0;
+      if (s == StageSpeed::mean)
+        speed = k ? (v[k - 1] + v[k]) / 2 : v[0], accel = k ? v[k] - v[k - 1] : 0;
+      else if (s == StageSpeed::end)
+        speed = v[k], accel = k ? v[k] - v[k - 1] : 0;
+      else
+        speed = v[k], accel = k + 1 < n ? v[k + 1] - v[k] : 0;
+      out += std::to_string(k) + "," + num(speed) + "," + num(accel) + ",1\n";
+    }
+    return parse_csv(out, std::string(to_string(s)) + ".csv");
+  };
+  for (const StageSpeed s : {StageSpeed::mean, StageSpeed::start, StageSpeed::end}) {
+    INFO("table in the convention " << to_string(s));
+    // read in its own convention: no warning, and the mean speeds
+    const DriveCycle c = stage_table_from_table(table(s, 9), 1.0, s);
+    CHECK(c.warnings.empty());
+    // (a start table's stage k is the mean table's stage k + 1: it has no standstill stage 0)
+    const std::size_t shift = s == StageSpeed::start ? 1 : 0;
+    for (std::size_t k = 0; k + shift < c.size(); ++k) {
+      CHECK(c.stages[k].speed_mps == Approx(mean.stages[k + shift].speed_mps).margin(1e-8));
+      CHECK(c.stages[k].accel_mps2 == Approx(mean.stages[k + shift].accel_mps2).margin(1e-8));
+    }
+    // at one decimal, too coarse to tell the conventions apart by much, still no warning
+    CHECK(stage_table_from_table(table(s, 1), 1.0, s).warnings.empty());
+    // read in each other convention: one warning that names the right one
+    for (const StageSpeed r : {StageSpeed::mean, StageSpeed::start, StageSpeed::end}) {
+      if (r == s) continue;
+      INFO("read as " << to_string(r));
+      try {
+        const DriveCycle w = stage_table_from_table(table(s, 2), 1.0, r);
+        REQUIRE(w.warnings.size() == 1);
+        CHECK_THAT(w.warnings[0], Contains(std::string(to_string(s)) + ".csv: its speeds fit") &&
+                                      Contains(std::string("--stage-speeds ") + to_string(s)));
+      } catch (const dpems::InvalidInput& e) {
+        // a conversion that gives negative speeds is refused and names the right convention
+        CHECK(r != StageSpeed::mean);
+        CHECK_THAT(e.what(), Contains("expected a mean speed >= 0") &&
+                                 Contains(std::string("fit '") + to_string(s) + "' best"));
+      }
+    }
+  }
+  // a trace has mean speeds by construction; another convention for it is a mistake
+  CHECK_THROWS_WITH(load_cycle(data + "/cycles/jn1015.csv", StageSpeed::end),
+                    Contains("expected a per-stage table") && Contains("got a speed trace") &&
+                        Contains("leave out --stage-speeds"));
+  // the shipped traces' stages, read as stage tables, fit the mean convention
+  for (const char* f : {"udds", "hwfet", "nedc", "ftp75", "wltc3b"}) {
+    INFO(f);
+    const DriveCycle c = load_speed_trace(data + "/cycles/" + f + ".csv");
+    std::string out = "stage,speed_mps,accel_mps2,gear\n";
+    for (std::size_t k = 0; k < c.size(); ++k)
+      out += std::to_string(k) + "," + dpems::detail::num(c.stages[k].speed_mps) + "," +
+             dpems::detail::num(c.stages[k].accel_mps2) + ",1\n";
+    CHECK(stage_table_from_table(parse_csv(out, "t.csv")).warnings.empty());
+  }
+}

@@ -865,3 +865,35 @@ TEST_CASE("series hybrid: the friction brake takes recuperation beyond the charg
       for (const double x : col.values)
         if (std::isfinite(x)) CHECK(x >= 0);
 }
+
+// A .mat per-stage cycle in the end-speed convention is warned about and, with
+// MatCycleNames::stage_speeds, read as the mean speeds of the CSV trace; a .mat trace is refused
+// another convention.
+TEST_CASE("a .mat per-stage cycle's speed convention is checked and selectable", "[session20]") {
+  const std::vector<double> v = read_csv(data + "/cycles/jn1015.csv").values("speed_mps");
+  const DriveCycle csv = load_cycle(data + "/cycles/jn1015_with_gears.csv");
+  std::vector<double> a(v.size(), 0.0), g;
+  for (std::size_t k = 1; k < v.size(); ++k) a[k] = v[k] - v[k - 1];
+  for (const auto& s : csv.stages) g.push_back(s.gear);
+  const std::string p = tmp_dir() + "/end_speeds.mat";
+  REQUIRE(write_mat(p, {{"speed_vector", {1, v.size(), v}},
+                        {"acceleration_vector", {1, a.size(), a}},
+                        {"gearnumber_vector", {1, g.size(), g}}}));
+  const DriveCycle as_mean = load_mat_cycle(p);
+  REQUIRE(as_mean.warnings.size() == 1);
+  CHECK_THAT(as_mean.warnings[0], Catch::Contains("end_speeds.mat: its speeds fit end-of-stage") &&
+                                      Catch::Contains("--stage-speeds end"));
+  MatCycleNames n;
+  n.stage_speeds = StageSpeed::end;
+  const DriveCycle m = load_mat_cycle(p, n);
+  CHECK(m.warnings.empty());
+  REQUIRE(m.size() == csv.size());
+  for (std::size_t k = 0; k < m.size(); ++k) {
+    REQUIRE(m.stages[k].speed_mps == Approx(csv.stages[k].speed_mps).margin(1e-8));
+    REQUIRE(m.stages[k].gear == csv.stages[k].gear);
+  }
+  const std::string tp = tmp_dir() + "/trace_end.mat";
+  REQUIRE(write_mat(tp, {{"time_s", column(read_csv(data + "/cycles/jn1015.csv").values("time_s"))},
+                         {"speed_mps", column(v)}}));
+  CHECK_THROWS_WITH(load_mat_cycle(tp, n), Catch::Contains("got a speed trace"));
+}

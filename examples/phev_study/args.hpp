@@ -39,6 +39,8 @@ struct Args {
   /// --mat-time/--mat-speed/--mat-accel/--mat-gear/--mat-dt: variables of a .mat cycle
   std::string mat_time, mat_speed, mat_accel, mat_gear;
   double mat_dt_s = 0.0;
+  /// --stage-speeds: what a per-stage cycle table's speeds are
+  dpems::hev::StageSpeed stage_speeds = dpems::hev::StageSpeed::mean;
   bool json = false, plots = true, force = false, quiet = false;
   bool help = false;  ///< --help was given: print `usage` and stop
   dpems::hev::StudySettings st;
@@ -75,6 +77,11 @@ inline const char* usage =
     "                           variables of a .mat cycle (default: recognised by name)\n"
     "  --mat-dt S               stage duration of a per-stage .mat cycle (default: its dt_s or\n"
     "                           Ts variable, else 1 s)\n"
+    "  --stage-speeds mean|start|end\n"
+    "                           what a per-stage cycle's speed_mps is: the stage's mean speed\n"
+    "                           (default; DPM's files), its start speed with forward-difference\n"
+    "                           accelerations (QSS style) or its end speed with backward\n"
+    "                           differences; start and end are converted to mean speeds\n"
     "  --soc-points N           SOC grid points over [0.4, 0.7] (61)\n"
     "  --temp-points N          temperature grid points over [10, 30] C (41)\n"
     "  --control-points N       torque-split points over [-1, 1] (21)\n"
@@ -195,7 +202,7 @@ inline Args parse_args(const std::vector<std::string>& args,
   app.allow_extras();   // unknown arguments are reported below in the house style
   std::string study, cycle, soc_points, temp_points, control_points, soc0, temp0, soc_final,
       temp_final, final_state, infeasible, forward, threads, kernel, battery, data_dir, out,
-      vehicle, mat_time, mat_speed, mat_accel, mat_gear, mat_dt;
+      vehicle, mat_time, mat_speed, mat_accel, mat_gear, mat_dt, stage_speeds;
   bool help = false, gear_control = false, force = false, no_plots = false, json = false,
        quiet = false;
   // a repeated option is parsed (the last one) and then refused below, unless it repeats
@@ -225,7 +232,8 @@ inline Args parse_args(const std::vector<std::string>& args,
       {"--mat-speed", &mat_speed},
       {"--mat-accel", &mat_accel},
       {"--mat-gear", &mat_gear},
-      {"--mat-dt", &mat_dt}};
+      {"--mat-dt", &mat_dt},
+      {"--stage-speeds", &stage_speeds}};
   for (const auto& [name, target] : values)
     app.add_option(name, *target)->multi_option_policy(last);
   app.add_flag("-h,--help", help);
@@ -347,6 +355,14 @@ inline Args parse_args(const std::vector<std::string>& args,
   if (given("--mat-dt")) {
     a.mat_dt_s = to_double("--mat-dt", mat_dt);
     if (!(a.mat_dt_s > 0)) bad_arg("--mat-dt", "a stage duration > 0 s", mat_dt);
+  }
+  if (given("--stage-speeds")) {
+    if (stage_speeds == "start")
+      a.stage_speeds = dpems::hev::StageSpeed::start;
+    else if (stage_speeds == "end")
+      a.stage_speeds = dpems::hev::StageSpeed::end;
+    else if (stage_speeds != "mean")
+      bad_arg("--stage-speeds", "mean, start or end", stage_speeds);
   }
   if (given("--battery")) {
     a.battery_given = true;

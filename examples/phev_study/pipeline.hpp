@@ -53,14 +53,15 @@ inline bool ends_with(const std::string& s, const std::string& e) {
 /// The --cycle file: a .mat file with the --mat-* names, or a CSV table.
 inline dpems::hev::DriveCycle load_study_cycle(const Args& a) {
   if (ends_with(a.cycle, ".mat") || ends_with(a.cycle, ".MAT")) {
-    dpems::hev::MatCycleNames names{a.mat_time, a.mat_speed, a.mat_accel, a.mat_gear, a.mat_dt_s};
+    dpems::hev::MatCycleNames names{a.mat_time, a.mat_speed, a.mat_accel,
+                                    a.mat_gear, a.mat_dt_s,  a.stage_speeds};
     return dpems::hev::load_mat_cycle(a.cycle, names);
   }
   if (!a.mat_time.empty() || !a.mat_speed.empty() || !a.mat_accel.empty() || !a.mat_gear.empty() ||
       a.mat_dt_s > 0)
     throw dpems::InvalidInput("phev_study: --mat-*: expected a .mat --cycle, got '" + a.cycle +
                               "'. Hint: the --mat-* options name variables of MATLAB files");
-  return dpems::hev::load_cycle(a.cycle);
+  return dpems::hev::load_cycle(a.cycle, a.stage_speeds);
 }
 
 /// Appends the printf-formatted text to `out` (the warnings of prepare_studies).
@@ -129,6 +130,7 @@ inline void prepare_studies(const Args& a, const dpems::hev::VehicleFile* vf,
   if (!series && a.want_c_coupled()) dpems::hev::check_study_c(hev, cyc, settings_c(true));
   if (!warnings) return;
   std::vector<std::string>& out = *warnings;
+  out.insert(out.end(), cyc.warnings.begin(), cyc.warnings.end());  // the cycle reader's
   // (the shift rule is applied only without --gear-control: here the gears are the file's)
   if (!series && a.st.gear_control && cyc.has_gears)
     warnf(out,

@@ -118,12 +118,34 @@ struct CycleStage {
   int gear = 1;             ///< engaged gear (1-based; 0 = clutch open)
 };
 
+/// What a per-stage table's `speed_mps` is. dpems's stages take the stage's mean speed (the mean
+/// of its start and end speed, with `accel_mps2` its change over the stage), as its speed traces
+/// and DPM's cycle files have it. Other tools export the speed at the stage's start with the
+/// forward difference as acceleration (QSS style), or the speed at its end with the backward
+/// difference: read so, `start` and `end` tables are converted to mean speeds
+/// (v + a dt / 2, v - a dt / 2); read as mean speeds, they shift the energy demand (UDDS fuel
+/// -8 % / +8 % on the reference HEV).
+enum class StageSpeed {
+  mean,   ///< the stage's mean speed (the default; speed traces are converted so)
+  start,  ///< the speed at the stage's start, accel = (v_{k+1} - v_k) / dt
+  end     ///< the speed at the stage's end, accel = (v_k - v_{k-1}) / dt
+};
+
+/// The option word of a convention ("mean", "start", "end").
+inline const char* to_string(StageSpeed s) noexcept {
+  return s == StageSpeed::start ? "start" : s == StageSpeed::end ? "end" : "mean";
+}
+
 /// A drive cycle in per-stage form.
 struct DriveCycle {
   std::string name;                ///< for reports
   double dt_s = 1.0;               ///< stage duration
   std::vector<CycleStage> stages;  ///< one entry per DP stage
   bool has_gears = false;          ///< true when the gears came from the file or a shift rule
+  /// What a reader found questionable but legitimate (e.g. a per-stage table whose speeds fit
+  /// another `StageSpeed` convention better than the one it was read in): one sentence each,
+  /// for the user to see. phev_study prints them with its other warnings.
+  std::vector<std::string> warnings;
 
   /// Number of stages.
   std::size_t size() const noexcept { return stages.size(); }
@@ -252,8 +274,68 @@ inline DriveCycle load_speed_trace(const std::string& path) {
   return speed_trace_from_table(read_csv(path));
 }
 
-/// Builds a cycle from a parsed per-stage table `stage,speed_mps,accel_mps2,gear`.
-inline DriveCycle stage_table_from_table(const CsvTable& t, double dt_s = 1.0) {
+namespace detail {
+/// Warns in `c.warnings` when a per-stage table's speeds fit another StageSpeed convention
+/// clearly better than `given` (`misfit`: sum of (speed change - x dt)^2 over the sum of
+/// squared speed changes, per convention; an exact table gives rounding, the others 0.03-0.3
+/// on the shipped cycles). Returns the convention the table fits best.
+inline StageSpeed check_stage_speeds(DriveCycle& c, const std::string& path, StageSpeed given,
+                                     const std::array<double, 3>& misfit) {
+  std::size_t best = 0;
+  for (std::size_t f = 1; f < 3; ++f)
+    if (misfit[f] < misfit[best]) best = f;
+  const std::size_t g = static_cast<std::size_t>(given);
+  if (best == g || !(misfit[g] > 2 * misfit[best] + 1e-3)) return given;
+  const auto b = static_cast<StageSpeed>(best);
+  const char* what[] = {"mean speeds (the mean of the stage's start and end speed)",
+                        "start-of-stage speeds with forward-difference accelerations (QSS style)",
+                        "end-of-stage speeds with backward-difference accelerations"};
+  c.warnings.push_back(
+      path + ": its speeds fit " + what[best] +
+      " (its accelerations explain its speed changes to a misfit of " +
+      dpems::detail::num(misfit[best], 2) + "), and it is read as " + what[g] + " (misfit " +
+      dpems::detail::num(misfit[g], 2) +
+      "). Read in the wrong convention, each stage's speed is off by half its speed change, "
+      "which moves the fuel by several per cent (7 % on JN-1015). Hint: if the table is in that "
+      "convention, read it with phev_study --stage-speeds " +
+      to_string(b) + " (StageSpeed::" + to_string(b) + ")");
+  return b;
+}
+
+/// Converts a per-stage table's `start` or `end` speeds to the stages' mean speeds
+/// (v + a dt / 2, v - a dt / 2); a result below -0.05 m/s says the table is not in that
+/// convention (`fits`: the one it fits best, for the hint).
+inline void to_mean_speeds(DriveCycle& c, const std::string& path,
+                           const std::vector<std::size_t>& lines, StageSpeed speeds,
+                           StageSpeed fits) {
+  if (speeds == StageSpeed::mean) return;
+  const double sign = speeds == StageSpeed::start ? 0.5 : -0.5;
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    CycleStage& s = c.stages[k];
+    const double v = s.speed_mps + sign * s.accel_mps2 * c.dt_s;
+    if (v < -0.05)
+      dpems::detail::fail_input(
+          path +
+              (k < lines.size() ? ":" + std::to_string(lines[k]) : " stage " + std::to_string(k)),
+          std::string("a mean speed >= 0 from the ") + to_string(speeds) + " speed " +
+              dpems::detail::num(s.speed_mps) + " m/s and the acceleration " +
+              dpems::detail::num(s.accel_mps2) + " m/s^2 (v " + (sign > 0 ? "+" : "-") +
+              " a dt / 2)",
+          dpems::detail::num(v) + " m/s",
+          std::string("the table is not in the ") + to_string(speeds) + " convention" +
+              (fits != speeds ? std::string(": its speeds fit '") + to_string(fits) +
+                                    "' best (phev_study --stage-speeds " + to_string(fits) + ")"
+                              : std::string(": check --stage-speeds (StageSpeed)")));
+    s.speed_mps = std::max(v, 0.0);
+  }
+}
+}  // namespace detail
+
+/// Builds a cycle from a parsed per-stage table `stage,speed_mps,accel_mps2,gear` of stage
+/// duration `dt_s`, whose speeds are in the convention `speeds` (converted to mean speeds). A
+/// table that fits another convention clearly better gets a warning in `warnings`.
+inline DriveCycle stage_table_from_table(const CsvTable& t, double dt_s = 1.0,
+                                         StageSpeed speeds = StageSpeed::mean) {
   const std::string& path = t.source;
   detail::check_cycle_columns(t, {"stage", "speed_mps", "accel_mps2", "gear"});
   const std::size_t cs = t.column("stage"), cv = t.column("speed_mps"), ca = t.column("accel_mps2"),
@@ -306,18 +388,26 @@ inline DriveCycle stage_table_from_table(const CsvTable& t, double dt_s = 1.0) {
   // (of the stage and the one before, as the mean-speed convention has them; or of either
   // alone), where the fit is close. A table exported at 2 s passed the check above (sums 2:1)
   // and ran as 1 s stages at half the distance and fuel.
+  // The same fits at dt_s tell the convention of the speeds (StageSpeed): a trial's QSS-style
+  // table (start speeds, forward differences) ran as mean speeds at -8 % fuel without a word.
+  StageSpeed fits = speeds;  // the convention the speeds fit best, where that is clear
   if (dv > 1.0 && c.size() > 2) {
     double best_r = 0, best_dt = dt_s;
+    std::array<double, 3> misfit{};  // sum (dv - x dt)^2 / sum dv^2, per StageSpeed
     for (int form = 0; form < 3; ++form) {
       double sxy = 0, sxx = 0, syy = 0;
       for (std::size_t k = 1; k < c.size(); ++k) {
         const double a1 = c.stages[k].accel_mps2, a0 = c.stages[k - 1].accel_mps2;
-        const double x = form == 0 ? (a0 + a1) / 2 : form == 1 ? a1 : a0;
+        // mean: the mean speeds change by the mean of two stages' accelerations; end: by the
+        // stage's own; start: by the one before's
+        const double x = form == 0 ? (a0 + a1) / 2 : form == 2 ? a1 : a0;
         const double y = c.stages[k].speed_mps - c.stages[k - 1].speed_mps;
         sxy += x * y, sxx += x * x, syy += y * y;
       }
       const double r = sxx > 0 && syy > 0 ? sxy / std::sqrt(sxx * syy) : 0;
       if (r > best_r) best_r = r, best_dt = sxy / sxx;
+      misfit[static_cast<std::size_t>(form)] =
+          syy > 0 ? (syy - 2 * dt_s * sxy + dt_s * dt_s * sxx) / syy : 0;
     }
     if (best_r > 0.9 && !(best_dt > 0.7 * dt_s && best_dt < 1.4 * dt_s))
       dpems::detail::fail_input(
@@ -331,25 +421,45 @@ inline DriveCycle stage_table_from_table(const CsvTable& t, double dt_s = 1.0) {
           "resample the table to " + dpems::detail::num(dt_s) +
               " s stages, or give the cycle as a speed trace (time_s, speed_mps), whose times "
               "set the step");
+    fits = detail::check_stage_speeds(c, path, speeds, misfit);
   }
+  detail::to_mean_speeds(c, path, t.line, speeds, fits);
   return c;
 }
 
-/// Loads a per-stage table with columns `stage,speed_mps,accel_mps2,gear` (stage duration dt_s).
-inline DriveCycle load_stage_table(const std::string& path, double dt_s = 1.0) {
-  return stage_table_from_table(read_csv(path), dt_s);
+/// Loads a per-stage table with columns `stage,speed_mps,accel_mps2,gear` (stage duration dt_s,
+/// speeds in the convention `speeds`).
+inline DriveCycle load_stage_table(const std::string& path, double dt_s = 1.0,
+                                   StageSpeed speeds = StageSpeed::mean) {
+  return stage_table_from_table(read_csv(path), dt_s, speeds);
 }
 
+namespace detail {
+/// A speed trace's stages have mean speeds by construction: another convention is refused.
+inline void trace_speeds_are_mean(const std::string& path, StageSpeed speeds) {
+  if (speeds != StageSpeed::mean)
+    dpems::detail::fail_input(path,
+                              std::string("a per-stage table (stage, speed_mps, accel_mps2, gear) "
+                                          "for the stage-speed convention '") +
+                                  to_string(speeds) + "'",
+                              "a speed trace, whose stages take mean speeds by construction",
+                              "leave out --stage-speeds (StageSpeed) for a trace");
+}
+}  // namespace detail
+
 /// Either form from a parsed table, by the header: a per-stage table if it has a `gear`
-/// column, else a speed trace.
-inline DriveCycle cycle_from_table(const CsvTable& t) {
+/// column (its speeds in the convention `speeds`), else a speed trace.
+inline DriveCycle cycle_from_table(const CsvTable& t, StageSpeed speeds = StageSpeed::mean) {
   for (const auto& h : t.header)
-    if (h == "gear") return stage_table_from_table(t);
+    if (h == "gear") return stage_table_from_table(t, 1.0, speeds);
+  detail::trace_speeds_are_mean(t.source, speeds);
   return speed_trace_from_table(t);
 }
 
 /// Loads either form, by the header (see `cycle_from_table`).
-inline DriveCycle load_cycle(const std::string& path) { return cycle_from_table(read_csv(path)); }
+inline DriveCycle load_cycle(const std::string& path, StageSpeed speeds = StageSpeed::mean) {
+  return cycle_from_table(read_csv(path), speeds);
+}
 
 /// Speed-based shift rule with hysteresis. Upshift from gear g to g+1 when the speed reaches
 /// `upshift_mps[g-1]`; downshift from g to g-1 when the speed falls below

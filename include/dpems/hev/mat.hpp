@@ -195,6 +195,7 @@ struct MatCycleNames {
   std::string accel;  ///< per-stage acceleration (m/s^2): acceleration_vector, accel_mps2
   std::string gear;   ///< per-stage gear: gearnumber_vector, gear
   double dt_s = 0.0;  ///< stage duration of a per-stage cycle; 0 = variable dt_s or Ts, else 1 s
+  StageSpeed stage_speeds = StageSpeed::mean;  ///< what a per-stage cycle's speeds are
 };
 
 /// Loads a drive cycle from a MATLAB file. With a time variable (and no acceleration) it is a
@@ -272,7 +273,10 @@ inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& n
         path, "a per-stage cycle for a stage duration (phev_study --mat-dt, MatCycleNames::dt_s)",
         "the time trace '" + time + "', whose times set the step",
         "leave out --mat-dt (or resample the times)");
-  if (trace) return from_speed_trace(vec(time), v, base);
+  if (trace) {
+    trace_speeds_are_mean(path, names.stage_speeds);
+    return from_speed_trace(vec(time), v, base);
+  }
   if (accel.empty())
     dpems::detail::fail_input(path,
                               "a time variable (time_s, time, t) or per-stage accelerations "
@@ -315,7 +319,7 @@ inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& n
   if (t.rows.empty())
     dpems::detail::fail_input(path + " variable '" + speed + "'", "at least one stage",
                               "an empty vector", "");
-  DriveCycle c = stage_table_from_table(t, dt);
+  DriveCycle c = stage_table_from_table(t, dt, names.stage_speeds);
   c.name = base;
   c.has_gears = !gear.empty();
   return c;
