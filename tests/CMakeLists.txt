@@ -325,7 +325,7 @@ endif()
 # process limit, a broken manifest, validation before the first solve. Exit 77 = skipped.
 if(TARGET phev_study)
   foreach(case shell user-files gnuplot-fails disk-full endless-inputs signals concurrent
-          process-limit manifest validate-first)
+          process-limit manifest validate-first hostile)
     add_test(NAME "phev_study faults: ${case}"
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/phev_study_faults.sh ${case}
                      $<TARGET_FILE:phev_study> ${PROJECT_SOURCE_DIR}/data

@@ -3,7 +3,7 @@
 # the exit status, the message and the exact set of files left in the output folder.
 #   tests/phev_study_faults.sh <case> <phev_study> <data-dir> <work-dir>
 # Cases: shell, user-files, gnuplot-fails, disk-full, endless-inputs, signals, concurrent,
-# process-limit, manifest, validate-first. Exit 0 pass, 1 fail, 77 skipped (with a message).
+# process-limit, manifest, validate-first, hostile. Exit 0 pass, 1 fail, 77 skipped (with a message).
 set -uo pipefail
 case_name="$1"
 exe="$(readlink -f "$2")"
@@ -460,6 +460,51 @@ EOF
   python3 -c 'import json,sys; json.load(open(sys.argv[1]))' "$work/stdout" ||
     fail "--json without --quiet: stdout is not JSON alone"
   expect_msg "fuel L/100km"
+  ;;
+
+hostile)
+  # session 20's hostile file system trial. A table or --json that cannot reach stdout (a full
+  # disk behind a redirect, a closed stdout) ran to exit 0 with an empty result.json.
+  out="$work/out"
+  run 2 bash -c '"$@" >/dev/full' _ "$exe" "${small[@]}" --no-plots --json --out "$out"
+  expect_msg "expected to write the output \(the table, or --json\) to standard output, got No space left on device"
+  expect_files "$out" .phev_study-manifest study_A.csv study_B.csv summary.json
+  run 2 bash -c '"$@" >&-' _ "$exe" "${small[@]}" --no-plots --json --out "$out"
+  expect_msg "got a closed standard output \(>&-\)"
+  # (the closed stdout's descriptor did not become a result file's)
+  python3 -c 'import json,sys; json.load(open(sys.argv[1]))' "$out/summary.json" ||
+    fail "summary.json is not JSON after a run with stdout closed"
+  # a run killed in the middle of swapping result sets in: the next run undoes the swap (the
+  # earlier set whole; a trial's recovery mixed the two sets and then refused every run with
+  # "changed since"), and a swap killed after its manifest was in place keeps the new set
+  for hook in swap-aside-1 swap-in-1 swap-in-2 swap-done; do
+    out="$work/kill-$hook"
+    earlier "$out"
+    run 137 env PHEV_STUDY_TEST_SIGNAL=$hook:KILL "$exe" --study A --soc-points 21 \
+      --control-points 5 --quiet --no-plots --out "$out"
+    ls -d "$out"/.phev_study-staging-* >/dev/null 2>&1 || fail "$hook: no staging folder left"
+    sums "$out" | grep -E ' (\.phev_study-manifest|study_A\.csv|summary\.json)$' >"$work/killed.sums"
+    # (a run stopped before its own swap: the folder as the recovery left it)
+    run 130 env PHEV_STUDY_TEST_SIGNAL=commit:INT "$exe" --study A --soc-points 11 \
+      --control-points 5 --quiet --no-plots --out "$out"
+    if [ $hook = swap-done ]; then
+      expect_files "$out" "${a_set[@]}"
+      diff <(sums "$out" | grep -E ' (\.phev_study-manifest|study_A\.csv|summary\.json)$') \
+        "$work/killed.sums" >/dev/null || fail "$hook: the new result set was not kept"
+    else
+      expect_earlier "$out"
+    fi
+    run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots --out "$out"
+    expect_files "$out" "${a_set[@]}"
+  done
+  # a folder of the user's under the staging prefix is not phev_study's to remove
+  out="$work/nested/out"
+  mkdir -p "$out/.phev_study-staging-mine" "$out/.phev_study-staging-abc123"
+  echo thesis >"$out/.phev_study-staging-mine/thesis.tex"
+  echo notes >"$out/.phev_study-staging-abc123/notes.txt"
+  run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots --out "$out"
+  expect_files "$out" "${a_set[@]}" .phev_study-staging-mine .phev_study-staging-mine/thesis.tex \
+    .phev_study-staging-abc123 .phev_study-staging-abc123/notes.txt
   ;;
 
 *)

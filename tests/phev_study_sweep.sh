@@ -4,7 +4,8 @@
 # column, the last one: wall times differ between runs) or counts the cases computed.
 #   tests/phev_study_sweep.sh <case> <phev_study> <repo-root> <work-dir>
 # Cases: shards (whole vs 3 shards under GNU parallel), rerun (computes nothing), resume (a
-# sweep interrupted by SIGINT and one killed by SIGKILL in the middle), bad-input (every bad key
+# sweep interrupted by SIGINT and one killed by SIGKILL in the middle; a merge interrupted or
+# killed in its swap), bad-input (every bad key
 # is an error before anything runs), warnings (printed once per text, kept in results and
 # sweep.csv), user-files (files the sweep did not create are never
 # overwritten). Exit 0 pass, 1 fail, 77 skipped (with a message).
@@ -126,6 +127,19 @@ resume)
     expect_msg "computed $((ncases - have)) cases"
     same_table "$out"
   done
+  # a signal during the merge's swap waits for the merged set and is then reported (a trial's
+  # SIGINT there was lost: exit 0); a merge killed in the middle of its swap is undone by the
+  # next, which merges again (a trial's left sweep.csv in the staging folder and every later
+  # --merge refused with "changed since")
+  run 130 env PHEV_STUDY_TEST_SIGNAL=swap:INT "$exe" sweep "$sweep" --out "$work/whole" --merge \
+    --no-plots --quiet
+  expect_msg "interrupted by SIGINT after the merged results were in place"
+  same_table "$work/whole"
+  run 137 env PHEV_STUDY_TEST_SIGNAL=swap-in-1:KILL "$exe" sweep "$sweep" --out "$work/whole" \
+    --merge --no-plots --quiet
+  run 0 "$exe" sweep "$sweep" --out "$work/whole" --merge --no-plots --quiet
+  same_table "$work/whole"
+  ls -d "$work/whole"/.phev_study-staging-* >/dev/null 2>&1 && fail "a staging folder survived"
   # a map edited while the sweep runs (here: while it is stopped after 2 cases) stops it before
   # a case is solved with the new content under the old content's key; with the map put back,
   # the resumed sweep gives the whole table (a trial's merged 40 of 72 rows solved with the

@@ -8,6 +8,7 @@
 // result set swapped in. SIGINT, SIGTERM and SIGHUP end the run in any phase with exit status
 // 128 + signal and the earlier result set whole (docs/errors.md).
 
+#include <fcntl.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -486,7 +487,8 @@ int run(int argc, char** argv) {
   }
   phase("commit");
   // a signal from here waits until the new set is in place (phase "swap")
-  if (!out.commit([] { return g_signal != 0; }, [] { phase("swap"); })) throw Interrupted{"commit"};
+  if (!out.commit([] { return g_signal != 0; }, [](const std::string& p) { phase(p); }))
+    throw Interrupted{"commit"};
   for (const auto& n : out.kept_inputs())
     std::fprintf(stderr,
                  "phev_study: kept %s: this run read it as an input, so it stays as it is and is "
@@ -510,8 +512,8 @@ int run(int argc, char** argv) {
     std::fprintf(table, "results in %s/ (study_*.csv, summary.json)\n",
                  out.path().string().c_str());
   }
-  if (a.json) std::cout << js << std::flush;
-  if (g_signal) {  // arrived while the set was being swapped in: the new set is whole
+  if (a.json) std::cout << js;  // (flushed by check_stdout, which reports a failed write)
+  if (g_signal) {               // arrived while the set was being swapped in: the new set is whole
     std::fprintf(stderr,
                  "\nphev_study: interrupted by %s after the new results were in place in %s\n",
                  signal_name(g_signal), out.path().string().c_str());
@@ -535,13 +537,51 @@ int run(int argc, char** argv) {
   return plots == PlotOutcome::failed ? 4 : 0;
 }
 
+/// Standard streams the caller closed (`>&-`) would be the descriptors of the first files the
+/// run opens: a result file would get the table. Each is opened on a device instead, stdout on
+/// /dev/full, so that a write to it fails as a write to a full disk does. Returns whether
+/// stdout was closed.
+bool open_closed_std_fds() {
+  bool out_closed = false;
+  for (int fd = 0; fd <= 2; ++fd) {
+    if (::fcntl(fd, F_GETFD) != -1 || errno != EBADF) continue;
+    // (the lowest free descriptor: fd itself, as the ones below it are open)
+    int n = ::open(fd == 1 ? "/dev/full" : "/dev/null", (fd == 0 ? O_RDONLY : O_WRONLY));
+    if (n < 0) n = ::open("/dev/null", fd == 0 ? O_RDONLY : O_WRONLY);
+    if (n >= 0 && n != fd) {
+      ::dup2(n, fd);
+      ::close(n);
+    }
+    out_closed = out_closed || fd == 1;
+  }
+  return out_closed;
+}
+
+/// A table or --json that could not be written to stdout (a full disk behind a redirect,
+/// /dev/full, a closed stdout) is an error, not exit 0: a trial's redirected result.json was
+/// empty without a word. The result files are complete by then (they are swapped in first).
+int check_stdout(int rc, bool closed) {
+  errno = 0;
+  const bool failed = std::fflush(stdout) != 0 || std::ferror(stdout);
+  const int e = errno;
+  if (!failed || !(rc == 0 || rc == 3 || rc == 4 || rc == 5)) return rc;
+  std::fprintf(stderr,
+               "phev_study: expected to write the output (the table, or --json) to standard "
+               "output, got %s. Hint: %s; the result files the run reports are complete\n",
+               closed ? "a closed standard output (>&-)" : std::strerror(e ? e : EIO),
+               closed ? "leave stdout open, or send it to a file" : "free space where stdout goes");
+  return 2;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  const bool stdout_closed = open_closed_std_fds();
   phev::install_signal_handlers();
   try {
-    if (argc >= 2 && std::string(argv[1]) == "sweep") return phev::sweep_main(argc - 2, argv + 2);
-    return run(argc, argv);
+    if (argc >= 2 && std::string(argv[1]) == "sweep")
+      return check_stdout(phev::sweep_main(argc - 2, argv + 2), stdout_closed);
+    return check_stdout(run(argc, argv), stdout_closed);
   } catch (const Interrupted& i) {
     std::fprintf(stderr,
                  "\nphev_study: interrupted by %s during %s; no partial results were written "

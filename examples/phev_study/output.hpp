@@ -23,6 +23,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -163,6 +164,8 @@ class OutputDir {
  public:
   static constexpr const char* manifest_name = ".phev_study-manifest";
   static constexpr const char* staging_prefix = ".phev_study-staging-";
+  /// The file that marks a staging folder as this program's (recovery touches no other).
+  static constexpr const char* staging_marker = ".phev_study-staging";
 
   /// Creates the folder if needed, locks it, reads the manifest, recovers staging folders of
   /// killed runs and creates this run's staging folder. Throws OutputError.
@@ -211,6 +214,14 @@ class OutputDir {
   const std::filesystem::path& path() const { return dir_; }
   /// This run's staging folder (child programs run in it).
   std::filesystem::path staging() const { return dir_ / staging_name_; }
+  /// True when `dir` holds a folder named as this program's staging folders are.
+  static bool has_staging(const std::filesystem::path& dir) {
+    std::error_code ec;
+    for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
+      if (is_staging_name(it->path().filename().string())) return true;
+    return false;
+  }
+
   /// Names of the previous result set (from the manifest).
   const std::set<std::string>& previous_set() const { return owned_; }
   /// Files of the previous set that changed or were made read-only since they were written and
@@ -343,15 +354,18 @@ class OutputDir {
 
   /// Swaps the new result set in for the previous one, with SIGINT/SIGTERM/SIGHUP blocked.
   /// `cancelled` is checked once more with the signals blocked: if set, nothing is swapped and
-  /// false is returned; then `blocked` is called (a test hook). Throws OutputError (the previous
-  /// set restored) when a rename fails.
+  /// false is returned; then `blocked("swap")` is called (a test hook), and
+  /// `blocked("swap-aside-N")` / `blocked("swap-in-N")` after the N-th file moved aside / in (a
+  /// kill there is an unfinished swap, undone by the next run) and `blocked("swap-done")` once
+  /// the manifest is in place. Throws OutputError (the
+  /// previous set restored) when a rename fails.
   template <class Cancelled, class Blocked>
   bool commit(const Cancelled& cancelled, const Blocked& blocked) {
     using detail::err;
     write_staged(manifest_name, manifest_text());
     const detail::BlockSignals block;
     if (cancelled()) return false;
-    blocked();
+    blocked(std::string("swap"));
     if (::mkdirat(stagefd_, ".old", 0700) != 0)
       throw OutputError("phev_study: cannot create " + (staging() / ".old").string() + ": " +
                         err(errno) + ". Hint: check free space; the earlier results are unchanged");
@@ -399,15 +413,18 @@ class OutputDir {
       if (::renameat(dirfd_, n.c_str(), stagefd_, (".old/" + n).c_str()) != 0)
         fail("cannot move " + (dir_ / n).string() + " aside", errno);
       moved_aside.push_back(n);
+      blocked("swap-aside-" + std::to_string(moved_aside.size()));
     }
     for (const auto& n : set_) {
       const int e = detail::rename_noreplace(stagefd_, n, dirfd_, n);
       if (e) fail("cannot move " + n + " into " + dir_.string(), e);
       moved_in.push_back(n);
+      blocked("swap-in-" + std::to_string(moved_in.size()));
     }
     // the manifest last: until here the previous manifest describes the folder
     if (::renameat(stagefd_, manifest_name, dirfd_, manifest_name) != 0)
       fail("cannot replace " + (dir_ / manifest_name).string(), errno);
+    blocked(std::string("swap-done"));
     owned_ = set_;
     discard_staging();
     return true;
@@ -542,32 +559,105 @@ class OutputDir {
     }
   }
 
-  /// Staging folders of runs that were killed (we hold the lock, so none is in use): files moved
-  /// aside during a commit that did not finish go back where they are missing; then the folder
-  /// is removed.
+  /// Staging folders of runs that were killed (we hold the lock, so none is in use). Only folders
+  /// this program made are touched: a name from mkdtemp holding the staging marker, and only
+  /// regular files in them (a trial's own folder .phev_study-staging-mine was removed with its
+  /// thesis.tex). A swap the kill left unfinished (the new manifest still staged) is undone: the
+  /// files the killed run moved in (by name, size and time as its manifest has them) go back,
+  /// then the earlier set comes back from .old (a trial's recovery mixed the new study_A.csv
+  /// with the old summary.json, deleted the old study_A.csv and then called it changed since).
+  /// A finished swap (the manifest moved in) leaves .old to delete.
   void recover_stale_staging() {
+    using detail::err;
     std::vector<std::string> names;
     if (detail::list(dirfd_, names) != 0) return;
     for (const auto& n : names) {
-      if (n.rfind(staging_prefix, 0) != 0) continue;
+      if (!is_staging_name(n)) continue;
       const int fd = ::openat(dirfd_, n.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC | O_NOFOLLOW);
       if (fd < 0) continue;
+      struct stat st {};
+      if (::fstatat(fd, staging_marker, &st, AT_SYMLINK_NOFOLLOW) != 0 || !S_ISREG(st.st_mode)) {
+        ::close(fd);
+        ::unlinkat(dirfd_, n.c_str(), AT_REMOVEDIR);  // only when empty
+        continue;
+      }
+      const bool unfinished = ::fstatat(fd, manifest_name, &st, AT_SYMLINK_NOFOLLOW) == 0;
       const int old = ::openat(fd, ".old", O_RDONLY | O_DIRECTORY | O_CLOEXEC | O_NOFOLLOW);
-      if (old >= 0) {
+      if (old >= 0 && unfinished) {
+        for (const auto& [f, stamp] : staged_manifest(fd)) {
+          struct stat in {};
+          if (::fstatat(fd, f.c_str(), &in, AT_SYMLINK_NOFOLLOW) == 0) continue;  // not moved in
+          if (::fstatat(dirfd_, f.c_str(), &in, AT_SYMLINK_NOFOLLOW) == 0 && S_ISREG(in.st_mode) &&
+              !(stamp_of(in) != stamp))
+            ::renameat(dirfd_, f.c_str(), fd, f.c_str());
+        }
         std::vector<std::string> kept;
         detail::list(old, kept);
         for (const auto& k : kept) {
-          if (detail::rename_noreplace(old, k, dirfd_, k) != 0) ::unlinkat(old, k.c_str(), 0);
+          if (const int e = detail::rename_noreplace(old, k, dirfd_, k)) {
+            ::close(old);
+            ::close(fd);
+            throw OutputError(
+                "phev_study: " + (dir_ / n / ".old" / k).string() +
+                ": expected to put this earlier result back (a run killed while it swapped "
+                "result sets had moved it aside), got " +
+                (e == EEXIST ? std::string("another file in its place, ") + (dir_ / k).string()
+                             : err(e)) +
+                ". Hint: move one of the two away and run again; nothing was removed");
+          }
         }
+      } else if (old >= 0) {
+        std::vector<std::string> replaced;  // the previous set, replaced by a finished swap
+        detail::list(old, replaced);
+        for (const auto& k : replaced) ::unlinkat(old, k.c_str(), 0);
+      }
+      if (old >= 0) {
         ::close(old);
         ::unlinkat(fd, ".old", AT_REMOVEDIR);
       }
       std::vector<std::string> files;
       detail::list(fd, files);
-      for (const auto& f : files) ::unlinkat(fd, f.c_str(), 0);
+      for (const auto& f : files)
+        if (::fstatat(fd, f.c_str(), &st, AT_SYMLINK_NOFOLLOW) == 0 && !S_ISDIR(st.st_mode))
+          ::unlinkat(fd, f.c_str(), 0);
       ::close(fd);
       ::unlinkat(dirfd_, n.c_str(), AT_REMOVEDIR);
     }
+  }
+
+  /// A name mkdtemp gives a staging folder: the prefix and six letters or digits.
+  static bool is_staging_name(const std::string& n) {
+    const std::size_t p = std::char_traits<char>::length(staging_prefix);
+    if (n.size() != p + 6 || n.compare(0, p, staging_prefix) != 0) return false;
+    for (std::size_t i = p; i < n.size(); ++i)
+      if (!std::isalnum(static_cast<unsigned char>(n[i]))) return false;
+    return true;
+  }
+
+  /// The names and stamps of a staging folder's manifest (a killed run's new set).
+  static std::map<std::string, Stamp> staged_manifest(int stagefd) {
+    std::map<std::string, Stamp> files;
+    const int fd = ::openat(stagefd, manifest_name, O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+    if (fd < 0) return files;
+    std::string text;
+    char buf[4096];
+    for (ssize_t got; (got = ::read(fd, buf, sizeof buf)) > 0 && text.size() < (1U << 20);)
+      text.append(buf, static_cast<std::size_t>(got));
+    ::close(fd);
+    for (std::size_t at = 0; at < text.size();) {
+      const std::size_t end = std::min(text.find('\n', at), text.size());
+      const std::string line = text.substr(at, end - at);
+      at = end + 1;
+      const std::size_t tab = line.find('\t');
+      Stamp t;
+      if (tab == std::string::npos ||
+          std::sscanf(line.c_str() + tab, "\t%lld\t%lld", &t.size, &t.mtime_ns) != 2)
+        continue;  // no stamp: not matched, so never moved
+      const std::string name = line.substr(0, tab);
+      if (!name.empty() && name.find('/') == std::string::npos && name != "." && name != "..")
+        files[name] = t;
+    }
+    return files;
   }
 
   void make_staging() {
@@ -583,6 +673,14 @@ class OutputDir {
       const int e = errno;
       ::unlinkat(dirfd_, staging_name_.c_str(), AT_REMOVEDIR);
       throw OutputError("phev_study: cannot open " + staging().string() + ": " + err(e));
+    }
+    try {
+      write_staged(staging_marker, "a staging folder of phev_study: the next run removes it\n");
+    } catch (...) {  // (a full disk): no staging folder is left behind
+      ::close(stagefd_);
+      stagefd_ = -1;
+      ::unlinkat(dirfd_, staging_name_.c_str(), AT_REMOVEDIR);
+      throw;
     }
   }
 

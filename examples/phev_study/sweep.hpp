@@ -1157,6 +1157,10 @@ inline int sweep_main(int argc, char** argv) {
       }
   }
   const std::filesystem::path out = a.out, cases_dir = out / "cases";
+  // a merge or study run killed in its swap left a staging folder: undone first (OutputDir's
+  // recovery), so that the checks below see the earlier set (a trial's every later --merge was
+  // refused with "changed since")
+  if (a.merge && OutputDir::has_staging(out)) OutputDir{out, false, false};
   // the merged result set would replace a phev_study run's results in the same folder
   const auto listed = manifest_stamps(out);
   if (a.merge && listed.count("summary.json"))
@@ -1435,7 +1439,14 @@ inline int sweep_main(int argc, char** argv) {
   }
   check_signal();
   phase("commit");
-  if (!od.commit([] { return g_signal != 0; }, [] { phase("swap"); })) throw Interrupted{"commit"};
+  if (!od.commit([] { return g_signal != 0; }, [](const std::string& p) { phase(p); }))
+    throw Interrupted{"commit"};
+  if (g_signal) {  // arrived while the set was being swapped in: the new set is whole
+    std::fprintf(stderr,
+                 "\nsweep: interrupted by %s after the merged results were in place in %s\n",
+                 signal_name(g_signal), out.string().c_str());
+    return 128 + g_signal;
+  }
   std::size_t rows = 0, not_optimal = 0, warned = 0;
   for (const auto& r : results)
     for (const auto& s : r["studies"]) {
