@@ -441,3 +441,61 @@ TEST_CASE(
     CHECK(s.status == dpems::Status::optimal);
   }
 }
+
+namespace {
+// A store bought at one price and sold at another, with a discharge limit near empty: u < 0 is
+// infeasible below `limit` (infeasible below its line, which the boundary line supports).
+struct LimitedStore {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  using Exogenous = double;  // the price of a unit
+  double limit = 0.15;
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u,
+                            const double& price, const dpems::Stage&) const {
+    if (u[0] < 0 && x[0] < limit) return {.feasible = false};
+    return {.next = {x[0] + u[0]}, .cost = price * u[0], .feasible = true};
+  }
+};
+}  // namespace
+
+TEST_CASE("boundary line: a control infeasible below some state keeps the lines, as brute force",
+          "[final_state][session20]") {
+  // a trial's upper line fell to the target's edge (the search dropped u < 0, infeasible at the
+  // box's lower end) and the cost came out twice the optimum, `optimal`. The grid holds every
+  // state the controls reach from x0 (steps of 0.1 on a 0.05 grid), so brute force over the
+  // control sequences is the DP's own optimum.
+  std::mt19937 rng(20);
+  std::uniform_real_distribution<double> price(0.5, 3.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    INFO("trial " << trial);
+    const std::size_t K = 4;
+    std::vector<double> prices(K);
+    for (auto& q : prices) q = price(rng);
+    const double limit = 0.07 + 0.05 * static_cast<double>(trial % 6);  // between grid points
+    dpems::Problem<LimitedStore> p{.model = {limit},
+                                   .states = dpems::Grid<1>(Axis::uniform(0, 1, 21)),
+                                   .controls = dpems::ControlGrid<1>(Axis::uniform(-0.3, 0.3, 7)),
+                                   .exogenous = prices,
+                                   .target = {{0.5}, {0.5}}};
+    // brute force: 7^4 control sequences from 0.5, feasible and inside [0, 1], ending at 0.5
+    double best = std::numeric_limits<double>::infinity();
+    for (int code = 0; code < 7 * 7 * 7 * 7; ++code) {
+      double x = 0.5, cost = 0;
+      bool ok = true;
+      for (std::size_t k = 0, c = static_cast<std::size_t>(code); k < K && ok; ++k, c /= 7) {
+        const double u = -0.3 + 0.1 * static_cast<double>(c % 7);
+        ok = !(u < 0 && x < limit) && x + u >= -1e-9 && x + u <= 1 + 1e-9;
+        cost += prices[k] * u;
+        x += u;
+      }
+      if (ok && std::abs(x - 0.5) < 1e-9) best = std::min(best, cost);
+    }
+    REQUIRE(std::isfinite(best));
+    for (const auto fs : {FinalStateMethod::boundary_line, FinalStateMethod::level_set,
+                          FinalStateMethod::penalty}) {
+      INFO(dpems::to_string(fs));
+      const auto s = dpems::solve(p, {0.5}, {.final_state = fs});
+      CHECK(s.status == dpems::Status::optimal);
+      CHECK(s.total_cost == Approx(best).margin(1e-9));
+    }
+  }
+}

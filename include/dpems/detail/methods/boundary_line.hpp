@@ -238,11 +238,16 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
       k = line_edge(below, k, tol);
       if (k.pb.reaches) line_lo[c] = k.b;
     }
-    // upper line: the largest x that is not "too high" (infeasible, or above the next upper
-    // line); the gap is the next state's distance above the next upper line
+    // upper line: the largest x that is not "too high" (infeasible above the states it
+    // reaches from, or above the next upper line); the gap is the next state's distance above
+    // the next upper line. Infeasible below its lower line is not "too high": a trial's
+    // discharge limit near empty (u < 0 infeasible at x < 0.15) made the search drop the
+    // control at the box's lower end, the upper line fell to the target's edge and the cost
+    // came out twice the optimum, `optimal`.
+    const double from = line_lo[c];  // NaN: it reaches from nowhere below (x < NaN is false)
     const auto not_above = [&](double x) {
       const Where g = go(x, c);
-      return LineProbe{g.reaches || (g.feasible && g.next < next.lo - slack), g.reaches,
+      return LineProbe{g.reaches || (g.feasible ? g.next < next.lo - slack : x < from), g.reaches,
                        g.finite ? g.next - (next.hi + slack) : none};
     };
     k = LineBracket{lo, hi, {}, not_above(hi)};
