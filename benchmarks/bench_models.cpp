@@ -597,7 +597,9 @@ void BM_ThreeStateHandForm(benchmark::State& state) {
 void forms(benchmark::internal::Benchmark* b) {
   b->ArgNames({"form", "kernel"})
       ->Args({0, 0})
+      ->Args({0, 1})
       ->Args({1, 0})
+      ->Args({1, 1})
       ->Args({2, 0})
       ->Args({2, 1})
       ->Args({3, 0})
