@@ -489,6 +489,7 @@ int run(int argc, char** argv) {
   // a signal from here waits until the new set is in place (phase "swap")
   if (!out.commit([] { return g_signal != 0; }, [](const std::string& p) { phase(p); }))
     throw Interrupted{"commit"};
+  if (const std::string w = out.staging_left(); !w.empty()) std::fprintf(stderr, "%s\n", w.c_str());
   for (const auto& n : out.kept_inputs())
     std::fprintf(stderr,
                  "phev_study: kept %s: this run read it as an input, so it stays as it is and is "

@@ -222,6 +222,15 @@ class OutputDir {
     return false;
   }
 
+  /// After a commit: why the staging folder could not be removed (e.g. "Too many open files"),
+  /// or "" when it was; the next run into the folder removes it (the callers say so).
+  std::string staging_left() const {
+    return staging_left_.empty() ? ""
+                                 : "phev_study: warning: could not remove " + staging().string() +
+                                       " (" + staging_left_ +
+                                       "); the results are complete, and the next run into the "
+                                       "folder removes it";
+  }
   /// Names of the previous result set (from the manifest).
   const std::set<std::string>& previous_set() const { return owned_; }
   /// Files of the previous set that changed or were made read-only since they were written and
@@ -700,10 +709,16 @@ class OutputDir {
     std::vector<std::string> files;
     detail::list(stagefd_, files);
     for (const auto& f : files)
-      if (f != ".old") ::unlinkat(stagefd_, f.c_str(), 0);
+      if (f != ".old" && f != staging_marker) ::unlinkat(stagefd_, f.c_str(), 0);
+    // the marker last, and only with .old gone: a folder left behind (files kept, or an
+    // open-file limit that stopped the listing) stays one the next run recovers
+    struct stat st {};
+    if (::fstatat(stagefd_, ".old", &st, AT_SYMLINK_NOFOLLOW) != 0)
+      ::unlinkat(stagefd_, staging_marker, 0);
     ::close(stagefd_);
     stagefd_ = -1;
-    ::unlinkat(dirfd_, staging_name_.c_str(), AT_REMOVEDIR);
+    if (::unlinkat(dirfd_, staging_name_.c_str(), AT_REMOVEDIR) != 0 && errno != ENOENT)
+      staging_left_ = detail::err(errno);
   }
 
   void write_staged(const std::string& name, const std::string& content) {
@@ -714,8 +729,10 @@ class OutputDir {
       // e was taken before the cleanup call, which may change errno
       throw OutputError(
           "phev_study: cannot write " + shown +
-          ": expected a writable output folder with free space, got: " + err(e) +
-          ". Hint: " + (e == EFBIG ? "raise the file-size limit (ulimit -f)" : "free space") +
+          ": expected a writable output folder with free space, got: " + err(e) + ". Hint: " +
+          (e == EFBIG                   ? "raise the file-size limit (ulimit -f)"
+           : e == EMFILE || e == ENFILE ? "raise the open-file limit (ulimit -n)"
+                                        : "free space") +
           " or choose another --out; the earlier results in " + dir_.string() + " are unchanged");
     };
     const int fd = ::openat(stagefd_, name.c_str(),
@@ -730,6 +747,7 @@ class OutputDir {
   int dirfd_ = -1, stagefd_ = -1;
   std::string staging_name_;
   bool keep_old_ = false;
+  std::string staging_left_;               ///< see staging_left()
   std::set<std::string> owned_;            ///< the previous result set (the manifest)
   std::map<std::string, Stamp> stamps_;    ///< their sizes and times as written
   std::vector<std::string> kept_changed_;  ///< see kept_changed()

@@ -650,11 +650,23 @@ inline std::optional<json> read_result(const std::filesystem::path& cases, const
   struct stat st {};
   if (::lstat(p.c_str(), &st) != 0) return std::nullopt;
   std::optional<json> j;
-  if (S_ISREG(st.st_mode) && st.st_size < (16 << 20)) try {
-      j = json::parse(dpems::hev::read_text_file(p, std::size_t{16} << 20));
+  if (S_ISREG(st.st_mode) && st.st_size < (16 << 20)) {
+    std::string text;
+    try {
+      text = dpems::hev::read_text_file(p, std::size_t{16} << 20);
+    } catch (const dpems::InvalidInput& e) {
+      // a result that cannot be read (permissions, the open-file limit) is not "another file":
+      // a trial was told to move its valid results away
+      std::string what = e.what();
+      if (what.rfind("dpems: ", 0) == 0) what.erase(0, 7);
+      throw OutputError("phev_study sweep: a case result: " + what + "; it was not changed");
+    }
+    try {
+      j = json::parse(text);
     } catch (const std::exception&) {
       j.reset();
     }
+  }
   if (!j || !j->is_object() || j->value("format", "") != "dpems-sweep-case" ||
       j->value("key", "") != key || !j->contains("studies") || !(*j)["studies"].is_array())
     throw OutputError("phev_study sweep: " + p +
@@ -1441,6 +1453,7 @@ inline int sweep_main(int argc, char** argv) {
   phase("commit");
   if (!od.commit([] { return g_signal != 0; }, [](const std::string& p) { phase(p); }))
     throw Interrupted{"commit"};
+  if (const std::string w = od.staging_left(); !w.empty()) std::fprintf(stderr, "%s\n", w.c_str());
   if (g_signal) {  // arrived while the set was being swapped in: the new set is whole
     std::fprintf(stderr,
                  "\nsweep: interrupted by %s after the merged results were in place in %s\n",

@@ -310,13 +310,20 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
 /// blocking (the file is opened with O_NONBLOCK and its type checked before the first read).
 inline std::string read_text_file(const std::string& path, std::size_t max_bytes = csv_max_bytes) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
-  if (fd < 0)
+  if (fd < 0) {
+    // the hint by the cause: a trial's unreadable map was told its path is relative
+    const int e = errno;
     dpems::detail::fail_input(
         path, "a readable file",
-        std::string("one that cannot be opened (") + std::strerror(errno) + ")",
-        path.empty() || path[0] == '/'
+        std::string("one that cannot be opened (") + std::strerror(e) + ")",
+        e == EACCES || e == EPERM
+            ? "make it and its folders readable (chmod u+r on the file, u+x on the folders), or "
+              "ask their owner"
+        : e == EMFILE || e == ENFILE ? "too many files are open: raise the limit (ulimit -n)"
+        : path.empty() || path[0] == '/'
             ? "check the path"
             : "check the path (it is relative to the working directory)");
+  }
   struct Closer {
     int fd;
     ~Closer() { ::close(fd); }
