@@ -497,6 +497,13 @@ hostile)
     run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots --out "$out"
     expect_files "$out" "${a_set[@]}"
   done
+  # a copy of a result folder (cp -r: new modification times) is not a user's edit: the
+  # manifest's content hashes tell (a trial's copy was refused with "changed since")
+  cp -r "$work/kill-swap-in-1" "$work/copy"
+  run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots --out "$work/copy"
+  echo "my note" >>"$work/copy/study_A.csv"
+  run 2 "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots --out "$work/copy"
+  expect_msg "study_A.csv: expected a result file as an earlier run wrote it, got one changed since \(its size or content differ\)"
   # a folder of the user's under the staging prefix is not phev_study's to remove
   out="$work/nested/out"
   mkdir -p "$out/.phev_study-staging-mine" "$out/.phev_study-staging-abc123"

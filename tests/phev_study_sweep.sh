@@ -140,6 +140,10 @@ resume)
   run 0 "$exe" sweep "$sweep" --out "$work/whole" --merge --no-plots --quiet
   same_table "$work/whole"
   ls -d "$work/whole"/.phev_study-staging-* >/dev/null 2>&1 && fail "a staging folder survived"
+  # a copy of the folder (cp -r: new times) merges again (a trial's was refused: "changed since")
+  cp -r "$work/whole" "$work/copy"
+  run 0 "$exe" sweep "$sweep" --out "$work/copy" --merge --no-plots --quiet
+  same_table "$work/copy"
   # a map edited while the sweep runs (here: while it is stopped after 2 cases) stops it before
   # a case is solved with the new content under the old content's key; with the map put back,
   # the resumed sweep gives the whole table (a trial's merged 40 of 72 rows solved with the

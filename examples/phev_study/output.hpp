@@ -26,6 +26,7 @@
 #include <cctype>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -89,6 +90,28 @@ inline int write_synced_and_close(int fd, const std::string& content) {
   return ::close(fd) != 0 ? errno : 0;
 }
 
+/// FNV-1a 64 of the regular file `name` in `dirfd` (true), or false when it cannot be read: the
+/// manifest's record of a result's content, so that a copy of the folder (cp -r, new times) is
+/// not a user's edit.
+inline bool file_hash(int dirfd, const std::string& name, std::uint64_t& hash) {
+  const int fd = ::openat(dirfd, name.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW | O_NONBLOCK);
+  if (fd < 0) return false;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    return false;
+  }
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  char buf[65536];
+  ssize_t n;
+  while ((n = ::read(fd, buf, sizeof buf)) > 0 || (n < 0 && errno == EINTR))
+    for (ssize_t i = 0; i < n; ++i) h = (h ^ static_cast<unsigned char>(buf[i])) * 0x100000001b3ULL;
+  ::close(fd);
+  if (n < 0) return false;
+  hash = h;
+  return true;
+}
+
 /// renameat without replacing an existing target (renameat2 RENAME_NOREPLACE where the file
 /// system has it; otherwise a check, then renameat).
 inline int rename_noreplace(int from_dir, const std::string& from, int to_dir,
@@ -122,15 +145,43 @@ class BlockSignals {
 };
 }  // namespace detail
 
-/// The files the manifest of the result set in `dir` lists (none without one), each with the
-/// size and modification time (ns) it had when written ({-1, -1}: a manifest of before session
-/// 10, the name alone): a study run and a sweep's merge check that the folder does not hold the
-/// other's results, and the merge that it would not replace a result the user changed.
-inline std::map<std::string, std::pair<long long, long long>> manifest_stamps(
-    const std::filesystem::path& dir) {
+/// A file of a manifest as written: size, modification time (ns) and, from session 20, the
+/// content's hash. size -1: a manifest of before session 10 (the name alone).
+struct ManifestEntry {
+  long long size = -1, mtime_ns = -1;
+  bool has_hash = false;
+  std::uint64_t hash = 0;
+  /// The file `name` in `dirfd` (whose stat is `st`) is as written: the same size and time, or
+  /// the same size and content (a copy of the folder has new times).
+  bool unchanged(int dirfd, const std::string& name, const struct stat& st) const {
+    if (size < 0) return true;  // no record
+    if (st.st_size != size) return false;
+    const long long t =
+        static_cast<long long>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec;
+    if (t == mtime_ns) return true;
+    std::uint64_t h = 0;
+    return has_hash && detail::file_hash(dirfd, name, h) && h == hash;
+  }
+};
+
+/// Parses one manifest line's record after the name ("\tsize\tmtime_ns[\thash]").
+inline ManifestEntry parse_manifest_record(const char* rest) {
+  ManifestEntry e;
+  unsigned long long h = 0;
+  const int got = std::sscanf(rest, "\t%lld\t%lld\t%llx", &e.size, &e.mtime_ns, &h);
+  if (got < 2) return ManifestEntry{};
+  e.has_hash = got == 3;
+  e.hash = h;
+  return e;
+}
+
+/// The files the manifest of the result set in `dir` lists (none without one), each as
+/// written: a study run and a sweep's merge check that the folder does not hold the other's
+/// results, and the merge that it would not replace a result the user changed.
+inline std::map<std::string, ManifestEntry> manifest_stamps(const std::filesystem::path& dir) {
   std::error_code ec;
   const auto p = dir / ".phev_study-manifest";
-  std::map<std::string, std::pair<long long, long long>> files;
+  std::map<std::string, ManifestEntry> files;
   if (!std::filesystem::is_regular_file(p, ec) || std::filesystem::file_size(p, ec) > (1U << 20))
     return files;
   std::FILE* f = std::fopen(p.c_str(), "rb");
@@ -138,16 +189,13 @@ inline std::map<std::string, std::pair<long long, long long>> manifest_stamps(
   std::string text(1U << 20, '\0');
   text.resize(std::fread(text.data(), 1, text.size(), f));
   std::fclose(f);
-  // one line per file: "name<TAB>size<TAB>mtime_ns", or the name alone
+  // one line per file: "name<TAB>size<TAB>mtime_ns[<TAB>hash]", or the name alone
   for (std::size_t at = 0; at < text.size();) {
     const std::size_t end = std::min(text.find('\n', at), text.size());
     const std::string line = text.substr(at, end - at);
     const std::size_t tab = line.find('\t');
-    std::pair<long long, long long> stamp{-1, -1};
-    if (tab == std::string::npos ||
-        std::sscanf(line.c_str() + tab, "\t%lld\t%lld", &stamp.first, &stamp.second) != 2)
-      stamp = {-1, -1};
-    files[line.substr(0, tab)] = stamp;
+    files[line.substr(0, tab)] =
+        tab == std::string::npos ? ManifestEntry{} : parse_manifest_record(line.c_str() + tab);
     at = end + 1;
   }
   return files;
@@ -244,7 +292,7 @@ class OutputDir {
     struct stat st {};
     if (it == stamps_.end() || ::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0)
       return false;
-    return stamp_of(st) != it->second;
+    return !it->second.unchanged(dirfd_, name, st);
   }
 
   /// True when `name`, a file of the previous set, had its write permission taken away since
@@ -320,7 +368,7 @@ class OutputDir {
     if (why == "changed")
       throw OutputError("phev_study: " + p +
                         ": expected a result file as an earlier run wrote it, got one changed "
-                        "since (its size or modification time differ). Hint: move it away to "
+                        "since (its size or content differ). Hint: move it away to "
                         "keep your changes, " +
                         std::string(force_option_ ? "pass --force to overwrite it, " : "") +
                         "or choose another --out");
@@ -502,6 +550,12 @@ class OutputDir {
       if (::fstatat(stagefd_, n.c_str(), &st, AT_SYMLINK_NOFOLLOW) == 0) {
         const Stamp t = stamp_of(st);
         m += "\t" + std::to_string(t.size) + "\t" + std::to_string(t.mtime_ns);
+        std::uint64_t h = 0;
+        if (detail::file_hash(stagefd_, n, h)) {
+          char hex[20];
+          std::snprintf(hex, sizeof hex, "\t%016llx", static_cast<unsigned long long>(h));
+          m += hex;
+        }
       }
       m += "\n";
     }
@@ -551,19 +605,18 @@ class OutputDir {
       const std::size_t nl = text.find('\n', pos);
       std::string line = text.substr(pos, nl == std::string::npos ? nl : nl - pos);
       pos = nl == std::string::npos ? text.size() : nl + 1;
-      // "name<TAB>size<TAB>mtime_ns" (a manifest of before session 10: the name alone)
-      std::optional<Stamp> stamp;
+      // "name<TAB>size<TAB>mtime_ns[<TAB>hash]" (a manifest of before session 10: the name alone)
+      ManifestEntry entry;
       const std::size_t tab = line.find('\t');
       if (tab != std::string::npos) {
-        Stamp t;
-        if (std::sscanf(line.c_str() + tab, "\t%lld\t%lld", &t.size, &t.mtime_ns) == 2) stamp = t;
+        entry = parse_manifest_record(line.c_str() + tab);
         line.resize(tab);
       }
       // only plain names: the manifest never makes phev_study touch anything outside the folder
       if (!line.empty() && line.find('/') == std::string::npos && line != "." && line != ".." &&
           line != manifest_name && line.rfind(staging_prefix, 0) != 0) {
         owned_.insert(line);
-        if (stamp) stamps_[line] = *stamp;
+        if (entry.size >= 0) stamps_[line] = entry;
       }
     }
   }
@@ -747,12 +800,12 @@ class OutputDir {
   int dirfd_ = -1, stagefd_ = -1;
   std::string staging_name_;
   bool keep_old_ = false;
-  std::string staging_left_;               ///< see staging_left()
-  std::set<std::string> owned_;            ///< the previous result set (the manifest)
-  std::map<std::string, Stamp> stamps_;    ///< their sizes and times as written
-  std::vector<std::string> kept_changed_;  ///< see kept_changed()
-  std::vector<std::string> kept_inputs_;   ///< see kept_inputs()
-  std::set<std::string> set_;              ///< the new result set, in the staging folder
+  std::string staging_left_;                     ///< see staging_left()
+  std::set<std::string> owned_;                  ///< the previous result set (the manifest)
+  std::map<std::string, ManifestEntry> stamps_;  ///< their sizes, times and hashes as written
+  std::vector<std::string> kept_changed_;        ///< see kept_changed()
+  std::vector<std::string> kept_inputs_;         ///< see kept_inputs()
+  std::set<std::string> set_;                    ///< the new result set, in the staging folder
   /// This run's input files by (device, inode), with the path they were given as.
   std::map<std::pair<dev_t, ino_t>, std::string> inputs_;
 

@@ -1204,12 +1204,10 @@ inline int sweep_main(int argc, char** argv) {
                           ": expected a file that phev_study created in an earlier run (or "
                           "none), got one it did not create, which --merge would replace. Hint: "
                           "move it away, or choose another --out");
-      const long long mtime =
-          static_cast<long long>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec;
-      if (it->second.first >= 0 && (it->second.first != st.st_size || it->second.second != mtime))
+      if (!it->second.unchanged(AT_FDCWD, p, st))
         throw OutputError("phev_study sweep: " + p +
                           ": expected a result file as an earlier merge wrote it, got one changed "
-                          "since (its size or modification time differ), which --merge would "
+                          "since (its size or content differ), which --merge would "
                           "replace. Hint: move it away to keep your changes, or choose another "
                           "--out");
       if (S_ISREG(st.st_mode) && (st.st_mode & (S_IWUSR | S_IWGRP | S_IWOTH)) == 0)
