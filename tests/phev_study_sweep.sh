@@ -296,6 +296,20 @@ EOF
 
 user-files)
   reference
+  # a cycle whose name holds a comma: sweep.csv quotes it, gnuplot would split it (a trial's
+  # plots lacked that cycle while their key listed it): no plots, said, sweep.csv complete
+  if command -v gnuplot >/dev/null 2>&1; then
+    cp "$root/data/cycles/jn1015_with_gears.csv" "$work/hw,fet.csv"
+    cat >"$work/comma.json" <<EOF
+{"format": "dpems-sweep", "version": 1, "vehicle": "$root/data/vehicles/reference-parallel-hev.json",
+ "cycles": ["hw,fet.csv"], "study": "A", "settings": {"soc-points": 21, "control-points": 5},
+ "vary": {"/battery/capacity_Ah": [5, 6]}}
+EOF
+    run 0 "$exe" sweep "$work/comma.json" --out "$work/comma" --merge --quiet
+    expect_msg "no plots: the cycle name 'hw,fet.csv' holds a comma, a quote or a line break"
+    [ "$(wc -l <"$work/comma/sweep.csv")" = 3 ] || fail "sweep.csv of the comma cycle: not 2 rows"
+    [ -z "$(find "$work/comma" -maxdepth 1 -name 'fuel_vs_*')" ] || fail "plots drawn for 'hw,fet'"
+  fi
   # a foreign file under a case's name is never overwritten, nor taken for a result
   key="$(sed -n 2p "$work/whole/sweep.csv" | awk -F, '{print $(NF-1)}')"
   mkdir -p "$work/mine/cases" && echo "my notes" >"$work/mine/cases/$key.json"

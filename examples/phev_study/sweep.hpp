@@ -811,6 +811,23 @@ inline std::string csv_cell(const json& v) {
   return s;
 }
 
+/// A text the plots compare that gnuplot's CSV reading would split (a comma, a quote, a line
+/// break: sweep.csv quotes it, gnuplot does not read quotes), named; "" when there is none. A
+/// trial's cycle hw,fet.csv was missing from the plots while their key listed it.
+inline std::string plot_blocker(const Sweep& sw) {
+  const auto bad = [](const std::string& t) {
+    return t.find_first_of(",\"\n\r") != std::string::npos;
+  };
+  for (const auto& c : sw.cycles)
+    if (bad(c)) return "the cycle name '" + c + "'";
+  for (const auto& pt : sw.points)
+    for (const auto& [path, v] : pt) {
+      const std::string t = v.is_string() ? v.get<std::string>() : v.dump();
+      if (bad(t)) return "the value '" + t + "' of " + path;
+    }
+  return "";
+}
+
 /// The warnings of a row of sweep.csv: the case's about its inputs, then the study's own, " | "
 /// between them ("" for results written before sweeps kept them).
 inline std::string row_warnings(const json& result, const json& study) {
@@ -1430,9 +1447,16 @@ inline int sweep_main(int argc, char** argv) {
     for (const auto& s : r["studies"])
       drawable = drawable || (s.value("status", "") == "optimal" &&
                               s.contains("fuel_l_per_100km") && s["fuel_l_per_100km"].is_number());
-  const std::vector<std::string> plots = merge_plots(sw, a.plots && drawable);
+  const std::string blocker = a.plots && drawable ? plot_blocker(sw) : "";
+  const std::vector<std::string> plots = merge_plots(sw, a.plots && drawable && blocker.empty());
   if (a.plots && !drawable && !merge_plots(sw, true).empty())
     std::fprintf(stderr, "sweep: no plots: no row is optimal, so there is no fuel to draw\n");
+  if (!blocker.empty() && !merge_plots(sw, true).empty())
+    std::fprintf(stderr,
+                 "sweep: no plots: %s holds a comma, a quote or a line break, which gnuplot's "
+                 "CSV reading splits (sweep.csv quotes it and is complete). Hint: rename it "
+                 "without those characters to get the plots\n",
+                 blocker.c_str());
   od.claim("sweep.csv");
   if (a.plots) od.claim("plots.gp");
   for (const auto& p : plots) od.claim(p);

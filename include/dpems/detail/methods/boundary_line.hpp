@@ -267,7 +267,7 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
       return std::string(g.feasible ? "lands below the next lower line" : "is infeasible");
     };
     throw InvalidInput(
-        "boundary line, stage " + std::to_string(k) +
+        "dpems: boundary line, stage " + std::to_string(k) +
         ": expected each control's arcs to miss "
         "the next stage's lines below its line only (infeasible, or short of the next lower "
         "line), got control " +
