@@ -310,6 +310,14 @@ EOF
     [ "$(wc -l <"$work/comma/sweep.csv")" = 3 ] || fail "sweep.csv of the comma cycle: not 2 rows"
     [ -z "$(find "$work/comma" -maxdepth 1 -name 'fuel_vs_*')" ] || fail "plots drawn for 'hw,fet'"
   fi
+  # a vehicle name that happens to name a file is text, not a map (a trial's /proc/self/status
+  # was hashed into the key and stopped the sweep with "input files changed")
+  cat >"$work/proc.json" <<EOF
+{"format": "dpems-sweep", "version": 1, "vehicle": "$root/data/vehicles/reference-parallel-hev.json",
+ "cycles": ["$root/data/cycles/jn1015_with_gears.csv"], "study": "A",
+ "settings": {"soc-points": 21, "control-points": 5}, "vary": {"/name": ["/proc/self/status"]}}
+EOF
+  run 0 "$exe" sweep "$work/proc.json" --out "$work/proc" --merge --no-plots --quiet
   # a foreign file under a case's name is never overwritten, nor taken for a result
   key="$(sed -n 2p "$work/whole/sweep.csv" | awk -F, '{print $(NF-1)}')"
   mkdir -p "$work/mine/cases" && echo "my notes" >"$work/mine/cases/$key.json"

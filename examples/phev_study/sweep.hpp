@@ -508,14 +508,23 @@ inline std::string settings_text(const Args& a) {
 }
 
 /// Every string of the vehicle JSON that names an existing file (relative to the vehicle
-/// file's folder): the maps it refers to.
+/// file's folder): the maps it refers to. Texts that are never files are skipped: the root's
+/// format, name, description and architecture, and a .mat map's variable names (a trial's
+/// "name": "/proc/self/status" was hashed, and stopped the sweep with "input files changed").
 inline void referenced_files(const json& j, const std::string& dir, std::set<std::string>& out,
-                             FileCache& cache) {
+                             FileCache& cache, bool root = true) {
   if (j.is_string()) {
     const std::string p = resolve(dir, j.get<std::string>());
     if (!p.empty() && p.size() < 4096 && cache.get(p)) out.insert(p);
-  } else if (j.is_structured()) {
-    for (const auto& x : j) referenced_files(x, dir, out, cache);
+  } else if (j.is_object()) {
+    for (const auto& [k, x] : j.items()) {
+      if (k == "variables" ||
+          (root && (k == "format" || k == "name" || k == "description" || k == "architecture")))
+        continue;
+      referenced_files(x, dir, out, cache, false);
+    }
+  } else if (j.is_array()) {
+    for (const auto& x : j) referenced_files(x, dir, out, cache, false);
   }
 }
 
