@@ -499,3 +499,23 @@ TEST_CASE("boundary line: a control infeasible below some state keeps the lines,
     }
   }
 }
+
+TEST_CASE("penalty: a target missed because the penalty is below the cost of reaching it says so",
+          "[final_state][session20]") {
+  // a trial's infeasible_cost 0.5 ended far outside the target with the bare message
+  dpems::Problem<LimitedStore> p{.model = {0.0},
+                                 .states = dpems::Grid<1>(Axis::uniform(0, 1, 21)),
+                                 .controls = dpems::ControlGrid<1>(Axis::uniform(-0.3, 0.3, 7)),
+                                 .exogenous = std::vector<double>(4, 1.0),
+                                 .target = {{0.9}, {1.0}}};
+  // reaching the target costs 0.4 (0.5 -> 0.9 at price 1); a penalty of 0.1 is cheaper
+  const auto s =
+      dpems::solve(p, {0.5}, {.final_state = FinalStateMethod::penalty, .infeasible_cost = 0.1});
+  REQUIRE(s.status == dpems::Status::target_missed);
+  CHECK_THAT(s.message, Catch::Matchers::Contains("pays infeasible_cost (0.1)") &&
+                            Catch::Matchers::Contains("raise Options::infeasible_cost"));
+  // with the automatic penalty it reaches the target at its cost
+  const auto a = dpems::solve(p, {0.5}, {.final_state = FinalStateMethod::penalty});
+  CHECK(a.status == dpems::Status::optimal);
+  CHECK(a.total_cost == Approx(0.4));
+}

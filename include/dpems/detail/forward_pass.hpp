@@ -319,6 +319,16 @@ class ForwardPass {
       s.lost_at_stage = K();
       s.message = std::string("the trajectory ends at ") + state_str(x) +
                   ", outside the target (by more than the target tolerance)";
+      // a penalty below what reaching the target costs makes missing it the optimum (a
+      // trial's infeasible_cost 0.5 ended at SOC 0.024 with the bare message)
+      if constexpr (Method::id == FinalStateMethod::penalty)
+        s.message +=
+            ". Hint: with the penalty method a path that misses the target pays "
+            "infeasible_cost (" +
+            num(m_.s.inf_cost) +
+            ") at its end; where reaching the target costs more than that, missing it "
+            "is cheaper: raise Options::infeasible_cost (0 picks one from the "
+            "problem) or use FinalStateMethod::level_set";
     }
   }
 
