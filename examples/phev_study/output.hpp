@@ -151,14 +151,21 @@ struct ManifestEntry {
   long long size = -1, mtime_ns = -1;
   bool has_hash = false;
   std::uint64_t hash = 0;
+  /// The modification time of `st` in ns, as a manifest records it.
+  static long long mtime_of(const struct stat& st) {
+    return static_cast<long long>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec;
+  }
+  /// A record, and `st` has its size and time (what a run's own files in a staging folder's
+  /// manifest are known by: renames keep both).
+  bool same_stamp(const struct stat& st) const {
+    return size >= 0 && st.st_size == size && mtime_of(st) == mtime_ns;
+  }
   /// The file `name` in `dirfd` (whose stat is `st`) is as written: the same size and time, or
   /// the same size and content (a copy of the folder has new times).
   bool unchanged(int dirfd, const std::string& name, const struct stat& st) const {
     if (size < 0) return true;  // no record
     if (st.st_size != size) return false;
-    const long long t =
-        static_cast<long long>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec;
-    if (t == mtime_ns) return true;
+    if (mtime_of(st) == mtime_ns) return true;
     std::uint64_t h = 0;
     return has_hash && detail::file_hash(dirfd, name, h) && h == hash;
   }
@@ -175,6 +182,22 @@ inline ManifestEntry parse_manifest_record(const char* rest) {
   return e;
 }
 
+/// The lines of a manifest's text in order, each as its name and record: one line per file,
+/// "name<TAB>size<TAB>mtime_ns[<TAB>hash]", or the name alone (a manifest of before session 10).
+inline std::vector<std::pair<std::string, ManifestEntry>> parse_manifest(const std::string& text) {
+  std::vector<std::pair<std::string, ManifestEntry>> lines;
+  for (std::size_t at = 0; at < text.size();) {
+    const std::size_t end = std::min(text.find('\n', at), text.size());
+    const std::string line = text.substr(at, end - at);
+    at = end + 1;
+    const std::size_t tab = line.find('\t');
+    lines.emplace_back(line.substr(0, tab), tab == std::string::npos
+                                                ? ManifestEntry{}
+                                                : parse_manifest_record(line.c_str() + tab));
+  }
+  return lines;
+}
+
 /// The files the manifest of the result set in `dir` lists (none without one), each as
 /// written: a study run and a sweep's merge check that the folder does not hold the other's
 /// results, and the merge that it would not replace a result the user changed.
@@ -189,15 +212,7 @@ inline std::map<std::string, ManifestEntry> manifest_stamps(const std::filesyste
   std::string text(1U << 20, '\0');
   text.resize(std::fread(text.data(), 1, text.size(), f));
   std::fclose(f);
-  // one line per file: "name<TAB>size<TAB>mtime_ns[<TAB>hash]", or the name alone
-  for (std::size_t at = 0; at < text.size();) {
-    const std::size_t end = std::min(text.find('\n', at), text.size());
-    const std::string line = text.substr(at, end - at);
-    const std::size_t tab = line.find('\t');
-    files[line.substr(0, tab)] =
-        tab == std::string::npos ? ManifestEntry{} : parse_manifest_record(line.c_str() + tab);
-    at = end + 1;
-  }
+  for (auto& [name, entry] : parse_manifest(text)) files[name] = entry;
   return files;
 }
 
@@ -530,16 +545,6 @@ class OutputDir {
     dirfd_ = -1;
   }
 
-  /// A file's size and modification time, as the manifest records them.
-  struct Stamp {
-    long long size = 0, mtime_ns = 0;
-    bool operator!=(const Stamp& o) const { return size != o.size || mtime_ns != o.mtime_ns; }
-  };
-  static Stamp stamp_of(const struct stat& st) {
-    return {static_cast<long long>(st.st_size),
-            static_cast<long long>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec};
-  }
-
   /// One line per file of the new set: name, size and modification time (of the staged file:
   /// renames keep both), tab-separated.
   std::string manifest_text() const {
@@ -548,8 +553,7 @@ class OutputDir {
       struct stat st {};
       m += n;
       if (::fstatat(stagefd_, n.c_str(), &st, AT_SYMLINK_NOFOLLOW) == 0) {
-        const Stamp t = stamp_of(st);
-        m += "\t" + std::to_string(t.size) + "\t" + std::to_string(t.mtime_ns);
+        m += "\t" + std::to_string(st.st_size) + "\t" + std::to_string(ManifestEntry::mtime_of(st));
         std::uint64_t h = 0;
         if (detail::file_hash(stagefd_, n, h)) {
           char hex[20];
@@ -600,18 +604,7 @@ class OutputDir {
       have += static_cast<std::size_t>(n);
     }
     ::close(fd);
-    std::size_t pos = 0;
-    while (pos < text.size()) {
-      const std::size_t nl = text.find('\n', pos);
-      std::string line = text.substr(pos, nl == std::string::npos ? nl : nl - pos);
-      pos = nl == std::string::npos ? text.size() : nl + 1;
-      // "name<TAB>size<TAB>mtime_ns[<TAB>hash]" (a manifest of before session 10: the name alone)
-      ManifestEntry entry;
-      const std::size_t tab = line.find('\t');
-      if (tab != std::string::npos) {
-        entry = parse_manifest_record(line.c_str() + tab);
-        line.resize(tab);
-      }
+    for (const auto& [line, entry] : parse_manifest(text)) {
       // only plain names: the manifest never makes phev_study touch anything outside the folder
       if (!line.empty() && line.find('/') == std::string::npos && line != "." && line != ".." &&
           line != manifest_name && line.rfind(staging_prefix, 0) != 0) {
@@ -650,7 +643,7 @@ class OutputDir {
           struct stat in {};
           if (::fstatat(fd, f.c_str(), &in, AT_SYMLINK_NOFOLLOW) == 0) continue;  // not moved in
           if (::fstatat(dirfd_, f.c_str(), &in, AT_SYMLINK_NOFOLLOW) == 0 && S_ISREG(in.st_mode) &&
-              !(stamp_of(in) != stamp))
+              stamp.same_stamp(in))
             ::renameat(dirfd_, f.c_str(), fd, f.c_str());
         }
         std::vector<std::string> kept;
@@ -697,8 +690,8 @@ class OutputDir {
   }
 
   /// The names and stamps of a staging folder's manifest (a killed run's new set).
-  static std::map<std::string, Stamp> staged_manifest(int stagefd) {
-    std::map<std::string, Stamp> files;
+  static std::map<std::string, ManifestEntry> staged_manifest(int stagefd) {
+    std::map<std::string, ManifestEntry> files;
     const int fd = ::openat(stagefd, manifest_name, O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
     if (fd < 0) return files;
     std::string text;
@@ -706,19 +699,11 @@ class OutputDir {
     for (ssize_t got; (got = ::read(fd, buf, sizeof buf)) > 0 && text.size() < (1U << 20);)
       text.append(buf, static_cast<std::size_t>(got));
     ::close(fd);
-    for (std::size_t at = 0; at < text.size();) {
-      const std::size_t end = std::min(text.find('\n', at), text.size());
-      const std::string line = text.substr(at, end - at);
-      at = end + 1;
-      const std::size_t tab = line.find('\t');
-      Stamp t;
-      if (tab == std::string::npos ||
-          std::sscanf(line.c_str() + tab, "\t%lld\t%lld", &t.size, &t.mtime_ns) != 2)
-        continue;  // no stamp: not matched, so never moved
-      const std::string name = line.substr(0, tab);
-      if (!name.empty() && name.find('/') == std::string::npos && name != "." && name != "..")
-        files[name] = t;
-    }
+    for (const auto& [name, entry] : parse_manifest(text))
+      // a line without a record is never matched (same_stamp), so its file is never moved
+      if (entry.size >= 0 && !name.empty() && name.find('/') == std::string::npos && name != "." &&
+          name != "..")
+        files[name] = entry;
     return files;
   }
 
