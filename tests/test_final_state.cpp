@@ -77,6 +77,23 @@ TEST_CASE("a target the grid does not see from x0 but the trajectory reaches is 
   CHECK(coarse.total_cost > 2 * fine.total_cost);
 }
 
+TEST_CASE("a point target the grid does not see from x0: the hint asks for a band",
+          "[final_state]") {
+  // the engine widens the point 0.55 to the cell around it, [0.5, 0.6]: more points would not
+  // make it wider in cells (the hint said so: "0 grid cells wide ... more grid points there
+  // make it wider in cells")
+  auto p = push_then_drop(11);
+  p.target = {{0.55}, {0.55}};
+  const auto s = dpems::solve(p, {0.5});
+  INFO(s.message);
+  CHECK(s.status == dpems::Status::suboptimal);
+  CHECK_THAT(s.message,
+             Catch::Matchers::Contains("narrower than one grid cell in state 0 (0 cells)"));
+  CHECK_THAT(s.message, Catch::Matchers::Contains("[0.5, 0.6]"));
+  CHECK_THAT(s.message, Catch::Matchers::Contains("a band several cells wide"));
+  CHECK_THAT(s.message, !Catch::Matchers::Contains("make it wider"));
+}
+
 TEST_CASE("boundary line on the toy problems", "[final_state]") {
   dpems::Problem<OneStage> one{.states = dpems::Grid<1>(Axis::uniform(0, 1, 11)),
                                .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 11)),

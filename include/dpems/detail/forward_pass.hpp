@@ -342,9 +342,21 @@ class ForwardPass {
       if (cells < cmin) cmin = cells, dmin = d;
     }
     const std::string c = num(cmin);
-    std::string h = "the target is " + c + (c == "1" ? " grid cell" : " grid cells") +
-                    " wide in state " + std::to_string(dmin) +
-                    ": more grid points there make it wider in cells";
+    const std::string d = std::to_string(dmin);
+    std::string h;
+    if (cmin < 1 - 1e-9) {
+      // (a point target stays 0 cells wide at any grid: the engine widens a target narrower
+      // than a cell to the cell around its centre, target_band, and more points only narrow it)
+      const Box<N> band = target_band(p_.target, p_.states);
+      h = "the target is narrower than one grid cell in state " + d + " (" + c +
+          " cells), so the grid widens it to the cell around its centre, [" + num(band.lo[dmin]) +
+          ", " + num(band.hi[dmin]) +
+          "], too narrow for this grid to see from x0: give the target a band several cells "
+          "wide";
+    } else {
+      h = "the target is " + c + (c == "1" ? " grid cell" : " grid cells") + " wide in state " + d +
+          ": more grid points there make it wider in cells";
+    }
     if constexpr (N == 1) h += " (or use FinalStateMethod::boundary_line)";
     return h;
   }
