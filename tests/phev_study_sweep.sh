@@ -206,6 +206,15 @@ EOF
   expect_error bad-setting '/settings/soc-point: expected a known key'
   mk bad-grid 's["settings"]["soc-points"] = 1'
   expect_error bad-grid '--soc-points: expected a whole number >= 2, got .1.'
+  : > "$work/empty.json"
+  expect_error empty 'empty.json: expected a JSON document \(the sweep.s keys\), got an empty file'
+  printf ' \n\t\n' > "$work/blank.json"
+  expect_error blank 'blank.json: expected a JSON document .*got a file of white space only'
+  # --out a file: what is there, as a study run says it (it was "expected a folder, got: Not a
+  # directory")
+  echo hi > "$work/afile"
+  run 2 "$exe" sweep "$sweep" --out "$work/afile"
+  expect_msg 'output folder .*afile: expected a folder that can be created, got a regular file of 3 bytes'
   mk bad-study 's["study"] = "D"'
   expect_error bad-study '/study: expected A, B, C or all'
   mk bad-cycle 's["cycles"].append("/nonexistent.csv")'

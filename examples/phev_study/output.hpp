@@ -242,8 +242,8 @@ class OutputDir {
     if (dirfd_ < 0) {
       const int e = errno;
       throw OutputError("phev_study: output folder " + dir_.string() +
-                        ": expected a folder that can be created, got " + what_is_there(e, ec) +
-                        ". Hint: choose another --out");
+                        ": expected a folder that can be created, got " +
+                        what_is_there(dir_, e, ec) + ". Hint: choose another --out");
     }
     if (::flock(dirfd_, LOCK_EX | LOCK_NB) != 0) {
       const int e = errno;
@@ -502,10 +502,11 @@ class OutputDir {
     return true;
   }
 
- private:
-  /// What stands at the output path when it cannot be opened as a folder: "a regular file",
-  /// "a symbolic link to X, which does not exist", ..., else the error.
-  std::string what_is_there(int e, const std::error_code& ec) const {
+  /// What stands at the output path `dir_` when it cannot be opened as a folder (open's error
+  /// `e`, create_directories' `ec`): "a regular file", "a symbolic link to X, which does not
+  /// exist", ..., else the error. A study run's folder and a sweep's.
+  static std::string what_is_there(const std::filesystem::path& dir_, int e,
+                                   const std::error_code& ec) {
     struct stat st {};
     if (::lstat(dir_.c_str(), &st) != 0 && errno == ENOTDIR) {
       // a folder of the path is not one: name it (afile/sub, where afile is a file)
@@ -540,6 +541,7 @@ class OutputDir {
     return std::string("the error: ") + (ec ? ec.message() : detail::err(e));
   }
 
+ private:
   void close_dir() {
     if (dirfd_ >= 0) ::close(dirfd_);  // releases the lock
     dirfd_ = -1;

@@ -294,6 +294,12 @@ inline Sweep read_sweep(const std::string& path) {
   Sweep sw;
   sw.path = path;
   const std::string text = dpems::hev::read_text_file(path, std::size_t{16} << 20);
+  // (the parser's "unexpected end of input; expected '[', '{', or a literal" said little)
+  if (text.find_first_not_of(" \t\r\n") == std::string::npos)
+    fail(path, "a JSON document (the sweep's keys)",
+         text.empty() ? "an empty file" : "a file of white space only",
+         "check the path and the file's content (an interrupted copy or save?); start from "
+         "data/sweeps/capacity-x-final-drive.json");
   ojson j;
   try {
     j = dpems::hev::detail::parse_json_unique_keys<ojson>(text, path);
@@ -1015,9 +1021,12 @@ class SharedLock {
   /// was refused at its end.
   SharedLock(const std::filesystem::path& dir, bool merge) {
     fd_ = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-    if (fd_ < 0)
-      throw OutputError("phev_study sweep: " + dir.string() + ": expected a folder, got: " +
-                        std::strerror(errno) + ". Hint: choose another --out");
+    if (fd_ < 0) {  // (it was "expected a folder, got: Not a directory" for a file)
+      const int e = errno;
+      throw OutputError("phev_study sweep: output folder " + dir.string() +
+                        ": expected a folder that can be created, got " +
+                        OutputDir::what_is_there(dir, e, {}) + ". Hint: choose another --out");
+    }
     if (merge && ::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
       const int e = errno;
       ::close(fd_);
