@@ -512,6 +512,21 @@ hostile)
   run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet --no-plots --out "$out"
   expect_files "$out" "${a_set[@]}" .phev_study-staging-mine .phev_study-staging-mine/thesis.tex \
     .phev_study-staging-abc123 .phev_study-staging-abc123/notes.txt
+  # an --out of 4080 characters: the path of its staging folder is over PATH_MAX, so that folder
+  # is made, gnuplot started in it and its plots read relative to the folder's descriptor (a
+  # trial's such run said "check permissions and free space"; by path, gnuplot "could not start:
+  # File name too long" and every plot was "incomplete, 0 bytes")
+  long="$work/long"
+  while [ $((${#long} + 100)) -lt 4000 ]; do long="$long/$(printf 'd%.0s' $(seq 99))"; done
+  long="$long/$(printf 'e%.0s' $(seq $((4079 - ${#long}))))"
+  [ ${#long} -eq 4080 ] || fail "the long --out has ${#long} characters, not 4080"
+  plots=(--no-plots) drawn=()
+  [ "$have_gnuplot" = 1 ] &&
+    plots=() drawn=(plots.gp cycle.png cycle.svg soc.png soc.svg split.png split.svg)
+  run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet "${plots[@]}" --out "$long"
+  expect_files "$long" "${a_set[@]}" "${drawn[@]}"
+  run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet "${plots[@]}" --out "$long"
+  expect_files "$long" "${a_set[@]}" "${drawn[@]}"
   ;;
 
 *)

@@ -25,6 +25,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -277,6 +278,9 @@ class OutputDir {
   const std::filesystem::path& path() const { return dir_; }
   /// This run's staging folder (child programs run in it).
   std::filesystem::path staging() const { return dir_ / staging_name_; }
+  /// The staging folder's descriptor (for a child's working folder: its path can be over
+  /// PATH_MAX, or gone when the user renamed --out during the run).
+  int staging_fd() const { return stagefd_; }
   /// True when `dir` holds a folder named as this program's staging folders are.
   static bool has_staging(const std::filesystem::path& dir) {
     std::error_code ec;
@@ -617,8 +621,8 @@ class OutputDir {
   }
 
   /// Staging folders of runs that were killed (we hold the lock, so none is in use). Only folders
-  /// this program made are touched: a name from mkdtemp holding the staging marker, and only
-  /// regular files in them (a trial's own folder .phev_study-staging-mine was removed with its
+  /// this program made are touched: a name from make_temp_folder holding the staging marker, and
+  /// only regular files in them (a trial's own folder .phev_study-staging-mine was removed with its
   /// thesis.tex). A swap the kill left unfinished (the new manifest still staged) is undone: the
   /// files the killed run moved in (by name, size and time as its manifest has them) go back,
   /// then the earlier set comes back from .old (a trial's recovery mixed the new study_A.csv
@@ -682,7 +686,8 @@ class OutputDir {
     }
   }
 
-  /// A name mkdtemp gives a staging folder: the prefix and six letters or digits.
+  /// A name make_temp_folder (formerly mkdtemp) gives a staging folder: the prefix and six
+  /// letters or digits.
   static bool is_staging_name(const std::string& n) {
     const std::size_t p = std::char_traits<char>::length(staging_prefix);
     if (n.size() != p + 6 || n.compare(0, p, staging_prefix) != 0) return false;
@@ -709,14 +714,38 @@ class OutputDir {
     return files;
   }
 
+  /// mkdtemp in the folder `dirfd` (the prefix and six letters or digits, mode 0700): `name`
+  /// takes the folder's name; returns 0 or the error. Relative to the folder's descriptor, as
+  /// every other file operation here: a trial's --out of 4076 characters was created, but
+  /// mkdtemp of the whole path was over PATH_MAX, and the run stopped with "check permissions
+  /// and free space".
+  static int make_temp_folder(int dirfd, std::string& name) {
+    static constexpr char alnum[] =
+        "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789";
+    std::uint64_t x =
+        static_cast<std::uint64_t>(::getpid()) * 0x9E3779B97F4A7C15ULL ^
+        static_cast<std::uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
+    for (int attempt = 0; attempt < 1000; ++attempt) {
+      name = staging_prefix;
+      for (int i = 0; i < 6; ++i) {
+        x = x * 6364136223846793005ULL + 1442695040888963407ULL;  // (an LCG: names, not secrets)
+        name += alnum[(x >> 33) % (sizeof alnum - 1)];
+      }
+      if (::mkdirat(dirfd, name.c_str(), 0700) == 0) return 0;
+      if (errno != EEXIST) return errno;
+    }
+    return EEXIST;
+  }
+
   void make_staging() {
     using detail::err;
-    std::string tmpl = (dir_ / (std::string(staging_prefix) + "XXXXXX")).string();
-    if (!::mkdtemp(tmpl.data()))
+    if (const int e = make_temp_folder(dirfd_, staging_name_))
       throw OutputError("phev_study: output folder " + dir_.string() +
-                        ": expected a writable folder, got: " + err(errno) +
-                        ". Hint: check permissions and free space, or choose another --out");
-    staging_name_ = std::filesystem::path(tmpl).filename().string();
+                        ": expected a writable folder, got: " + err(e) +
+                        (e == ENOSPC || e == EDQUOT
+                             ? ". Hint: free some space, or choose another --out"
+                             : ". Hint: check the folder's permissions (chmod u+w), or choose "
+                               "another --out"));
     stagefd_ = ::openat(dirfd_, staging_name_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     if (stagefd_ < 0) {
       const int e = errno;

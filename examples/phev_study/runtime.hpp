@@ -89,8 +89,9 @@ enum class PlotOutcome { drawn, no_gnuplot, failed };
 /// writes failed (a full disk, a file-size limit), leaving a file cut off. A PNG ends in its
 /// IEND chunk, an SVG in its closing tag. `size` takes the file's size.
 inline bool plot_complete(const OutputDir& out, const std::string& name, long long& size) {
-  const std::string p = (out.staging() / name).string();
-  const int fd = ::open(p.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+  // (by descriptor: with the staging folder's path over PATH_MAX every plot was "incomplete,
+  // 0 bytes: a full disk or a file-size limit")
+  const int fd = ::openat(out.staging_fd(), name.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
   if (fd < 0) return false;
   struct stat st {};
   char tail[64] = {};
@@ -127,10 +128,12 @@ inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
                                const std::vector<std::string>& outputs, std::string& problem,
                                std::vector<std::string>* drawn = nullptr) {
   out.write("plots.gp", script);
-  const std::string stage = out.staging().string();
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addchdir_np(&fa, stage.c_str());
+  // by descriptor, not path: a trial's --out of 4076 characters (the staging folder's path over
+  // PATH_MAX) got "cannot start gnuplot: File name too long", and an --out renamed during the
+  // run "gnuplot not found"
+  posix_spawn_file_actions_addfchdir_np(&fa, out.staging_fd());
   posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
   posix_spawn_file_actions_addopen(&fa, 1, "plots.log", O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_adddup2(&fa, 1, 2);
