@@ -506,25 +506,25 @@ class OutputDir {
     return true;
   }
 
-  /// What stands at the output path `dir_` when it cannot be opened as a folder (open's error
+  /// What stands at the output path `dir` when it cannot be opened as a folder (open's error
   /// `e`, create_directories' `ec`): "a regular file", "a symbolic link to X, which does not
   /// exist", ..., else the error. A study run's folder and a sweep's.
-  static std::string what_is_there(const std::filesystem::path& dir_, int e,
+  static std::string what_is_there(const std::filesystem::path& dir, int e,
                                    const std::error_code& ec) {
     struct stat st {};
-    if (::lstat(dir_.c_str(), &st) != 0 && errno == ENOTDIR) {
+    if (::lstat(dir.c_str(), &st) != 0 && errno == ENOTDIR) {
       // a folder of the path is not one: name it (afile/sub, where afile is a file)
-      for (auto p = dir_.parent_path(); !p.empty() && p != p.parent_path(); p = p.parent_path())
+      for (auto p = dir.parent_path(); !p.empty() && p != p.parent_path(); p = p.parent_path())
         if (::stat(p.c_str(), &st) == 0 && !S_ISDIR(st.st_mode))
           return "a path through " + p.string() + ", which is not a folder (a file)";
     }
-    if (::lstat(dir_.c_str(), &st) == 0) {
+    if (::lstat(dir.c_str(), &st) == 0) {
       if (S_ISLNK(st.st_mode)) {
         std::error_code rc;
-        const auto target = std::filesystem::read_symlink(dir_, rc);
+        const auto target = std::filesystem::read_symlink(dir, rc);
         const std::string link = "a symbolic link to " + (rc ? std::string("?") : target.string());
         struct stat ts {};
-        if (::stat(dir_.c_str(), &ts) != 0)
+        if (::stat(dir.c_str(), &ts) != 0)
           return errno == ELOOP
                      ? link +
                            ", one of a loop of links that never reaches a folder (remove "
@@ -686,8 +686,7 @@ class OutputDir {
     }
   }
 
-  /// A name make_temp_folder (formerly mkdtemp) gives a staging folder: the prefix and six
-  /// letters or digits.
+  /// A name make_temp_folder gives a staging folder: the prefix and six letters or digits.
   static bool is_staging_name(const std::string& n) {
     const std::size_t p = std::char_traits<char>::length(staging_prefix);
     if (n.size() != p + 6 || n.compare(0, p, staging_prefix) != 0) return false;
