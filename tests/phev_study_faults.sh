@@ -183,7 +183,7 @@ gnuplot-fails)
   chmod +x bin/gnuplot
   out="$work/out"
   run 4 env PATH="$work/bin:$PATH" "$exe" "${small[@]}" --out "$out"
-  expect_msg "plotting failed: gnuplot failed with exit status 1; see .*/plots.log"
+  expect_msg "plotting failed: gnuplot failed with exit status 1; it drew no plot; see .*/plots.log"
   expect_files "$out" .phev_study-manifest study_A.csv study_B.csv summary.json plots.gp plots.log
   grep -q "broken on purpose" "$out/plots.log" || fail "plots.log lacks gnuplot's message"
   # a user's plots.log is not replaced by the log
@@ -202,12 +202,18 @@ gnuplot-fails)
   expect_msg "gnuplot exited normally but wrote incomplete plots, not kept: soc.png \(4 bytes\), split.svg \(8 bytes\)"
   expect_msg "hint: free space in the output folder or raise the file-size limit"
   [ -e "$work/out-cut/split.svg" ] || [ -e "$work/out-cut/soc.png" ] && fail "a cut-off plot was kept"
-  # a gnuplot killed by the file-size limit is named as such
+  # a gnuplot killed by the file-size limit is named as such; the plots it finished are kept,
+  # the one it was writing is not
   mkdir -p bin-xfsz
-  printf '#!/bin/sh\nkill -XFSZ $$\n' >bin-xfsz/gnuplot
+  printf '#!/bin/sh\nprintf "<svg></svg>\\n" >cycle.svg.part\nprintf "<svg><g>" >soc.svg.part\nkill -XFSZ $$\n' \
+    >bin-xfsz/gnuplot
   chmod +x bin-xfsz/gnuplot
   run 4 env PATH="$work/bin-xfsz:$PATH" "$exe" "${small[@]}" --out "$work/out-xfsz"
   expect_msg "gnuplot was killed by signal 25 \(.*: the file-size limit, ulimit -f, was reached\)"
+  expect_msg "the whole plots are kept \(cycle.svg\), not the cut-off soc.svg \(8 bytes\); not drawn: cycle.png, soc.png,"
+  [ -f "$work/out-xfsz/cycle.svg" ] || fail "the whole plot gnuplot finished before it was killed was dropped"
+  [ -e "$work/out-xfsz/soc.svg" ] && fail "a cut-off plot was kept"
+  grep -q "^cycle.svg	" "$work/out-xfsz/.phev_study-manifest" || fail "the kept plot is not in the manifest"
   # a gnuplot that exits 0 without writing some plots: named, exit 4
   mkdir -p bin-none
   printf '#!/bin/sh\nexit 0\n' >bin-none/gnuplot

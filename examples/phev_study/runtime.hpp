@@ -118,12 +118,39 @@ inline std::string plot_hint(const std::string& problem) {
   return "check the gnuplot installation (apt-get install gnuplot-nox), or pass --no-plots";
 }
 
+/// Adopts each staged plot of `outputs` (`<name>.part`) that is whole (plot_complete) into the
+/// result set under its name, and drops the others; `kept`, `cut` (with their sizes) and
+/// `missing` (not staged) take the names, comma-separated, `drawn` the kept ones.
+inline void adopt_whole_plots(OutputDir& out, const std::vector<std::string>& outputs,
+                              std::vector<std::string>* drawn, std::string& kept, std::string& cut,
+                              std::string& missing) {
+  const auto add = [](std::string& list, const std::string& item) {
+    list += (list.empty() ? "" : ", ") + item;
+  };
+  for (const auto& f : outputs) {
+    long long size = 0;
+    if (!out.staged(f + ".part")) {
+      add(missing, f);
+      continue;
+    }
+    if (!plot_complete(out, f + ".part", size)) {
+      add(cut, f + " (" + std::to_string(size) + " bytes)");
+      out.unstage(f + ".part");
+      continue;
+    }
+    out.adopt_staged(f + ".part", f);
+    add(kept, f);
+    if (drawn) drawn->push_back(f);
+  }
+}
+
 /// Runs gnuplot on `script` (written as plots.gp into the staging folder): posix_spawnp with an
 /// argument vector (no shell, so no path can inject a command), stdin /dev/null, output to
 /// plots.log. Waits for it while watching for signals (a signal stops gnuplot and ends the run
 /// with Interrupted). The script writes `<name>.part` files; each of `outputs` it wrote is
-/// adopted into the result set under its name, when it is whole (plot_complete); each must be
-/// there (a gnuplot that exits 0 without writing one fails the run); `drawn` takes the names.
+/// adopted into the result set under its name when it is whole (adopt_whole_plots), also when
+/// gnuplot fails; each must be there (a gnuplot that exits 0 without writing one fails the
+/// run); `drawn` takes the names.
 inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
                                const std::vector<std::string>& outputs, std::string& problem,
                                std::vector<std::string>* drawn = nullptr) {
@@ -193,24 +220,21 @@ inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
                   (WTERMSIG(status) == SIGXFSZ ? ": the file-size limit, ulimit -f, was reached"
                                                : "") +
                   ")";
-    for (const auto& f : outputs) out.unstage(f + ".part");
+    // the plots it finished before it stopped are whole, and kept (a trial's file-size limit
+    // cut off split.svg and dropped the seven plots gnuplot had finished with it)
+    std::string kept, cut, missing;
+    adopt_whole_plots(out, outputs, drawn, kept, cut, missing);
+    if (kept.empty() && cut.empty()) {
+      problem += "; it drew no plot";
+    } else {
+      problem += kept.empty() ? "; no plot is whole" : "; the whole plots are kept (" + kept + ")";
+      if (!cut.empty()) problem += ", not the cut-off " + cut;
+      if (!missing.empty()) problem += "; not drawn: " + missing;
+    }
     return PlotOutcome::failed;
   }
-  std::string cut, missing;  // plots gnuplot left incomplete, or did not write
-  for (const auto& f : outputs) {
-    long long size = 0;
-    if (!out.staged(f + ".part")) {
-      missing += (missing.empty() ? "" : ", ") + f;
-      continue;
-    }
-    if (!plot_complete(out, f + ".part", size)) {
-      cut += (cut.empty() ? "" : ", ") + f + " (" + std::to_string(size) + " bytes)";
-      out.unstage(f + ".part");
-      continue;
-    }
-    out.adopt_staged(f + ".part", f);
-    if (drawn) drawn->push_back(f);
-  }
+  std::string kept, cut, missing;
+  adopt_whole_plots(out, outputs, drawn, kept, cut, missing);
   if (!cut.empty() || !missing.empty()) {
     problem = "gnuplot exited normally but " +
               (cut.empty() ? std::string()
