@@ -517,6 +517,50 @@ TEST_CASE("boundary line: a control infeasible below some state keeps the lines,
   }
 }
 
+namespace {
+/// x moves by u; the stage cost is 0.1 on grid points (multiples of 0.1) and up to 1.1 between
+/// them, so the costs at grid points (and the automatic infeasible cost sampled there) are far
+/// below those of paths that land between them.
+struct Bumpy {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  struct Exogenous {};
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u, const Exogenous&,
+                            const dpems::Stage&) const {
+    const double d = std::abs(x[0] * 10 - std::round(x[0] * 10));  // 0 on grid points
+    return {{x[0] + u[0]}, 0.1 + 2.0 * d, true};
+  }
+};
+}  // namespace
+
+TEST_CASE("penalty: a path that costs the infeasible cost or more is suboptimal, and said so",
+          "[final_state][session22]") {
+  // a trial's explicit infeasible cost of 0.15 below its 0.18 optimum gave 0.196, `optimal`,
+  // with a message that blamed the grid: the clipped cost-to-go cannot tell such paths apart
+  dpems::Problem<Bumpy> p{.model = {},
+                          .states = dpems::Grid<1>(Axis::uniform(0, 1, 11)),
+                          .controls = dpems::ControlGrid<1>(Axis::uniform(0.05, 0.25, 3)),
+                          .exogenous = std::vector<Bumpy::Exogenous>(4),
+                          .target = {{0.55}, {0.65}}};
+  // every control lands between grid points: the three stages after the first cost 1.1 each
+  const auto s = dpems::solve(p, {0.0}, {.final_state = FinalStateMethod::penalty});
+  REQUIRE(s.total_cost == Approx(2.4));
+  CHECK(s.diagnostics.infeasible_cost < 2.4);  // automatic: sampled at grid points
+  CHECK(s.status == dpems::Status::suboptimal);
+  CHECK_THAT(s.message, Catch::Matchers::Contains("is at or above the infeasible cost") &&
+                            Catch::Matchers::Contains("the automatic infeasible cost bounds") &&
+                            Catch::Matchers::Contains("e.g. 24"));
+  const auto e = dpems::solve(
+      p, {0.0}, {.final_state = FinalStateMethod::penalty, .infeasible_cost = 1.5, .threads = 1});
+  CHECK(e.status == dpems::Status::suboptimal);
+  CHECK_THAT(e.message, Catch::Matchers::Contains("2.4 is at or above the infeasible cost 1.5") &&
+                            Catch::Matchers::Contains("raise Options::infeasible_cost above"));
+  // above the path's cost: optimal on this grid
+  const auto h = dpems::solve(
+      p, {0.0}, {.final_state = FinalStateMethod::penalty, .infeasible_cost = 30, .threads = 1});
+  CHECK(h.status == dpems::Status::optimal);
+  CHECK(h.total_cost == Approx(2.4));
+}
+
 TEST_CASE("penalty: a target missed because the penalty is below the cost of reaching it says so",
           "[final_state][session20]") {
   // a trial's infeasible_cost 0.5 ended far outside the target with the bare message

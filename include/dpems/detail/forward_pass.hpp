@@ -166,7 +166,7 @@ class ForwardPass {
       s.diagnostics.start_cost = interpolate(b_.states, b_.cost0.data(), x0);
     simulate_from(x0, s);
     if (reachable) {
-      note_grid_gap(s);
+      if (!note_clipped_path(s)) note_grid_gap(s);
       return s;
     }
     // The grid said "unreachable" (the interpolated level or cost at x0), but a simulated
@@ -404,6 +404,41 @@ class ForwardPass {
     return s;
   }
 
+  /// An optimum whose cost reaches the infeasible cost, at which the penalty and boundary-line
+  /// methods clip the cost-to-go: the grid saw this path no cheaper than an infeasible one (a
+  /// trial's explicit infeasible_cost of 0.15 below its 0.18 optimum gave 0.196, `optimal`, and a
+  /// message that blamed the grid). Suboptimal, and said so; true when it was.
+  bool note_clipped_path(SolutionOf<M>& s) const {
+    if constexpr (Method::id == FinalStateMethod::level_set) {
+      (void)s;
+      return false;
+    } else {
+      if (s.status != Status::optimal || !(s.total_cost >= m_.s.inf_cost)) return false;
+      s.status = Status::suboptimal;
+      s.message =
+          "the trajectory meets every constraint and ends inside the target, but its cost " +
+          num(s.total_cost, 6) + " is at or above the infeasible cost " + num(m_.s.inf_cost) +
+          ", at which the " +
+          (Method::id == FinalStateMethod::penalty ? "penalty" : "boundary-line") +
+          " method clips the cost-to-go: the grid could not tell such paths from infeasible "
+          "ones, so the controls can be far from the least cost. Hint: " +
+          raise_infeasible_hint(s.total_cost);
+      return true;
+    }
+  }
+
+  /// How to raise an infeasible cost below a path's `cost`: the automatic one samples the
+  /// stage costs at grid points only.
+  std::string raise_infeasible_hint(double cost) const {
+    if (opt_.infeasible_cost > 0)
+      return "raise Options::infeasible_cost above every real total cost (0 sets it "
+             "automatically)";
+    return "the automatic infeasible cost bounds the costs at 32 grid points per stage, and "
+           "this model's costs between grid points are higher: set Options::infeasible_cost "
+           "above every real total cost, e.g. " +
+           num(10 * cost, 3);
+  }
+
   /// An optimum whose cost departs from the cost-to-go the grid gave x0 by more than 3 %: the
   /// grid is coarse for the problem (a trial's level set on 36 x 29 points: 8 % apart, and 30 %
   /// above the exact optimum). The status stays optimal (on this grid); the message says so.
@@ -429,8 +464,7 @@ class ForwardPass {
     if constexpr (Method::id == FinalStateMethod::penalty)
       if (s.total_cost >= m_.s.inf_cost)
         return "the penalty method's infeasible cost (" + num(m_.s.inf_cost) +
-               ") is below this path's cost: raise Options::infeasible_cost above it (0 sets it "
-               "automatically)";
+               ") is below this path's cost: " + raise_infeasible_hint(s.total_cost);
     if (std::string m = level_marker_note(s.states.front()); !m.empty()) return m;
     return narrow_target_hint();
   }
@@ -461,8 +495,9 @@ class ForwardPass {
              "stage by stage, so that points next to such dead ends count as outside even where "
              "a path exists (a state that drifts towards a grid edge makes them). Widen the grid "
              "or the bounds where the state leaves them, set Options::out_of_grid = "
-             "OutOfGrid::clamp where leaving the grid is only the grid's matter, or use "
-             "FinalStateMethod::penalty, which keeps such paths";
+             "OutOfGrid::clamp where leaving the grid is only the grid's matter (not where its "
+             "edge is physical: a SOC held at the grid's edge gains or loses energy for "
+             "nothing), or use FinalStateMethod::penalty, which keeps such paths";
     }
   }
 
