@@ -533,6 +533,24 @@ hostile)
   expect_files "$long" "${a_set[@]}" "${drawn[@]}"
   run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet "${plots[@]}" --out "$long"
   expect_files "$long" "${a_set[@]}" "${drawn[@]}"
+  # a vehicle whose map folder this user may not search: said so (a trial's was "expected an
+  # existing file ... copy the maps beside it"). Root searches any folder: run as nobody.
+  as_user=()
+  [ "$(id -u)" = 0 ] && command -v setpriv >/dev/null &&
+    as_user=(setpriv --reuid=65534 --regid=65534 --clear-groups --)
+  if [ "$(id -u)" != 0 ] || [ ${#as_user[@]} -gt 0 ]; then
+    v="$work/veh"
+    mkdir -p "$v/vehicles" "$v/out"
+    cp -r "$data/parallel_hev" "$v/parallel_hev"
+    cp "$data/vehicles/reference-parallel-hev.json" "$v/vehicles/v.json"
+    chmod -R a+rX "$work" && chmod 777 "$v/out" && chmod a-x "$v/parallel_hev"
+    if "${as_user[@]}" "$exe" --help >/dev/null 2>&1; then
+      run 2 "${as_user[@]}" "$exe" --vehicle "$v/vehicles/v.json" --study A --soc-points 11 \
+        --control-points 5 --quiet --no-plots --out "$v/out/o"
+      expect_msg "/engine/map: expected a file this user can reach, got permission denied on the way to .*engine.csv. Hint: the folder .*/parallel_hev has no search permission \(x\) for this user"
+    fi
+    chmod a+x "$v/parallel_hev"
+  fi
   ;;
 
 *)

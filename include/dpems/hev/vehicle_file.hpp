@@ -12,9 +12,11 @@
 /// the schema does not know are errors, so that a typo is never ignored.
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -300,6 +302,8 @@ class Node {
   std::string existing_path() const {
     const std::string full = path();
     if (::access(full.c_str(), F_OK) != 0) {
+      const int e = errno;
+      if (e != ENOENT) unreachable_path(full, e);
       const std::string p = string();
       const std::string where = p[0] == '/'
                                     ? std::string("(an absolute path)")
@@ -314,6 +318,29 @@ class Node {
   }
 
  private:
+  /// The error for a path `full` that access() failed on with `e` other than ENOENT: the file
+  /// may well be there (a trial's map folder without search permission was "not an existing
+  /// file ... copy the maps beside it").
+  [[noreturn]] void unreachable_path(const std::string& full, int e) const {
+    if (e == EACCES) {
+      // the first folder on the way that this user may not search
+      std::string blocked;
+      for (std::size_t i = full.find('/', 1); i != std::string::npos && blocked.empty();
+           i = full.find('/', i + 1))
+        if (::access(full.substr(0, i).c_str(), X_OK) != 0 && errno == EACCES)
+          blocked = full.substr(0, i);
+      fail("a file this user can reach", "permission denied on the way to " + full,
+           blocked.empty() ? "check the permissions of its folders (each needs x, search)"
+                           : "the folder " + blocked +
+                                 " has no search permission (x) for this user: chmod a+x " +
+                                 blocked + ", or copy the maps to a folder of yours");
+    }
+    fail("a file path that can be followed", full + ": " + std::strerror(e),
+         e == ENOTDIR ? "a part of the path is a file, not a folder"
+         : e == ELOOP ? "a loop of symbolic links on the way"
+                      : "check the path");
+  }
+
   const json* j_;
   std::string ptr_;
   const Context* c_;
