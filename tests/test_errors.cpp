@@ -30,7 +30,9 @@ TEST_CASE("axis construction is validated", "[errors]") {
   CHECK_THROWS_WITH(Axis::breakpoints({0.0, kNaN}), Contains("finite breakpoints"));
   CHECK_THROWS_WITH(Axis::uniform(1, 0, 5), Contains("expected lo < hi"));
   CHECK_THROWS_WITH(Axis::uniform(0, 1, 0), Contains("at least 1 point"));
-  CHECK_THROWS_WITH(Axis::uniform(0, 1, 1), Contains("expected lo == hi for a one-point axis"));
+  CHECK_THROWS_WITH(Axis::uniform(0, 1, 1),
+                    Contains("expected at least 2 points to span [0, 1] (one point only where "
+                             "lo == hi), got n = 1"));
   CHECK_THROWS_WITH(Axis::uniform(0, kNaN, 3), Contains("finite bounds"));
   CHECK_THROWS_WITH(Axis::with_step(0, 1, 0.3), Contains("whole multiple of step"));
   CHECK_THROWS_AS(Axis::uniform(1, 0, 5), dpems::InvalidInput);

@@ -51,9 +51,12 @@ class Axis {
                          "use n >= 2 for a state axis");
     if (n == 1) {
       if (lo != hi)
-        detail::fail_input("Axis::uniform", "lo == hi for a one-point axis",
-                           std::string("[") + detail::num(lo) + ", " + detail::num(hi) + "]",
-                           "use n >= 2 points to span a range");
+        detail::fail_input("Axis::uniform",
+                           std::string("at least 2 points to span [") + detail::num(lo) + ", " +
+                               detail::num(hi) + "] (one point only where lo == hi)",
+                           "n = 1",
+                           "use n >= 2; a state axis needs at least 2 points, and a one-point "
+                           "axis (lo == hi) suits a control held fixed");
       return Axis(std::vector<double>{lo});
     }
     if (!(lo < hi))
