@@ -308,9 +308,9 @@ add_test(NAME "tutorial: docs/tutorial-own-model.md is examples/tutorial_own_mod
          COMMAND ${CMAKE_COMMAND} -DSOURCE=${PROJECT_SOURCE_DIR} -DDOC=docs/tutorial-own-model.md
                  -DCODE=examples/tutorial_own_model.cpp -P ${CMAKE_CURRENT_SOURCE_DIR}/doc_code.cmake)
 if(TARGET tutorial_own_model)
-  add_test(NAME "examples: tutorial, three model forms" COMMAND tutorial_own_model)
-  set_tests_properties("examples: tutorial, three model forms" PROPERTIES
-    PASS_REGULAR_EXPRESSION "point_split optimal.*same optimum in all three forms: yes")
+  add_test(NAME "examples: tutorial, four model forms" COMMAND tutorial_own_model)
+  set_tests_properties("examples: tutorial, four model forms" PROPERTIES
+    PASS_REGULAR_EXPRESSION "point_split +optimal.*split, vector step +optimal.*same optimum in all four forms: yes")
 endif()
 if(TARGET quick_start)
   add_test(NAME "examples: quick start" COMMAND quick_start)
