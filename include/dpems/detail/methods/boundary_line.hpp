@@ -164,6 +164,111 @@ inline bool fold_lines(const Axis& ax, const BoundaryLine& bl, const std::vector
   return true;
 }
 
+/// Where an arc goes: feasible and finite (or not), and whether it lands between the next
+/// stage's lines.
+struct LineArc {
+  bool feasible, finite, reaches;  // finite: feasible with a finite cost and next state
+  double next, cost;
+};
+
+/// One control's lines at a stage (NaN: none), and a state it reaches the next lines from that
+/// the search does not see (NaN: none; boundary_stage then refuses the problem).
+struct ControlLines {
+  double lo, hi, broken;
+};
+
+/// The lines of one control: `go(x)` is its arc from x (a LineArc), [lo, hi] the stage's bounds,
+/// `next` the next stage's lines, `tol` the search's tolerance.
+template <class Go>
+ControlLines control_lines(const Go& go, const BoundaryLine& next, const Axis& ax, double lo,
+                           double hi, double slack, double tol) {
+  const double none = std::numeric_limits<double>::quiet_NaN();
+  ControlLines out{none, none, none};
+  // Along x the step first undershoots the lower line, then reaches, then overshoots the upper
+  // one: "too low" (infeasible or undershooting) is monotone in x.
+  // lower line: the smallest x that is not "too low" (infeasible, or below the next lower
+  // line); the gap is the next state's distance above that line
+  const auto below = [&](double x) {
+    const LineArc g = go(x);
+    return LineProbe{!g.reaches && (!g.feasible || !(g.next > next.hi + slack)), g.reaches,
+                     g.finite ? g.next - (next.lo - slack) : none};
+  };
+  LineBracket k{lo, hi, below(lo), {}};
+  if (!k.pa.left) {
+    if (k.pa.reaches) out.lo = lo;
+  } else if ((k.pb = below(hi)).left) {
+    // this control cannot reach from anywhere in the box, if "too low" is monotone; where it
+    // holds at both ends for another reason (a control infeasible above some state, as a
+    // derating makes it), the search would drop the control silently (a trial's lines came
+    // out 2 cells too high, its cost 3 % above the optimum, `optimal`): grid points tell
+    // where it is feasible at lo and not at hi: the state its feasibility ends at (by
+    // bisection), just below it; and 16 grid points
+    if (go(lo).feasible && !go(hi).feasible) {
+      double a = lo, b = hi;
+      for (int j = 0; j < boundary_iterations && b - a > tol; ++j) {
+        const double m = 0.5 * (a + b);
+        (go(m).feasible ? a : b) = m;
+      }
+      if (a > lo && go(a).reaches) out.broken = a;
+    }
+    constexpr std::size_t samples = 16;
+    const std::size_t n = ax.size();
+    for (std::size_t j = 0; j < samples && n > 0 && std::isnan(out.broken); ++j) {
+      const double x = ax[j * (n - 1) / (samples - 1)];
+      if (x > lo && x < hi && go(x).reaches) out.broken = x;
+    }
+    return out;
+  } else {
+    k = line_edge(below, k, tol);
+    if (k.pb.reaches) out.lo = k.b;
+  }
+  // upper line: the largest x that is not "too high" (infeasible above the states it reaches
+  // from, or above the next upper line); the gap is the next state's distance above the next
+  // upper line. Infeasible below its lower line is not "too high": a trial's discharge limit
+  // near empty (u < 0 infeasible at x < 0.15) made the search drop the control at the box's
+  // lower end, the upper line fell to the target's edge and the cost came out twice the
+  // optimum, `optimal`.
+  const double from = out.lo;  // NaN: it reaches from nowhere below (x < NaN is false)
+  const auto not_above = [&](double x) {
+    const LineArc g = go(x);
+    return LineProbe{g.reaches || (g.feasible ? g.next < next.lo - slack : x < from), g.reaches,
+                     g.finite ? g.next - (next.hi + slack) : none};
+  };
+  k = LineBracket{lo, hi, {}, not_above(hi)};
+  if (k.pb.left) {
+    if (k.pb.reaches) out.hi = hi;
+  } else if ((k.pa = not_above(lo)).left) {
+    k = line_edge(not_above, k, tol);
+    if (k.pa.reaches) out.hi = k.a;
+  }
+  return out;
+}
+
+/// The refusal of a control that reaches the next lines from x = `from` but not from either
+/// end [lo, hi] of stage k's bounds (where it does `at_lo`, `at_hi`): the line search cannot
+/// follow it.
+template <class M>
+[[noreturn]] void refuse_broken_control(const Problem<M>& p, std::size_t k, std::size_t c,
+                                        double from, double lo, double hi, const LineArc& at_lo,
+                                        const LineArc& at_hi) {
+  const auto why = [](const LineArc& g) {
+    return std::string(g.feasible ? "lands below the next lower line" : "is infeasible");
+  };
+  throw InvalidInput(
+      "dpems: boundary line, stage " + std::to_string(k) +
+      ": expected each control's arcs to miss the next stage's lines below its line only "
+      "(infeasible, or short of the next lower line), got control " +
+      std::to_string(c) + " (u = " + vec_str(p.controls.control(c).data(), M::control_dim) +
+      "), which reaches them from x = " + num(from) +
+      " but not from either end of the stage's "
+      "bounds: at " +
+      num(lo) + " it " + why(at_lo) + ", at " + num(hi) + " it " + why(at_hi) +
+      ". The line search would drop it and the lines come out too narrow (a cost above the "
+      "optimum, or a reachable target called unreachable). Hint: where feasibility depends on "
+      "the state this way (a derating, a current limit), use FinalStateMethod::level_set or "
+      "FinalStateMethod::penalty");
+}
+
 /// Lines of stage k from those of stage k+1 (`cost_next`: the stage-(k+1) cost-to-go table).
 /// `prepared`: the controls' prepared parts of this stage (split forms), or nullptr. `run(n, f)`
 /// calls f(0) ... f(n-1), in any order and on any thread (the search per control is independent;
@@ -179,111 +284,27 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
   BoundaryLine out;
   out.empty = true;
   if (next.empty) return out;
-  // where x goes with control c: feasible and finite (or not), and whether it lands between
-  // the next stage's lines
-  struct Where {
-    bool feasible, finite, reaches;  // finite: feasible with a finite cost and next state
-    double next, cost;
-  };
   const auto go = [&](double x, std::size_t c) {
     const auto u = p.controls.control(c);
     const StepResult<1> r = prepared ? evaluate_prepared(p.model, form, {x}, u, w, st, prepared[c])
                                      : evaluate_arc(p.model, form, {x}, u, w, st);
     const bool f = r.feasible && std::isfinite(r.cost) && std::isfinite(r.next[0]);
-    return Where{r.feasible, f, f && between(next, r.next[0], slack), r.next[0], r.cost};
+    return LineArc{r.feasible, f, f && between(next, r.next[0], slack), r.next[0], r.cost};
   };
-  // Along x the step first undershoots the lower line, then reaches, then overshoots the upper
-  // one: "too low" (infeasible or undershooting) is monotone in x.
   const double lo = box.lo[0], hi = box.hi[0];
-  const double span = ax.hi() - ax.lo();
-  const double none = std::numeric_limits<double>::quiet_NaN();
+  const double tol = boundary_tolerance * (ax.hi() - ax.lo());
   const std::size_t C = p.controls.size();
-  std::vector<double> line_lo(C, none), line_hi(C, none);  // per control, NaN: none
-  std::vector<double> broken(C, none);  // per control: a state it reaches from, unseen
-  const double tol = boundary_tolerance * span;
+  std::vector<ControlLines> lines(C);
   run(C, [&](std::size_t c) {
-    // lower line: the smallest x that is not "too low" (infeasible, or below the next lower
-    // line); the gap is the next state's distance above that line
-    const auto below = [&](double x) {
-      const Where g = go(x, c);
-      return LineProbe{!g.reaches && (!g.feasible || !(g.next > next.hi + slack)), g.reaches,
-                       g.finite ? g.next - (next.lo - slack) : none};
-    };
-    LineBracket k{lo, hi, below(lo), {}};
-    if (!k.pa.left) {
-      if (k.pa.reaches) line_lo[c] = lo;
-    } else if ((k.pb = below(hi)).left) {
-      // this control cannot reach from anywhere in the box, if "too low" is monotone; where it
-      // holds at both ends for another reason (a control infeasible above some state, as a
-      // derating makes it), the search would drop the control silently (a trial's lines came
-      // out 2 cells too high, its cost 3 % above the optimum, `optimal`): grid points tell
-      // where it is feasible at lo and not at hi: the state its feasibility ends at (by
-      // bisection), just below it; and 16 grid points
-      if (go(lo, c).feasible && !go(hi, c).feasible) {
-        double a = lo, b = hi;
-        for (int j = 0; j < boundary_iterations && b - a > tol; ++j) {
-          const double m = 0.5 * (a + b);
-          (go(m, c).feasible ? a : b) = m;
-        }
-        if (a > lo && go(a, c).reaches) broken[c] = a;
-      }
-      constexpr std::size_t samples = 16;
-      const std::size_t n = ax.size();
-      for (std::size_t j = 0; j < samples && n > 0 && std::isnan(broken[c]); ++j) {
-        const double x = ax[j * (n - 1) / (samples - 1)];
-        if (x > lo && x < hi && go(x, c).reaches) broken[c] = x;
-      }
-      return;
-    } else {
-      k = line_edge(below, k, tol);
-      if (k.pb.reaches) line_lo[c] = k.b;
-    }
-    // upper line: the largest x that is not "too high" (infeasible above the states it
-    // reaches from, or above the next upper line); the gap is the next state's distance above
-    // the next upper line. Infeasible below its lower line is not "too high": a trial's
-    // discharge limit near empty (u < 0 infeasible at x < 0.15) made the search drop the
-    // control at the box's lower end, the upper line fell to the target's edge and the cost
-    // came out twice the optimum, `optimal`.
-    const double from = line_lo[c];  // NaN: it reaches from nowhere below (x < NaN is false)
-    const auto not_above = [&](double x) {
-      const Where g = go(x, c);
-      return LineProbe{g.reaches || (g.feasible ? g.next < next.lo - slack : x < from), g.reaches,
-                       g.finite ? g.next - (next.hi + slack) : none};
-    };
-    k = LineBracket{lo, hi, {}, not_above(hi)};
-    if (k.pb.left) {
-      if (k.pb.reaches) line_hi[c] = hi;
-    } else if (!(k.pa = not_above(lo)).left) {
-      return;
-    } else {
-      k = line_edge(not_above, k, tol);
-      if (k.pa.reaches) line_hi[c] = k.a;
-    }
+    lines[c] = control_lines([&](double x) { return go(x, c); }, next, ax, lo, hi, slack, tol);
   });
-  for (std::size_t c = 0; c < C; ++c) {
-    if (std::isnan(broken[c])) continue;
-    const Where a = go(lo, c), b = go(hi, c);
-    const auto why = [](const Where& g) {
-      return std::string(g.feasible ? "lands below the next lower line" : "is infeasible");
-    };
-    throw InvalidInput(
-        "dpems: boundary line, stage " + std::to_string(k) +
-        ": expected each control's arcs to miss "
-        "the next stage's lines below its line only (infeasible, or short of the next lower "
-        "line), got control " +
-        std::to_string(c) + " (u = " + vec_str(p.controls.control(c).data(), M::control_dim) +
-        "), which reaches them from x = " + num(broken[c]) +
-        " but not from either end of the stage's bounds: at " + num(lo) + " it " + why(a) +
-        ", at " + num(hi) + " it " + why(b) +
-        ". The line search would drop it and the lines come out too narrow (a cost above the "
-        "optimum, or a reachable target called unreachable). Hint: where feasibility depends on "
-        "the state this way (a derating, a current limit), use FinalStateMethod::level_set or "
-        "FinalStateMethod::penalty");
-  }
+  for (std::size_t c = 0; c < C; ++c)
+    if (!std::isnan(lines[c].broken))
+      refuse_broken_control(p, k, c, lines[c].broken, lo, hi, go(lo, c), go(hi, c));
   double best_lo = std::numeric_limits<double>::infinity(), best_hi = -best_lo;
-  for (std::size_t c = 0; c < C; ++c) {
-    if (line_lo[c] < best_lo) best_lo = line_lo[c];  // (NaN compares false)
-    if (line_hi[c] > best_hi) best_hi = line_hi[c];
+  for (const ControlLines& l : lines) {
+    if (l.lo < best_lo) best_lo = l.lo;  // (NaN compares false)
+    if (l.hi > best_hi) best_hi = l.hi;
   }
   if (!(best_lo <= best_hi)) return out;
   out.empty = false;
@@ -293,7 +314,7 @@ BoundaryLine boundary_stage(const Problem<M>& p, ModelForm form, std::size_t k,
   const auto best_at = [&](double x, double& J, std::uint32_t& arg) {
     J = std::numeric_limits<double>::infinity();
     for (std::size_t c = 0; c < C; ++c) {
-      const Where g = go(x, c);
+      const LineArc g = go(x, c);
       if (!g.reaches) continue;
       const double nx = std::min(std::max(g.next, next.lo), next.hi);
       const double v = g.cost + boundary_interp(ax, cost_next.data(), next, nx);
