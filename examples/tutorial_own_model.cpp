@@ -14,7 +14,7 @@ namespace ds = dpems::simd;
 struct Car {
   double capacity_As = 5.0 * 3600, r_ohm = 0.15;
   template <class T>  // T = double, or a batch of grid points (form 4)
-  T voc(const T& soc) const {
+  DPEMS_SIMD_INLINE T voc(const T& soc) const {
     return 300.0 + 60.0 * soc;
   }
   double fuel_kg_s(double pe) const { return pe > 0 ? 1e-5 + 6.5e-8 * pe : 0.0; }
