@@ -158,6 +158,41 @@ inline bool has(const std::vector<std::string>& names, const std::string& n) {
     if (x == n) return true;
   return false;
 }
+/// Variable `n` of the open file `f` (named `path` in messages) as a vector (1 x n or n x 1).
+inline std::vector<double> read_vector(File& f, const std::string& path, const std::string& n) {
+  const NumericArray a = read(f, path, n);
+  if (a.rows != 1 && a.cols != 1)
+    dpems::detail::fail_input(path + " variable '" + n + "'", "a vector (1 x n or n x 1)",
+                              std::to_string(a.rows) + " x " + std::to_string(a.cols), "");
+  return a.values;
+}
+
+/// Refuses a road profile beside a cycle (a variable named like a grade, slope, altitude or
+/// elevation that is not flat): the models drive a flat road (a CSV column is refused too).
+inline void check_flat_road(File& f, const std::string& path,
+                            const std::vector<std::string>& vars) {
+  for (const auto& n : vars) {
+    std::string lower = n;
+    for (auto& ch : lower) ch = static_cast<char>(ch >= 'A' && ch <= 'Z' ? ch - 'A' + 'a' : ch);
+    if (lower.find("grade") == std::string::npos && lower.find("slope") == std::string::npos &&
+        lower.find("altitude") == std::string::npos && lower != "alt" &&
+        lower.rfind("alt_", 0) != 0 && lower.find("elev") == std::string::npos)
+      continue;
+    const NumericArray g = read(f, path, n);
+    bool flat = true;
+    for (const double x : g.values) flat = flat && (x == g.values.front());
+    if (lower.find("grade") != std::string::npos || lower.find("slope") != std::string::npos)
+      flat = flat && (g.values.empty() || g.values.front() == 0);
+    if (!flat)
+      dpems::detail::fail_input(
+          path + " variable '" + n + "'", "a cycle on a flat road (no grade or altitude)",
+          "a road profile that is not flat",
+          "the vehicle models have no road grade: a flat road is all they drive; save the "
+          "cycle without '" +
+              n + "' to run it flat");
+  }
+}
+
 /// The first of `candidates` present in the file, or "".
 inline std::string pick(const std::vector<std::string>& names,
                         std::initializer_list<const char*> candidates) {
@@ -178,11 +213,9 @@ inline NumericArray read_mat_array(const std::string& path, const std::string& n
 
 /// Reads a vector variable (1 x n or n x 1).
 inline std::vector<double> read_mat_vector(const std::string& path, const std::string& name) {
-  const NumericArray a = read_mat_array(path, name);
-  if (a.rows != 1 && a.cols != 1)
-    dpems::detail::fail_input(path + " variable '" + name + "'", "a vector (1 x n or n x 1)",
-                              std::to_string(a.rows) + " x " + std::to_string(a.cols), "");
-  return a.values;
+  detail::File f;
+  detail::open(f, path);
+  return detail::read_vector(f, path, name);
 }
 
 /// An `ArrayReader` for vehicle files (maps given as {"file": "x.mat", ...}).
@@ -197,6 +230,58 @@ struct MatCycleNames {
   double dt_s = 0.0;  ///< stage duration of a per-stage cycle; 0 = variable dt_s or Ts, else 1 s
   StageSpeed stage_speeds = StageSpeed::mean;  ///< what a per-stage cycle's speeds are
 };
+
+namespace detail {
+/// A DPM-style per-stage cycle of a MATLAB file: the speeds `v` (variable `speed`), the
+/// accelerations of variable `accel`, the gears (if any) and the stage duration, with the
+/// checks of `load_stage_table` (load_mat_cycle).
+inline DriveCycle mat_stage_cycle(File& f, const std::string& path,
+                                  const std::vector<std::string>& vars, const MatCycleNames& names,
+                                  const std::string& speed, const std::vector<double>& v,
+                                  const std::string& accel, const std::string& base) {
+  const std::vector<double> a = read_vector(f, path, accel);
+  if (a.size() != v.size())
+    dpems::detail::fail_input(path,
+                              "as many accelerations as speeds (" + std::to_string(v.size()) + ")",
+                              std::to_string(a.size()) + " in '" + accel + "'", "");
+  const std::string gear =
+      !names.gear.empty() ? names.gear : pick(vars, {"gearnumber_vector", "gear"});
+  std::vector<double> g(v.size(), 1.0);
+  if (!gear.empty()) {
+    g = read_vector(f, path, gear);
+    if (g.size() != v.size())
+      dpems::detail::fail_input(path, "as many gears as speeds (" + std::to_string(v.size()) + ")",
+                                std::to_string(g.size()) + " in '" + gear + "'", "");
+  }
+  double dt = names.dt_s;
+  if (!(dt > 0)) {
+    dt = 1.0;
+    const std::string d = pick(vars, {"dt_s", "Ts"});
+    if (!d.empty()) {
+      const auto x = read_vector(f, path, d);
+      if (x.size() != 1 || !(x[0] > 0))
+        dpems::detail::fail_input(
+            path + " variable '" + d + "'", "one positive stage duration in s",
+            x.size() == 1 ? dpems::detail::num(x[0]) : std::to_string(x.size()) + " values", "");
+      dt = x[0];
+    }
+  }
+  CsvTable t;
+  t.source = path;
+  t.header = {"stage", "speed_mps", "accel_mps2", "gear"};
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    t.rows.push_back({static_cast<double>(i), v[i], a[i], g[i]});
+    t.line.push_back(i + 1);
+  }
+  if (t.rows.empty())
+    dpems::detail::fail_input(path + " variable '" + speed + "'", "at least one stage",
+                              "an empty vector", "");
+  DriveCycle c = stage_table_from_table(t, dt, names.stage_speeds);
+  c.name = base;
+  c.has_gears = !gear.empty();
+  return c;
+}
+}  // namespace detail
 
 /// Loads a drive cycle from a MATLAB file. With a time variable (and no acceleration) it is a
 /// speed trace, discretised as `from_speed_trace` does; otherwise per-stage vectors of speed,
@@ -217,13 +302,7 @@ inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& n
                               have.empty() ? "no variables" : "variables " + have,
                               "name it with phev_study --mat-speed NAME");
   }
-  const auto vec = [&](const std::string& n) {
-    const NumericArray a = read(f, path, n);
-    if (a.rows != 1 && a.cols != 1)
-      dpems::detail::fail_input(path + " variable '" + n + "'", "a vector (1 x n or n x 1)",
-                                std::to_string(a.rows) + " x " + std::to_string(a.cols), "");
-    return a.values;
-  };
+  const auto vec = [&](const std::string& n) { return read_vector(f, path, n); };
   const std::string accel =
       !names.accel.empty() ? names.accel : pick(vars, {"acceleration_vector", "accel_mps2"});
   const std::string time = !names.time.empty() ? names.time : pick(vars, {"time_s", "time", "t"});
@@ -247,27 +326,7 @@ inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& n
   // chosen names decide; otherwise per-stage vectors win over a time trace (DPM's files)
   const bool trace = names.accel.empty() && !time.empty() && (!names.time.empty() || accel.empty());
   if (trace) unique(names.time, time, {"time_s", "time", "t"}, "time", "--mat-time");
-  // a road profile beside the cycle: the models drive a flat road (a CSV column is refused)
-  for (const auto& n : vars) {
-    std::string lower = n;
-    for (auto& ch : lower) ch = static_cast<char>(ch >= 'A' && ch <= 'Z' ? ch - 'A' + 'a' : ch);
-    if (lower.find("grade") == std::string::npos && lower.find("slope") == std::string::npos &&
-        lower.find("altitude") == std::string::npos && lower != "alt" &&
-        lower.rfind("alt_", 0) != 0 && lower.find("elev") == std::string::npos)
-      continue;
-    const NumericArray g = read(f, path, n);
-    bool flat = true;
-    for (const double x : g.values) flat = flat && (x == g.values.front());
-    if (lower.find("grade") != std::string::npos || lower.find("slope") != std::string::npos)
-      flat = flat && (g.values.empty() || g.values.front() == 0);
-    if (!flat)
-      dpems::detail::fail_input(
-          path + " variable '" + n + "'", "a cycle on a flat road (no grade or altitude)",
-          "a road profile that is not flat",
-          "the vehicle models have no road grade: a flat road is all they drive; save the "
-          "cycle without '" +
-              n + "' to run it flat");
-  }
+  check_flat_road(f, path, vars);
   if (trace && names.dt_s > 0)
     dpems::detail::fail_input(
         path, "a per-stage cycle for a stage duration (phev_study --mat-dt, MatCycleNames::dt_s)",
@@ -282,47 +341,7 @@ inline DriveCycle load_mat_cycle(const std::string& path, const MatCycleNames& n
                               "a time variable (time_s, time, t) or per-stage accelerations "
                               "(acceleration_vector, accel_mps2)",
                               "only '" + speed + "'", "name them with --mat-time or --mat-accel");
-  const std::vector<double> a = vec(accel);
-  if (a.size() != v.size())
-    dpems::detail::fail_input(path,
-                              "as many accelerations as speeds (" + std::to_string(v.size()) + ")",
-                              std::to_string(a.size()) + " in '" + accel + "'", "");
-  const std::string gear =
-      !names.gear.empty() ? names.gear : pick(vars, {"gearnumber_vector", "gear"});
-  std::vector<double> g(v.size(), 1.0);
-  if (!gear.empty()) {
-    g = vec(gear);
-    if (g.size() != v.size())
-      dpems::detail::fail_input(path, "as many gears as speeds (" + std::to_string(v.size()) + ")",
-                                std::to_string(g.size()) + " in '" + gear + "'", "");
-  }
-  double dt = names.dt_s;
-  if (!(dt > 0)) {
-    dt = 1.0;
-    const std::string d = pick(vars, {"dt_s", "Ts"});
-    if (!d.empty()) {
-      const auto x = vec(d);
-      if (x.size() != 1 || !(x[0] > 0))
-        dpems::detail::fail_input(
-            path + " variable '" + d + "'", "one positive stage duration in s",
-            x.size() == 1 ? dpems::detail::num(x[0]) : std::to_string(x.size()) + " values", "");
-      dt = x[0];
-    }
-  }
-  CsvTable t;
-  t.source = path;
-  t.header = {"stage", "speed_mps", "accel_mps2", "gear"};
-  for (std::size_t i = 0; i < v.size(); ++i) {
-    t.rows.push_back({static_cast<double>(i), v[i], a[i], g[i]});
-    t.line.push_back(i + 1);
-  }
-  if (t.rows.empty())
-    dpems::detail::fail_input(path + " variable '" + speed + "'", "at least one stage",
-                              "an empty vector", "");
-  DriveCycle c = stage_table_from_table(t, dt, names.stage_speeds);
-  c.name = base;
-  c.has_gears = !gear.empty();
-  return c;
+  return detail::mat_stage_cycle(f, path, vars, names, speed, v, accel, base);
 }
 
 /// Writes double vectors or matrices (row-major `NumericArray`s) to a new MATLAB file: v5
