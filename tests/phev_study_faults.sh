@@ -533,6 +533,12 @@ hostile)
   expect_files "$long" "${a_set[@]}" "${drawn[@]}"
   run 0 "$exe" --study A --soc-points 11 --control-points 5 --quiet "${plots[@]}" --out "$long"
   expect_files "$long" "${a_set[@]}" "${drawn[@]}"
+  # a relative --out in a working folder deleted while the shell was in it: said so (it was
+  # "got the error: No such file or directory")
+  mkdir -p "$work/gone"
+  run 2 bash -c 'cd "$1" && rmdir "$1" && shift && exec "$@"' _ "$work/gone" "$exe" "${small[@]}" \
+    --no-plots --out res
+  expect_msg "output folder res: expected a folder that can be created, got a path relative to the working folder, which no longer exists"
   # a vehicle whose map folder this user may not search: said so (a trial's was "expected an
   # existing file ... copy the maps beside it"). Root searches any folder: run as nobody.
   as_user=()

@@ -26,6 +26,7 @@
 #include <cctype>
 #include <cerrno>
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -541,6 +542,14 @@ class OutputDir {
       } else if (S_ISSOCK(st.st_mode)) {
         return "a socket, not a folder";
       }
+    }
+    // a relative path in a working folder that was deleted (the shell still "in" it)
+    if (dir.is_relative()) {
+      std::vector<char> cwd(PATH_MAX + 1);
+      if (::getcwd(cwd.data(), cwd.size()) == nullptr && errno == ENOENT)
+        return "a path relative to the working folder, which no longer exists (it was deleted "
+               "or moved while this shell was in it: cd to an existing folder, or give an "
+               "absolute --out)";
     }
     return std::string("the error: ") + (ec ? ec.message() : detail::err(e));
   }
