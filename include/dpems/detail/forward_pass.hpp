@@ -427,10 +427,10 @@ class ForwardPass {
     }
   }
 
-  /// How to raise an infeasible cost below a path's `cost`: the automatic one samples the
-  /// stage costs at grid points only.
+  /// How to raise an infeasible cost below a path's `cost`: the penalty's automatic one samples
+  /// the stage costs at grid points only (the other methods' automatic one is 1e10).
   std::string raise_infeasible_hint(double cost) const {
-    if (opt_.infeasible_cost > 0)
+    if (opt_.infeasible_cost > 0 || Method::id != FinalStateMethod::penalty)
       return "raise Options::infeasible_cost above every real total cost (0 sets it "
              "automatically)";
     return "the automatic infeasible cost bounds the costs at 32 grid points per stage, and "
