@@ -112,6 +112,13 @@ user-files)
   rm "$out/study_B.csv" && mkdir "$out/study_B.csv"
   run 2 "$exe" "${small[@]}" --out "$out" --force
   expect_msg "study_B.csv: expected a file that phev_study can replace, got a folder"
+  # a named pipe under a result name (someone's plumbing) is refused alike, and kept: no hang on
+  # it, and not "a file it did not create" or "changed since"
+  rm -r "$out/study_B.csv" && mkfifo "$out/study_B.csv"
+  run 2 timeout 60 "$exe" "${small[@]}" --out "$out" --force
+  expect_msg "study_B.csv: expected a file that phev_study can replace, got a named pipe \(FIFO\), which it never replaces, not even with --force"
+  [ -p "$out/study_B.csv" ] || fail "the named pipe study_B.csv was replaced"
+  rm "$out/study_B.csv" && mkdir "$out/study_B.csv"
   expect_files "$out" "${a_set[@]}" plots.log cycle.png.part notes.txt study_B.csv
   # --out a link in a loop of links: said so (it said the link's target does not exist)
   ln -s loop2 "$work/loop1" && ln -s loop1 "$work/loop2"

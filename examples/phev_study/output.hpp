@@ -342,12 +342,22 @@ class OutputDir {
   }
 
   /// True when `name` may be (over)written: it does not exist, or this program created it, or
-  /// --force; never when it is a folder or one of the run's inputs (protect).
+  /// --force; never when it is a folder, a named pipe, socket or device, or one of the run's
+  /// inputs (protect).
   bool can_replace(const std::string& name, std::string* why = nullptr) const {
     struct stat st {};
     if (::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0) return true;
     if (S_ISDIR(st.st_mode)) {
       if (why) *why = "a folder";
+      return false;
+    }
+    // a named pipe, device or socket under a result name is someone's plumbing, not a result
+    // (a FIFO was "a file it did not create", or "changed since" where a result had been)
+    if (!S_ISREG(st.st_mode) && !S_ISLNK(st.st_mode)) {
+      if (why)
+        *why = S_ISFIFO(st.st_mode)   ? "a named pipe (FIFO)"
+               : S_ISSOCK(st.st_mode) ? "a socket"
+                                      : "a device file";
       return false;
     }
     if (const std::string in = input_at(name); !in.empty()) {
@@ -374,9 +384,10 @@ class OutputDir {
     std::string why;
     if (can_replace(name, &why)) return;
     const std::string p = (dir_ / name).string();
-    if (why == "a folder")
-      throw OutputError("phev_study: " + p +
-                        ": expected a file that phev_study can replace, got a folder. Hint: "
+    if (why == "a folder" || why == "a named pipe (FIFO)" || why == "a socket" ||
+        why == "a device file")
+      throw OutputError("phev_study: " + p + ": expected a file that phev_study can replace, got " +
+                        why + ", which it never replaces, not even with --force. Hint: " +
                         "move it away, or choose another --out");
     if (why.rfind("input:", 0) == 0)
       throw OutputError("phev_study: " + p +
