@@ -288,15 +288,15 @@ endless-inputs)
     run 2 timeout 20 "$exe" "${small[@]}" --cycle "$input" --out "$out"
     case "$input" in
       /dev/zero) expect_msg "/dev/zero: expected a regular file, got a character device" ;;
-      *fifo.csv) expect_msg "fifo.csv: expected a regular file, got a FIFO" ;;
-      *) expect_msg ": expected a regular file, got a directory" ;;
+      *fifo.csv) expect_msg "fifo.csv: expected a regular file, got a named pipe \(FIFO\)" ;;
+      *) expect_msg ": expected a regular file, got a folder" ;;
     esac
     expect_earlier "$out"
   done
   d="$work/data" && mkdir -p "$d" && cp -r "$data/cycles" "$data/parallel_hev" "$d/"
   rm "$d/parallel_hev/engine.csv" && mkfifo "$d/parallel_hev/engine.csv"
   run 2 timeout 20 "$exe" "${small[@]}" --data-dir "$d" --out "$out"
-  expect_msg "engine.csv: expected a regular file, got a FIFO"
+  expect_msg "engine.csv: expected a regular file, got a named pipe \(FIFO\)"
   expect_earlier "$out"
   # a file above the 64 MiB limit names the limit
   head -c $((65 * 1024 * 1024)) /dev/zero >"$work/big.csv"

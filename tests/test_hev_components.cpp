@@ -279,8 +279,8 @@ std::string scratch_dir() {
 TEST_CASE("read_csv rejects directories, devices and FIFOs without blocking, and bounds the size",
           "[csv][issue13]") {
   const std::string dir = scratch_dir();
-  // a directory was "an empty file"
-  CHECK_THROWS_WITH(read_csv(dir), Contains("expected a regular file, got a directory"));
+  // a folder (directory) was "an empty file"
+  CHECK_THROWS_WITH(read_csv(dir), Contains("expected a regular file, got a folder"));
   // /dev/zero read until std::bad_alloc
   CHECK_THROWS_WITH(read_csv("/dev/zero"),
                     Contains("expected a regular file, got a character device"));
@@ -288,7 +288,7 @@ TEST_CASE("read_csv rejects directories, devices and FIFOs without blocking, and
   const std::string fifo = dir + "/fifo.csv";
   ::unlink(fifo.c_str());
   REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
-  CHECK_THROWS_WITH(read_csv(fifo), Contains("got a FIFO (named pipe)"));
+  CHECK_THROWS_WITH(read_csv(fifo), Contains("got a named pipe (FIFO)"));
   ::unlink(fifo.c_str());
   // a file above the limit is refused with the limit named
   const std::string big = dir + "/big.csv";

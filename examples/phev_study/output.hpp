@@ -41,6 +41,8 @@
 #include <utility>
 #include <vector>
 
+#include "dpems/hev/csv.hpp"
+
 namespace phev {
 
 /// Thrown for problems with the output folder; main() prints it and exits non-zero.
@@ -347,17 +349,10 @@ class OutputDir {
   bool can_replace(const std::string& name, std::string* why = nullptr) const {
     struct stat st {};
     if (::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0) return true;
-    if (S_ISDIR(st.st_mode)) {
-      if (why) *why = "a folder";
-      return false;
-    }
-    // a named pipe, device or socket under a result name is someone's plumbing, not a result
-    // (a FIFO was "a file it did not create", or "changed since" where a result had been)
+    // a folder, named pipe, device or socket under a result name is someone's plumbing, not a
+    // result (a FIFO was "a file it did not create", or "changed since" where a result had been)
     if (!S_ISREG(st.st_mode) && !S_ISLNK(st.st_mode)) {
-      if (why)
-        *why = S_ISFIFO(st.st_mode)   ? "a named pipe (FIFO)"
-               : S_ISSOCK(st.st_mode) ? "a socket"
-                                      : "a device file";
+      if (why) *why = std::string(never_replaced) + dpems::hev::file_kind(st.st_mode);
       return false;
     }
     if (const std::string in = input_at(name); !in.empty()) {
@@ -384,10 +379,10 @@ class OutputDir {
     std::string why;
     if (can_replace(name, &why)) return;
     const std::string p = (dir_ / name).string();
-    if (why == "a folder" || why == "a named pipe (FIFO)" || why == "a socket" ||
-        why == "a device file")
+    if (why.rfind(never_replaced, 0) == 0)
       throw OutputError("phev_study: " + p + ": expected a file that phev_study can replace, got " +
-                        why + ", which it never replaces, not even with --force. Hint: " +
+                        why.substr(std::strlen(never_replaced)) +
+                        ", which it never replaces, not even with --force. Hint: " +
                         "move it away, or choose another --out");
     if (why.rfind("input:", 0) == 0)
       throw OutputError("phev_study: " + p +
@@ -546,12 +541,8 @@ class OutputDir {
       } else if (S_ISREG(st.st_mode)) {
         return "a regular file of " + std::to_string(static_cast<long long>(st.st_size)) +
                " bytes (not a folder)";
-      } else if (S_ISFIFO(st.st_mode)) {
-        return "a named pipe (FIFO), not a folder";
-      } else if (S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode)) {
-        return "a device file, not a folder";
-      } else if (S_ISSOCK(st.st_mode)) {
-        return "a socket, not a folder";
+      } else if (!S_ISDIR(st.st_mode)) {
+        return std::string(dpems::hev::file_kind(st.st_mode)) + ", not a folder";
       }
     }
     // a relative path in a working folder that was deleted (the shell still "in" it)
@@ -566,6 +557,10 @@ class OutputDir {
   }
 
  private:
+  /// The prefix of can_replace's reason for a kind of file it never replaces (a folder, a pipe,
+  /// a device or a socket), before the kind's name.
+  static constexpr const char* never_replaced = "never:";
+
   void close_dir() {
     if (dirfd_ >= 0) ::close(dirfd_);  // releases the lock
     dirfd_ = -1;
@@ -602,10 +597,9 @@ class OutputDir {
                         ". Hint: check the folder's permissions, or choose another --out");
     }
     if (!S_ISREG(st.st_mode))
-      throw OutputError("phev_study: " + p +
-                        ": expected the manifest of phev_study (a regular file), got " +
-                        (S_ISDIR(st.st_mode) ? "a folder" : "another kind of file") +
-                        ". Hint: move it away, or choose another --out");
+      throw OutputError(
+          "phev_study: " + p + ": expected the manifest of phev_study (a regular file), got " +
+          dpems::hev::file_kind(st.st_mode) + ". Hint: move it away, or choose another --out");
     if (st.st_size > (1 << 20))
       throw OutputError("phev_study: " + p + ": expected a manifest of at most 1 MiB, got " +
                         std::to_string(st.st_size) +

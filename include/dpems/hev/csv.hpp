@@ -305,6 +305,21 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
   return t;
 }
 
+/// What kind of file a `stat` mode is, in the words of dpems' messages: "a regular file", "a
+/// folder", "a named pipe (FIFO)", "a character device", "a block device", "a socket", "a symbolic
+/// link" (of `lstat`), else "a file of an unknown kind". One classifier for every message that
+/// names what stands at a path.
+inline const char* file_kind(mode_t mode) noexcept {
+  return S_ISREG(mode)    ? "a regular file"
+         : S_ISDIR(mode)  ? "a folder"
+         : S_ISFIFO(mode) ? "a named pipe (FIFO)"
+         : S_ISCHR(mode)  ? "a character device"
+         : S_ISBLK(mode)  ? "a block device"
+         : S_ISSOCK(mode) ? "a socket"
+         : S_ISLNK(mode)  ? "a symbolic link"
+                          : "a file of an unknown kind";
+}
+
 /// Reads a file's text for `read_csv`: a regular file of at most `max_bytes` bytes. A FIFO, a
 /// device (/dev/zero, a terminal), a socket or a directory is rejected without reading or
 /// blocking (the file is opened with O_NONBLOCK and its type checked before the first read).
@@ -335,13 +350,7 @@ inline std::string read_text_file(const std::string& path, std::size_t max_bytes
         std::string("one whose type cannot be read (") + std::strerror(errno) + ")",
         "check the path");
   if (!S_ISREG(st.st_mode)) {
-    const char* kind = S_ISDIR(st.st_mode)    ? "a directory"
-                       : S_ISFIFO(st.st_mode) ? "a FIFO (named pipe)"
-                       : S_ISCHR(st.st_mode)  ? "a character device"
-                       : S_ISBLK(st.st_mode)  ? "a block device"
-                       : S_ISSOCK(st.st_mode) ? "a socket"
-                                              : "not a regular file";
-    dpems::detail::fail_input(path, "a regular file", kind,
+    dpems::detail::fail_input(path, "a regular file", file_kind(st.st_mode),
                               "pass the path of the file itself; folders, pipes and devices "
                               "are not read");
   }
