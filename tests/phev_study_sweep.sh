@@ -379,16 +379,22 @@ EOF
   # a user's plots.gp stops the merge before it solves anything (it solved every case first)
   mkdir -p "$work/gp" && echo "my script" >"$work/gp/plots.gp"
   run 2 "$exe" sweep "$sweep" --out "$work/gp" --merge --quiet
-  expect_msg "plots.gp: expected a file that phev_study created in an earlier run \(or none\)"
+  expect_msg "plots.gp: expected a file that phev_study created in an earlier run, got a file it did not create, which --merge would replace"
   [ ! -e "$work/gp/cases" ] || [ "$(results "$work/gp")" = 0 ] || fail "the refused merge solved cases"
   [ "$(cat "$work/gp/plots.gp")" = "my script" ] || fail "the user's plots.gp changed"
+  # a named pipe under sweep.csv is someone's plumbing: refused at the start, as a study run
+  # refuses one (it was "a file it did not create"), and kept
+  mkdir -p "$work/pipe" && mkfifo "$work/pipe/sweep.csv"
+  run 2 "$exe" sweep "$sweep" --out "$work/pipe" --merge --no-plots --quiet
+  expect_msg "sweep.csv: expected a file that --merge can replace, got a named pipe \(FIFO\), which it never replaces"
+  [ -p "$work/pipe/sweep.csv" ] || fail "the user's named pipe is gone"
   # a merged sweep.csv edited since is refused before any case is solved, and the hint does not
   # offer --force (sweep has none)
   echo "my note" >>"$work/whole/sweep.csv"
   cp "$work/whole/sweep.csv" "$work/edited.csv"
   rm "$(find "$work/whole/cases" -maxdepth 1 -name '*.json' | head -n 1)"
   run 2 "$exe" sweep "$sweep" --out "$work/whole" --merge --no-plots --quiet
-  expect_msg "sweep.csv: expected a result file as an earlier merge wrote it, got one changed since"
+  expect_msg "sweep.csv: expected a result file as an earlier run wrote it, got one changed since"
   ! grep -q -- "--force" "$work/stderr" || fail "the hint offers --force, which sweep does not have"
   [ "$(results "$work/whole")" = $((ncases - 1)) ] || fail "the refused merge solved a case"
   cmp -s "$work/whole/sweep.csv" "$work/edited.csv" || fail "the edited sweep.csv changed"

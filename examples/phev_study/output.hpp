@@ -227,6 +227,60 @@ inline std::set<std::string> manifest_names(const std::filesystem::path& dir) {
   return names;
 }
 
+/// The prefix of a refusal (see `refusal`) for a kind of file a result set never replaces (a
+/// folder, a pipe, a device or a socket), before the kind's name.
+inline constexpr const char* never_replaced = "never:";
+
+/// Why a new result set may not replace the file `name` in the folder `dirfd` (`st`: its
+/// `lstat`), or "" when it may: `never:` and its kind for a folder, named pipe, socket or device
+/// (not even with `force`); else, unless `force`, "not-created" where the previous result set
+/// does not list it (`written` null), "changed" where it is not as `written` records, and
+/// "read-only" where its write permission was taken away since. A study run's OutputDir and a
+/// sweep's merge.
+inline std::string refusal(int dirfd, const std::string& name, const struct stat& st,
+                           const ManifestEntry* written, bool force) {
+  // someone's plumbing, not a result (a FIFO was "a file it did not create", or "changed
+  // since" where a result had been)
+  if (!S_ISREG(st.st_mode) && !S_ISLNK(st.st_mode))
+    return std::string(never_replaced) + dpems::hev::file_kind(st.st_mode);
+  if (force) return "";
+  if (!written) return "not-created";
+  if (!written->unchanged(dirfd, name, st)) return "changed";
+  if (S_ISREG(st.st_mode) && (st.st_mode & (S_IWUSR | S_IWGRP | S_IWOTH)) == 0) return "read-only";
+  return "";
+}
+
+/// The message for `refusal`'s reason `why` about the file at `path`: `force_option` (the program
+/// has --force: the hints offer it), `by` (what would replace the file: "phev_study", or "--merge"
+/// for a sweep's merge).
+inline std::string refusal_message(const std::string& path, const std::string& why,
+                                   bool force_option, const std::string& by) {
+  const std::string pre = (by == "phev_study" ? "phev_study: " : "phev_study sweep: ") + path;
+  const std::string force = force_option ? "pass --force to overwrite it, " : "";
+  const std::string which = by == "phev_study" ? "" : ", which " + by + " would replace";
+  if (why.rfind(never_replaced, 0) == 0)
+    return pre + ": expected a file that " + by + " can replace, got " +
+           why.substr(std::strlen(never_replaced)) +
+           ", which it never replaces, not even with --force. Hint: move it away, or choose "
+           "another --out";
+  if (why == "changed")
+    return pre +
+           ": expected a result file as an earlier run wrote it, got one changed since (its size "
+           "or content differ)" +
+           which + ". Hint: move it away to keep your changes, " + force +
+           "or choose another --out";
+  if (why == "read-only")
+    return pre + ": expected a result file that " + by +
+           " may replace, got one made read-only since an "
+           "earlier run wrote it. Hint: move it away to keep it, " +
+           (force_option ? "pass --force to replace it, " : "") + "or choose another --out";
+  return pre +
+         ": expected a file that phev_study created in an earlier run, got a file it did not "
+         "create" +
+         which + ". Hint: " + (force_option ? force + "or " : "move it away, or ") +
+         "choose another --out";
+}
+
 class OutputDir {
  public:
   static constexpr const char* manifest_name = ".phev_study-manifest";
@@ -307,26 +361,6 @@ class OutputDir {
   /// that the new set does not have: the last commit kept them in place, outside the result set.
   const std::vector<std::string>& kept_changed() const { return kept_changed_; }
 
-  /// True when `name`, a file of the previous set, is not as it was written (its size or
-  /// modification time differ from the manifest's; false when the manifest has no stamp).
-  bool changed_since_written(const std::string& name) const {
-    const auto it = stamps_.find(name);
-    struct stat st {};
-    if (it == stamps_.end() || ::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0)
-      return false;
-    return !it->second.unchanged(dirfd_, name, st);
-  }
-
-  /// True when `name`, a file of the previous set, had its write permission taken away since
-  /// (chmod a-w: the user keeps it).
-  bool made_read_only(const std::string& name) const {
-    struct stat st {};
-    if (!owned_.count(name) || ::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0 ||
-        !S_ISREG(st.st_mode))
-      return false;
-    return (st.st_mode & (S_IWUSR | S_IWGRP | S_IWOTH)) == 0;
-  }
-
   /// Files of the previous set that the new set does not have and that are inputs of this run
   /// (protect): kept in place, outside the result set.
   const std::vector<std::string>& kept_inputs() const { return kept_inputs_; }
@@ -349,29 +383,18 @@ class OutputDir {
   bool can_replace(const std::string& name, std::string* why = nullptr) const {
     struct stat st {};
     if (::fstatat(dirfd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) != 0) return true;
-    // a folder, named pipe, device or socket under a result name is someone's plumbing, not a
-    // result (a FIFO was "a file it did not create", or "changed since" where a result had been)
-    if (!S_ISREG(st.st_mode) && !S_ISLNK(st.st_mode)) {
-      if (why) *why = std::string(never_replaced) + dpems::hev::file_kind(st.st_mode);
-      return false;
-    }
+    std::string r;
     if (const std::string in = input_at(name); !in.empty()) {
-      if (why) *why = "input:" + in;
-      return false;
+      r = "input:" + in;
+    } else {
+      const ManifestEntry none;
+      const auto it = stamps_.find(name);
+      const ManifestEntry* written =
+          it != stamps_.end() ? &it->second : (owned_.count(name) ? &none : nullptr);
+      r = refusal(dirfd_, name, st, written, force_);
     }
-    if (!owned_.count(name) && !force_) {
-      if (why) *why = "a file it did not create";
-      return false;
-    }
-    if (!force_ && changed_since_written(name)) {
-      if (why) *why = "changed";
-      return false;
-    }
-    if (!force_ && made_read_only(name)) {
-      if (why) *why = "read-only";
-      return false;
-    }
-    return true;
+    if (why) *why = r;
+    return r.empty();
   }
 
   /// Checks, before any solve, that `name` may be (over)written; throws OutputError if not.
@@ -379,11 +402,6 @@ class OutputDir {
     std::string why;
     if (can_replace(name, &why)) return;
     const std::string p = (dir_ / name).string();
-    if (why.rfind(never_replaced, 0) == 0)
-      throw OutputError("phev_study: " + p + ": expected a file that phev_study can replace, got " +
-                        why.substr(std::strlen(never_replaced)) +
-                        ", which it never replaces, not even with --force. Hint: " +
-                        "move it away, or choose another --out");
     if (why.rfind("input:", 0) == 0)
       throw OutputError("phev_study: " + p +
                         ": expected a file that phev_study may replace, got one of this run's "
@@ -391,25 +409,7 @@ class OutputDir {
                         why.substr(6) +
                         "), which a result of that name would overwrite (--force does not "
                         "change that). Hint: choose another --out, or keep the input elsewhere");
-    if (why == "changed")
-      throw OutputError("phev_study: " + p +
-                        ": expected a result file as an earlier run wrote it, got one changed "
-                        "since (its size or content differ). Hint: move it away to "
-                        "keep your changes, " +
-                        std::string(force_option_ ? "pass --force to overwrite it, " : "") +
-                        "or choose another --out");
-    if (why == "read-only")
-      throw OutputError("phev_study: " + p +
-                        ": expected a result file that phev_study may replace, got one made "
-                        "read-only since an earlier run wrote it. Hint: move it away to keep it, " +
-                        std::string(force_option_ ? "pass --force to replace it, " : "") +
-                        "or choose another --out");
-    throw OutputError(
-        "phev_study: " + p +
-        ": expected a file that phev_study created in an earlier run, got a file "
-        "it did not create. Hint: " +
-        std::string(force_option_ ? "pass --force to overwrite it, or " : "move it away, or ") +
-        "choose another --out");
+    throw OutputError(refusal_message(p, why, force_option_, "phev_study"));
   }
 
   /// Writes `content` to `name` in the staging folder and adds it to the new result set.
@@ -462,8 +462,9 @@ class OutputDir {
         kept_inputs_.push_back(n);
         continue;
       }
-      // a result the new set drops but the user changed: kept where it is, outside the set
-      if (!set_.count(n) && !force_ && (changed_since_written(n) || made_read_only(n))) {
+      // a result the new set drops but the user changed, made read-only or replaced with a
+      // folder or pipe: kept where it is, outside the set
+      if (!set_.count(n) && !can_replace(n)) {
         kept_changed_.push_back(n);
         continue;
       }
@@ -557,10 +558,6 @@ class OutputDir {
   }
 
  private:
-  /// The prefix of can_replace's reason for a kind of file it never replaces (a folder, a pipe,
-  /// a device or a socket), before the kind's name.
-  static constexpr const char* never_replaced = "never:";
-
   void close_dir() {
     if (dirfd_ >= 0) ::close(dirfd_);  // releases the lock
     dirfd_ = -1;

@@ -1231,25 +1231,12 @@ inline int sweep_main(int argc, char** argv) {
     names.insert(names.end(), {"sweep.csv", "plots.gp"});
     for (const auto& n : names) {
       struct stat st {};
-      if (::lstat((out / n).c_str(), &st) != 0) continue;
-      const auto it = listed.find(n);
       const std::string p = (out / n).string();
-      if (it == listed.end())
-        throw OutputError("phev_study sweep: " + p +
-                          ": expected a file that phev_study created in an earlier run (or "
-                          "none), got one it did not create, which --merge would replace. Hint: "
-                          "move it away, or choose another --out");
-      if (!it->second.unchanged(AT_FDCWD, p, st))
-        throw OutputError("phev_study sweep: " + p +
-                          ": expected a result file as an earlier merge wrote it, got one changed "
-                          "since (its size or content differ), which --merge would "
-                          "replace. Hint: move it away to keep your changes, or choose another "
-                          "--out");
-      if (S_ISREG(st.st_mode) && (st.st_mode & (S_IWUSR | S_IWGRP | S_IWOTH)) == 0)
-        throw OutputError("phev_study sweep: " + p +
-                          ": expected a result file that --merge may replace, got one made "
-                          "read-only since an earlier merge wrote it. Hint: move it away to keep "
-                          "it, or choose another --out");
+      if (::lstat(p.c_str(), &st) != 0) continue;
+      const auto it = listed.find(n);
+      const std::string why =
+          refusal(AT_FDCWD, p, st, it == listed.end() ? nullptr : &it->second, false);
+      if (!why.empty()) throw OutputError(refusal_message(p, why, false, "--merge"));
     }
   }
   std::error_code ec;
