@@ -546,6 +546,22 @@ hostile)
   run 2 bash -c 'cd "$1" && rmdir "$1" && shift && exec "$@"' _ "$work/gone" "$exe" "${small[@]}" \
     --no-plots --out res
   expect_msg "output folder res: expected a folder that can be created, got a path relative to the working folder, which no longer exists"
+  # the output folder deleted while the run writes its results (stopped there, the folder
+  # removed, continued): said so (a trial's said "with free space ... Hint: free space")
+  PHEV_STUDY_TEST_SIGNAL=writing:STOP "$exe" "${small[@]}" --no-plots --out "$work/doomed" \
+    >"$work/stdout" 2>"$work/stderr" &
+  pid=$!
+  for _ in $(seq 100); do
+    [ "$(ps -o stat= -p "$pid" 2>/dev/null | cut -c1)" = T ] && break
+    sleep 0.1
+  done
+  [ "$(ps -o stat= -p "$pid" | cut -c1)" = T ] || fail "the run did not stop at its writing phase"
+  rm -rf "$work/doomed"
+  kill -CONT "$pid"
+  rc=0 && wait "$pid" || rc=$?
+  [ "$rc" = 2 ] || { cat "$work/stderr"; fail "a run whose output folder was deleted exited $rc, not 2"; }
+  expect_msg "expected the output folder $work/doomed to stay in place while the run writes its results, got it deleted during the run"
+  [ ! -e "$work/doomed" ] || fail "the deleted output folder came back"
   # a vehicle whose map folder this user may not search: said so (a trial's was "expected an
   # existing file ... copy the maps beside it"). Root searches any folder: run as nobody.
   as_user=()

@@ -449,9 +449,12 @@ class OutputDir {
     const detail::BlockSignals block;
     if (cancelled()) return false;
     blocked(std::string("swap"));
-    if (::mkdirat(stagefd_, ".old", 0700) != 0)
+    if (::mkdirat(stagefd_, ".old", 0700) != 0) {
+      const int e = errno;
+      if (e == ENOENT && folder_deleted()) throw OutputError(deleted_message(dir_.string()));
       throw OutputError("phev_study: cannot create " + (staging() / ".old").string() + ": " +
-                        err(errno) + ". Hint: check free space; the earlier results are unchanged");
+                        err(e) + ". Hint: check free space; the earlier results are unchanged");
+    }
     // files to move aside: the previous set, and files --force lets this set overwrite
     std::vector<std::string> aside;
     kept_changed_.clear();
@@ -558,6 +561,22 @@ class OutputDir {
   }
 
  private:
+  /// True when the output folder, or this run's staging folder in it, was deleted since the run
+  /// opened them (its link count is 0: a write there fails with "No such file or directory").
+  bool folder_deleted() const {
+    struct stat st {};
+    return (::fstat(dirfd_, &st) == 0 && st.st_nlink == 0) ||
+           (stagefd_ >= 0 && ::fstat(stagefd_, &st) == 0 && st.st_nlink == 0);
+  }
+  /// The message for a write at `shown` that failed because folder_deleted() (a trial's said
+  /// "expected a writable output folder with free space ... Hint: free space").
+  std::string deleted_message(const std::string& shown) const {
+    return "phev_study: cannot write " + shown + ": expected the output folder " + dir_.string() +
+           " to stay in place while the run writes its results, got it deleted during the run "
+           "(rm of the folder or of a folder above it). Hint: run again with an --out that is "
+           "kept until the run ends; this run wrote no results";
+  }
+
   void close_dir() {
     if (dirfd_ >= 0) ::close(dirfd_);  // releases the lock
     dirfd_ = -1;
@@ -806,6 +825,7 @@ class OutputDir {
     auto fail = [&](int e) {
       ::unlinkat(stagefd_, name.c_str(), 0);
       // e was taken before the cleanup call, which may change errno
+      if (e == ENOENT && folder_deleted()) throw OutputError(deleted_message(shown));
       throw OutputError(
           "phev_study: cannot write " + shown +
           ": expected a writable output folder with free space, got: " + err(e) + ". Hint: " +

@@ -56,13 +56,13 @@ struct Interrupted {
 inline std::string g_phase = "setup";
 
 /// Test hook of the fault-injection suite (tests/phev_study_faults.sh):
-/// PHEV_STUDY_TEST_SIGNAL=<phase>:<INT|TERM|HUP|KILL> makes the program send itself that signal
-/// when the phase begins, so that a signal in a phase of a few milliseconds is tested
-/// deterministically. Phases: backward, forward, writing, plotting, commit (before the swap),
-/// swap (during it, signals blocked), swap-aside-N / swap-in-N (after the N-th rename of the
-/// swap: KILL there leaves an unfinished swap for the next run to undo), swap-done (the new
-/// manifest in place, the old set not yet removed). A sweep has its own hook
-/// (PHEV_SWEEP_TEST_SIGNAL, sweep.hpp).
+/// PHEV_STUDY_TEST_SIGNAL=<phase>:<INT|TERM|HUP|KILL|STOP> makes the program send itself that
+/// signal when the phase begins, so that a signal in a phase of a few milliseconds is tested
+/// deterministically (STOP: the test changes the file system, then continues the run). Phases:
+/// backward, forward, writing, plotting, commit (before the swap), swap (during it, signals
+/// blocked), swap-aside-N / swap-in-N (after the N-th rename of the swap: KILL there leaves an
+/// unfinished swap for the next run to undo), swap-done (the new manifest in place, the old set not
+/// yet removed). A sweep has its own hook (PHEV_SWEEP_TEST_SIGNAL, sweep.hpp).
 inline void phase(const std::string& name) {
   g_phase = name;
   const char* hook = std::getenv("PHEV_STUDY_TEST_SIGNAL");
@@ -74,6 +74,7 @@ inline void phase(const std::string& name) {
   ::kill(::getpid(), sig == "TERM"   ? SIGTERM
                      : sig == "HUP"  ? SIGHUP
                      : sig == "KILL" ? SIGKILL
+                     : sig == "STOP" ? SIGSTOP
                                      : SIGINT);
 }
 inline void check_signal() {
