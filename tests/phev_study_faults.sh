@@ -454,6 +454,13 @@ validate-first)
   run 2 timeout 20 "$exe" "${big[@]}" --cycle "$work/gear9.csv"
   expect_msg "gear9.csv stage 5: expected a gear in 0..6 \(the transmission's gears\), got 9"
   expect_earlier "$out"
+  # a run refused for its input leaves no --out folder it created (a trial's left an empty one
+  # for a bad cycle, none for a bad vehicle); a folder that was there stays
+  run 2 "$exe" "${small[@]}" --no-plots --cycle "$work/gear9.csv" --out "$work/new/sub"
+  [ ! -e "$work/new" ] || fail "a refused run left the folders it created: $(ls -R "$work/new")"
+  mkdir -p "$work/mine"
+  run 2 "$exe" "${small[@]}" --no-plots --cycle "$work/gear9.csv" --out "$work/mine/sub"
+  [ -d "$work/mine" ] && [ ! -e "$work/mine/sub" ] || fail "a refused run removed a folder it did not create"
   # --infeasible-cost far below the cycle's fuel: a warning
   run any "$exe" "${small[@]}" --no-plots --infeasible-cost 1e-6 --out "$work/out2"
   expect_msg "warning: --infeasible-cost 1e-06 is below the cycle's plausible fuel cost"

@@ -295,6 +295,12 @@ class OutputDir {
       : dir_(std::move(dir)), force_(force), force_option_(force_option) {
     using detail::err;
     std::error_code ec;
+    // the folders this run creates, deepest first: removed again when it ends without results
+    for (auto p = dir_; !p.empty() && !std::filesystem::exists(std::filesystem::symlink_status(p));
+         p = p.parent_path()) {
+      created_.push_back(p);
+      if (p == p.parent_path() || p.filename().empty()) break;
+    }
     std::filesystem::create_directories(dir_, ec);
     dirfd_ = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     if (dirfd_ < 0) {
@@ -328,6 +334,12 @@ class OutputDir {
   ~OutputDir() {
     if (stagefd_ >= 0) discard_staging();
     close_dir();
+    // a run that created --out and ends without results (a bad cycle, an interrupt) leaves no
+    // empty folder behind (a trial's did, for a bad cycle but not for a bad vehicle); only
+    // empty folders go (rmdir), and only those this run created
+    if (!committed_)
+      for (const auto& p : created_)
+        if (::rmdir(p.c_str()) != 0) break;
   }
   OutputDir(const OutputDir&) = delete;
   OutputDir& operator=(const OutputDir&) = delete;
@@ -513,6 +525,7 @@ class OutputDir {
       fail("cannot replace " + (dir_ / manifest_name).string(), errno);
     blocked(std::string("swap-done"));
     owned_ = set_;
+    committed_ = true;
     discard_staging();
     return true;
   }
@@ -847,6 +860,8 @@ class OutputDir {
   std::string staging_name_;
   bool keep_old_ = false;
   std::string staging_left_;                     ///< see staging_left()
+  std::vector<std::filesystem::path> created_;   ///< folders the constructor made, deepest first
+  bool committed_ = false;                       ///< a result set was committed
   std::set<std::string> owned_;                  ///< the previous result set (the manifest)
   std::map<std::string, ManifestEntry> stamps_;  ///< their sizes, times and hashes as written
   std::vector<std::string> kept_changed_;        ///< see kept_changed()
