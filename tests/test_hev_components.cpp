@@ -521,6 +521,17 @@ TEST_CASE("csv: a file cut off mid-number, JSON and map tables given as the cycl
       parse_csv("time_s,speed_mps\n0,0\n314", "cut2.csv"),
       Contains("expected 2 comma-separated values, got 1") && Contains("the file looks cut off"));
   CHECK_THROWS_WITH(parse_csv("time_s,speed_mps\n0,0\n314\n", "short.csv"), !Contains("cut off"));
+  // cut after a comma, or in an exponent (a trial's "168," got "use plain decimal numbers")
+  CHECK_THROWS_WITH(parse_csv("time_s,speed_mps\n0,0\n168,", "cut3.csv"),
+                    Contains("cut3.csv:3: expected a last line that is complete, got '168,', "
+                             "without a line end and with its last value missing") &&
+                        Contains("looks cut off") && Contains("complete the row"));
+  CHECK_THROWS_WITH(parse_csv("time_s,speed_mps\n0,0\n168,1e", "cut4.csv"),
+                    Contains("in a number that ends in 'e'") && Contains("looks cut off"));
+  // an empty cell inside the file: asked to be filled in, not to be a plain decimal number
+  CHECK_THROWS_WITH(parse_csv("time_s,speed_mps\n0,\n1,2\n", "hole.csv"),
+                    Contains("hole.csv:2: expected a number in column 'speed_mps', got ''") &&
+                        Contains("fill in the empty cell") && !Contains("cut off"));
   // the same number with its line end, and a last line without one, are fine
   CHECK(parse_csv("time_s,speed_mps\n0,0\n314,12.\n", "ok.csv").values("speed_mps")[1] == 12.0);
   CHECK(parse_csv("time_s,speed_mps\n0,0\n314,12.5", "ok.csv").values("speed_mps")[1] == 12.5);

@@ -257,14 +257,22 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
               ? "every row needs one value per header column; this is the last line and it has "
                 "no line end: the file looks cut off (an interrupted copy or download)"
               : "every row needs one value per header column");
-    // A file cut off mid-line (an interrupted copy) may end in a number like "12.": the last
-    // line without a line end and a number ending in its decimal point.
-    if (nl == std::string_view::npos && !cells.back().empty() && cells.back().back() == '.')
+    // A file cut off mid-line (an interrupted copy) may end in a number like "12." or "1e", or
+    // after a comma ("168,": a trial's got only "use plain decimal numbers"): the last line
+    // without a line end and a number cut short or missing.
+    if (nl == std::string_view::npos &&
+        (cells.back().empty() ||
+         std::string_view(".eE+-").find(cells.back().back()) != std::string_view::npos))
       dpems::detail::fail_input(
           source + ":" + std::to_string(lineno), "a last line that is complete",
-          "'" + detail::shown(line) + "', without a line end and in a number that ends in '.'",
-          "the file looks cut off (an interrupted copy or download): complete the number (" +
-              detail::shown(cells.back()) + "0) and end the line, or remove the line");
+          "'" + detail::shown(line) + "', without a line end and " +
+              (cells.back().empty()
+                   ? std::string("with its last value missing")
+                   : "in a number that ends in '" + std::string(1, cells.back().back()) + "'"),
+          std::string("the file looks cut off (an interrupted copy or download): complete ") +
+              (cells.back().back() == '.' ? "the number (" + detail::shown(cells.back()) + "0)"
+                                          : std::string("the row")) +
+              " and end the line, or remove the line");
     std::vector<double> row(cells.size());
     for (std::size_t i = 0; i < cells.size(); ++i) {
       const std::string& c = cells[i];
@@ -279,7 +287,9 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
                                   c.find_first_of(";\t") != std::string::npos
                                       ? "separate the columns with commas (not semicolons or "
                                         "tabs) and use '.' as the decimal point"
-                                      : "use plain decimal numbers such as 12.5 or 1e-3");
+                                  : c.empty() ? "fill in the empty cell: every row needs a number "
+                                                "in every column"
+                                              : "use plain decimal numbers such as 12.5 or 1e-3");
       errno = 0;
       const double v = std::strtod(c.c_str(), nullptr);
       // ERANGE also flags results below the smallest normal double, which are kept (subnormal
