@@ -182,6 +182,29 @@ std::size_t measured_peak(const std::function<std::size_t()>& solve_and_estimate
 }
 }  // namespace
 
+TEST_CASE("an explicit thread count is capped at one thread a segment, not reported as refused",
+          "[threads][session23]") {
+  // 21 points: one segment a stage, so one thread; threads_requested is the count asked of the
+  // system (it kept the 8 asked, and phev_study then blamed a process limit for the one thread)
+  const dpems::Problem<testmodels::Integrator> p{
+      .states = dpems::Grid<1>(Axis::uniform(0, 1, 21)),
+      .controls = dpems::ControlGrid<1>(Axis::uniform(-0.25, 0.25, 5)),
+      .exogenous = std::vector<None>(10)};
+  const auto one = dpems::backward(p, {.threads = 1});
+  const auto b = dpems::backward(p, {.threads = 8});
+  CHECK(b.diagnostics.threads == 1);
+  CHECK(b.diagnostics.threads_requested == 1);
+  CHECK(b.cost0 == one.cost0);
+  // 600 points of 2 x 256-point segments and one of 88: three threads at most
+  const dpems::Problem<testmodels::Integrator> q{
+      .states = dpems::Grid<1>(Axis::uniform(0, 1, 600)),
+      .controls = dpems::ControlGrid<1>(Axis::uniform(-0.25, 0.25, 5)),
+      .exogenous = std::vector<None>(10)};
+  const auto c = dpems::backward(q, {.threads = 8});
+  CHECK(c.diagnostics.threads_requested == 3);
+  CHECK(c.diagnostics.threads <= 3);
+}
+
 TEST_CASE("the memory estimate is within 20 % of the measured peak, short and long horizons",
           "[resources][memory]") {
   if (sanitized) {

@@ -115,7 +115,8 @@ struct Diagnostics {
   double backward_s = 0.0;          ///< wall time of the backward pass
   double forward_s = 0.0;           ///< wall time of the forward simulation
   unsigned threads = 1;             ///< threads that ran the backward pass
-  /// Threads asked for (Options::threads, or the automatic choice). More than `threads` when the
+  /// Threads asked of the system: Options::threads capped at one thread a segment of a stage
+  /// (more would have nothing to do), or the automatic choice. More than `threads` only when the
   /// system refused to start some (a process limit): the pass ran on those it got.
   unsigned threads_requested = 1;
   ModelForm model_form = ModelForm::plain;   ///< the form the model was evaluated in

@@ -145,7 +145,9 @@ class BackwardPass {
     const unsigned want = threads_for(opt_, P(), C(), segments_of(g_));
     if (want > 1) pool_ = std::make_unique<ThreadPool>(want);
     const unsigned got = pool_ ? pool_->size() : 1U;
-    r_.diagnostics.threads_requested = opt_.threads != 0 ? opt_.threads : want;
+    // (the count asked of the system: an explicit count capped at one thread a segment, which
+    // phev_study had called refused by a process limit)
+    r_.diagnostics.threads_requested = want;
     r_.diagnostics.threads = got;
     for (unsigned t = 0; t < got; ++t) work_.push_back(std::make_unique<Work>());
   }
