@@ -221,6 +221,10 @@ gnuplot-fails)
   [ -f "$work/out-xfsz/cycle.svg" ] || fail "the whole plot gnuplot finished before it was killed was dropped"
   [ -e "$work/out-xfsz/soc.svg" ] && fail "a cut-off plot was kept"
   grep -q "^cycle.svg	" "$work/out-xfsz/.phev_study-manifest" || fail "the kept plot is not in the manifest"
+  # it printed nothing: no empty plots.log to be sent to (a trial's message said "see plots.log")
+  expect_msg "gnuplot printed no message"
+  ! grep -q "see .*plots.log" "$work/stderr" || fail "the message sends the user to an empty plots.log"
+  [ ! -e "$work/out-xfsz/plots.log" ] || fail "an empty plots.log was kept"
   # a gnuplot that exits 0 without writing some plots: named, exit 4
   mkdir -p bin-none
   printf '#!/bin/sh\nexit 0\n' >bin-none/gnuplot
@@ -400,6 +404,11 @@ process-limit)
     --soc-points 2001 --control-points 21 --threads 4 --quiet --no-plots --out "$out"
   expect_msg "study A ran on 1 of the 4 threads asked for: the system refused to start more"
   expect_files "$out" .phev_study-manifest study_A.csv summary.json
+  # without a limit, a grid of one segment a stage runs on one thread, which is no refusal (it
+  # was said to be one, "a process limit, ulimit -u?", for the default study A at --threads 2)
+  run 0 "$exe" --study A --threads 4 --quiet --no-plots --out "$work/one"
+  ! grep -q "refused" "$work/stderr" || { cat "$work/stderr"; fail "a one-segment grid was called refused threads"; }
+  grep -q '"threads": 1,' "$work/one/summary.json" || fail "study A at 61 points did not run on one thread"
   ;;
 
 manifest)

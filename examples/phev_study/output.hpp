@@ -439,10 +439,12 @@ class OutputDir {
                         ": " + detail::err(errno));
     set_.insert(name);
   }
-  /// True when the staging folder holds `name` (a regular file).
-  bool staged(const std::string& name) const {
+  /// True when the staging folder holds `name` (a regular file), and with `nonempty`, one of at
+  /// least a byte.
+  bool staged(const std::string& name, bool nonempty = false) const {
     struct stat st {};
-    return ::fstatat(stagefd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) == 0 && S_ISREG(st.st_mode);
+    return ::fstatat(stagefd_, name.c_str(), &st, AT_SYMLINK_NOFOLLOW) == 0 &&
+           S_ISREG(st.st_mode) && (!nonempty || st.st_size > 0);
   }
   /// Removes a staged file that is not part of the result set.
   void unstage(const std::string& name) { ::unlinkat(stagefd_, name.c_str(), 0); }

@@ -253,6 +253,13 @@ inline PlotOutcome run_gnuplot(OutputDir& out, const std::string& script,
 /// is (or why it is not kept) in `problem`.
 inline void keep_plot_log(OutputDir& out, std::string& problem) {
   if (!out.staged("plots.log")) return;
+  // gnuplot said nothing (killed by the file-size limit): no empty log to be sent to (a trial's
+  // message said "see plots.log", which was empty)
+  if (!out.staged("plots.log", true)) {
+    out.unstage("plots.log");
+    problem += "; gnuplot printed no message";
+    return;
+  }
   if (out.can_replace("plots.log")) {
     out.adopt_staged("plots.log", "plots.log");
     problem += "; see " + (out.path() / "plots.log").string();
