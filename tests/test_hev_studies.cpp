@@ -444,6 +444,15 @@ TEST_CASE("a study the grid is too coarse for gets the grid that fixes it", "[st
   CHECK(dpems::hev::detail::target_widths(pt, false) ==
         "the SOC target is a point (solved as the cell around it)");
   CHECK(dpems::hev::detail::finer_grid(pt, true).empty());
+  // a target three cells wide up to rounding is three cells wide: a trial's [0.55, 0.565] at 61
+  // points was told "--soc-points 62" (60.0000000000004 cells, rounded up), beside the
+  // temperature axis that was the coarse one
+  StudySettings three;
+  three.soc_final_lo = 0.55;
+  three.soc_final_hi = 0.565;
+  three.soc_points = 61;
+  three.temp_points = 11;
+  CHECK(dpems::hev::detail::finer_grid(three, true) == "--temp-points 41");
 }
 
 TEST_CASE("the engine gives no torque above its map's highest speed and the study says so",

@@ -487,7 +487,9 @@ inline double target_cells(double lo, double hi, std::size_t points, double tlo,
 inline std::size_t points_for_cells(double lo, double hi, double tlo, double thi,
                                     double cells = 3) {
   const double w = std::min(thi, hi) - std::max(tlo, lo);
-  return w > 0 ? static_cast<std::size_t>(std::ceil(cells * (hi - lo) / w)) + 1 : 0;
+  // (less a rounding slack: a trial's [0.55, 0.565] on [0.4, 0.7] is 60 cells of 0.005 at 61
+  // points, computed as 60.000000000000007, and the hint asked for 62 points)
+  return w > 0 ? static_cast<std::size_t>(std::ceil(cells * (hi - lo) / w - 1e-9)) + 1 : 0;
 }
 
 /// A width in grid cells, for messages ("1 cell", "2.5 cells").
