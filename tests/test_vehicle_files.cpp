@@ -250,6 +250,10 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
                  Catch::Contains("fits a double"));
   CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": \"1800\""),
              Catch::Contains("got \"1800\". Hint: write the number without quotes"));
+  // a NaN in quotes: no hint to drop the quotes, which would be invalid JSON
+  CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": \"NaN\""),
+             Catch::Contains("got \"NaN\". Hint: JSON has no NaN or infinity") &&
+                 !Catch::Contains("without quotes"));
   // the reference vehicle with its pack table replaced by `rows`, under the usual header
   const auto with_pack_table = [](const std::string& name, const std::string& rows) {
     const std::string path = tmp_dir() + "/" + name;

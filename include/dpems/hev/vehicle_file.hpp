@@ -12,6 +12,7 @@
 /// the schema does not know are errors, so that a typo is never ignored.
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstddef>
@@ -237,14 +238,25 @@ class Node {
     return Node((*j_)[i], ptr_ + "/" + std::to_string(i), *c_);
   }
 
+  /// The hint for a value that is not a number: a number in quotes loses them, a quoted NaN or
+  /// infinity has no JSON form (a trial's "nan" was told to lose its quotes: invalid JSON).
+  std::string quoted_hint() const {
+    if (!j_->is_string()) return "write a number";
+    std::string t = j_->get<std::string>();
+    for (auto& ch : t) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    const auto b = t.find_first_not_of("+- ");
+    const std::string core = b == std::string::npos ? "" : t.substr(b);
+    if (core == "nan" || core == "inf" || core == "infinity")
+      return "JSON has no NaN or infinity, and the key needs a finite number: write one";
+    return "write the number without quotes";
+  }
+
   /// A finite number within [lo, hi] (or (lo, hi] when `open_lo`); `unit` is shown.
   double number(double lo, double hi, const std::string& unit, bool open_lo = false,
                 const std::string& hint = "") const {
     const std::string range = (open_lo ? "(" : "[") + dpems::detail::num(lo) + ", " +
                               dpems::detail::num(hi) + "]" + (unit.empty() ? "" : " " + unit);
-    if (!j_->is_number())
-      fail("a number in " + range, shown_json(*j_),
-           j_->is_string() ? "write the number without quotes" : "write a number");
+    if (!j_->is_number()) fail("a number in " + range, shown_json(*j_), quoted_hint());
     const double v = j_->get<double>();
     if (!std::isfinite(v) || (open_lo ? !(v > lo) : !(v >= lo)) || !(v <= hi))
       fail("a number in " + range, dpems::detail::num(v),
@@ -255,9 +267,7 @@ class Node {
   std::size_t count(std::size_t lo, std::size_t hi) const {
     const std::string range =
         "a whole number from " + std::to_string(lo) + " to " + std::to_string(hi);
-    if (!j_->is_number())
-      fail(range, shown_json(*j_),
-           j_->is_string() ? "write the number without quotes" : "write a number");
+    if (!j_->is_number()) fail(range, shown_json(*j_), quoted_hint());
     const double v = j_->get<double>();
     if (!(v >= static_cast<double>(lo) && v <= static_cast<double>(hi)) || v != std::floor(v))
       fail(range, dpems::detail::num(v),
