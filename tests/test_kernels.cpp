@@ -319,17 +319,23 @@ template <class R>
 void require_agree(const R& x, const R& c, bool level, std::size_t stages, const char* what) {
   const std::size_t P = c.cost0.size();
   double worst = 0;
+  std::string where = "none";
+  const auto track = [&](const char* table, std::size_t q, double a, double b) {
+    const double d = std::abs(a - b) / std::max(1.0, std::abs(b));
+    if (d <= worst) return;
+    worst = d;
+    where = std::string(table) + " at point " + std::to_string(q) + ": " + std::to_string(a) +
+            " against " + std::to_string(b);
+  };
   for (std::size_t q = 0; q < P; ++q) {
-    worst =
-        std::max(worst, std::abs(x.cost0[q] - c.cost0[q]) / std::max(1.0, std::abs(c.cost0[q])));
-    if (level)
-      worst = std::max(worst,
-                       std::abs(x.level0[q] - c.level0[q]) / std::max(1.0, std::abs(c.level0[q])));
+    track("cost", q, x.cost0[q], c.cost0[q]);
+    if (level) track("level", q, x.level0[q], c.level0[q]);
   }
   std::size_t same = 0, n = 0;
   for (std::size_t k = 0; k < stages; ++k)
     for (std::size_t q = 0; q < P; ++q, ++n) same += x.control_index(k, q) == c.control_index(k, q);
-  INFO(what << ": worst difference " << worst << ", equal argmins " << same << " of " << n);
+  INFO(what << ": worst difference " << worst << " (" << where << "), equal argmins " << same
+            << " of " << n);
   CHECK(worst <= 1e-9);
   CHECK(static_cast<double>(same) >= 0.999 * static_cast<double>(n));
 }
