@@ -580,3 +580,73 @@ TEST_CASE("penalty: a target missed because the penalty is below the cost of rea
   CHECK(a.status == dpems::Status::optimal);
   CHECK(a.total_cost == Approx(0.4));
 }
+
+namespace {
+/// A battery and an on/off engine: x+ = x - 0.04 (demand - u), fuel 0.1 + u + u^2 while on.
+struct SocOnly {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  using Exogenous = double;  // the demand
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u, const double& d,
+                            const dpems::Stage&) const {
+    return {{x[0] - 0.04 * (d - u[0])}, u[0] > 0 ? 0.1 + u[0] + u[0] * u[0] : 0.0, true};
+  }
+};
+/// The same with the engine's on/off status as a second state (0 or 1, on its grid points),
+/// which nothing depends on: a start costs nothing.
+struct SocAndEngine {
+  static constexpr std::size_t state_dim = 2, control_dim = 1;
+  using Exogenous = double;
+  dpems::StepResult<2> step(const dpems::State<2>& x, const dpems::Control<1>& u, const double& d,
+                            const dpems::Stage& s) const {
+    const auto r = SocOnly{}.step({x[0]}, u, d, s);
+    return {{r.next[0], u[0] > 0 ? 1.0 : 0.0}, r.cost, true};
+  }
+};
+}  // namespace
+
+TEST_CASE(
+    "penalty: a discrete state that nothing depends on changes nothing; the level set's "
+    "edges do",
+    "[final_state][session23]") {
+  // A trial's hybrid with a 2-point engine state and no start cost: the penalty method gave
+  // its SOC-only twin's optimum, the level set 0.4 % less at 61 SOC points (a state without a
+  // target has a level term of 0 at its grid's edges, and on a 2-point axis every point is an
+  // edge: docs/theory.md, "Level set")
+  std::vector<double> demand(80);
+  std::uint32_t r = 12345;
+  for (auto& d : demand) {
+    r = r * 1664525U + 1013904223U;
+    d = static_cast<double>(r >> 8) / static_cast<double>(1U << 24);  // in [0, 1)
+  }
+  const double inf = std::numeric_limits<double>::infinity();
+  const dpems::Problem<SocOnly> one{.states = dpems::Grid<1>(Axis::uniform(0.4, 0.7, 31)),
+                                    .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 11)),
+                                    .exogenous = demand,
+                                    .target = {{0.54}, {0.56}}};
+  const dpems::Problem<SocAndEngine> two{
+      .states = dpems::Grid<2>(Axis::uniform(0.4, 0.7, 31), Axis::uniform(0, 1, 2)),
+      .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 11)),
+      .exogenous = demand,
+      .target = {{0.54, -inf}, {0.56, inf}}};
+  const auto differ = [](const auto& a, const auto& b) {
+    std::size_t n = 0;
+    for (std::size_t k = 0; k < a.controls.size(); ++k)
+      n += a.controls[k][0] != b.controls[k][0] ? 1 : 0;
+    return n;
+  };
+  for (const unsigned threads : {1U, 2U}) {
+    const dpems::Options pen{.final_state = FinalStateMethod::penalty, .threads = threads};
+    const auto a = dpems::solve(one, {0.55}, pen);
+    const auto b = dpems::solve(two, {0.55, 0.0}, pen);
+    REQUIRE(a.ok());
+    REQUIRE(b.ok());
+    CHECK(b.total_cost == Approx(a.total_cost).epsilon(1e-12));
+    CHECK(differ(a, b) == 0);
+  }
+  // the level set (as documented): the engine state's edges make the target look narrower
+  const auto a = dpems::solve(one, {0.55});
+  const auto b = dpems::solve(two, {0.55, 0.0});
+  REQUIRE(a.ok());
+  REQUIRE(b.ok());
+  CHECK(differ(a, b) > 0);
+}
