@@ -19,6 +19,7 @@ have_gnuplot=0
 command -v gnuplot >/dev/null 2>&1 && have_gnuplot=1
 
 fail() { echo "FAIL [$case_name]: $*" >&2; exit 1; }
+. "$(dirname "${BASH_SOURCE[0]}")/stopped.sh"
 skip() { echo "SKIP [$case_name]: $*" >&2; exit 77; }
 # run <expected-rc> <out-var-prefix> args...: runs phev_study, keeps rc, stdout and stderr
 run() {
@@ -567,11 +568,7 @@ hostile)
   PHEV_STUDY_TEST_SIGNAL=writing:STOP "$exe" "${small[@]}" --no-plots --out "$work/doomed" \
     >"$work/stdout" 2>"$work/stderr" &
   pid=$!
-  for _ in $(seq 100); do
-    [ "$(ps -o stat= -p "$pid" 2>/dev/null | cut -c1)" = T ] && break
-    sleep 0.1
-  done
-  [ "$(ps -o stat= -p "$pid" | cut -c1)" = T ] || fail "the run did not stop at its writing phase"
+  wait_stopped "$pid" 100 0.1 || fail "the run did not stop at its writing phase"
   rm -rf "$work/doomed"
   kill -CONT "$pid"
   rc=0 && wait "$pid" || rc=$?

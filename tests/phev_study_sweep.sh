@@ -20,6 +20,7 @@ sweep="$root/data/sweeps/capacity-x-final-drive.json"
 ncases=20
 
 fail() { echo "FAIL [$case_name]: $*" >&2; exit 1; }
+. "$(dirname "${BASH_SOURCE[0]}")/stopped.sh"
 skip() { echo "SKIP [$case_name]: $*" >&2; exit 77; }
 run() {  # run <expected-rc> args...: keeps rc, stdout and stderr
   local want="$1"; shift
@@ -154,11 +155,7 @@ resume)
   env PHEV_SWEEP_TEST_SIGNAL="2:STOP" "$exe" sweep "$work/data/sweeps/capacity-x-final-drive.json" \
     --out "$work/edited" --jobs 1 --quiet >"$work/stdout" 2>"$work/stderr" &
   pid=$!
-  for _ in $(seq 600); do
-    [ "$(ps -o stat= -p "$pid" 2>/dev/null | cut -c1)" = T ] && break
-    sleep 0.05
-  done
-  [ "$(ps -o stat= -p "$pid" 2>/dev/null | cut -c1)" = T ] || fail "the sweep did not stop itself"
+  wait_stopped "$pid" 600 0.05 || fail "the sweep did not stop itself"
   sed -i '3s/0\.420/0.336/' "$map"
   cmp -s "$map" "$work/engine.orig" && fail "the map was not edited"
   kill -CONT "$pid"
