@@ -209,6 +209,74 @@ inline void check_csv_header(const std::vector<std::string>& cells, const std::s
                                       " and " + std::to_string(i + 1),
                                   "rename or remove one of the two columns");
 }
+/// A data row of `cells` has one value per header column; `last`: the file's last line, without
+/// a line end. Throws InvalidInput with the likely cause.
+inline void check_row_width(const std::vector<std::string>& cells,
+                            const std::vector<std::string>& header, const std::string& where,
+                            bool last) {
+  if (cells.size() == header.size()) return;
+  dpems::detail::fail_input(
+      where, std::to_string(header.size()) + " comma-separated values",
+      std::to_string(cells.size()),
+      // (a trial's trailing commas and comment line were both blamed on decimal commas)
+      cells.size() > header.size() && cells.back().empty()
+          ? "every row needs one value per header column; this row ends in an empty cell (a "
+            "trailing comma, as spreadsheets export): remove the trailing commas"
+      : cells.size() > header.size() && !header.empty() && !header[0].empty() && header[0][0] == '#'
+          ? "the first line ('" + shown(header[0]) +
+                "') is read as the header: remove the comment lines above the header line of "
+                "column names"
+      : cells.size() > header.size()
+          ? "every row needs one value per header column; a decimal comma (13,9) splits a number "
+            "in two: use '.' as the decimal point"
+      : last ? "every row needs one value per header column; this is the last line and it has no "
+               "line end: the file looks cut off (an interrupted copy or download)"
+             : "every row needs one value per header column");
+}
+
+/// The last line `line` (its `cells`), which has no line end, is not cut off: a file cut off
+/// mid-line (an interrupted copy) may end in a number like "12." or "1e", or after a comma
+/// ("168,": a trial's got only "use plain decimal numbers").
+inline void check_not_cut_off(const std::vector<std::string>& cells, const std::string& line,
+                              const std::string& where) {
+  const std::string& c = cells.back();
+  if (!c.empty() && std::string_view(".eE+-").find(c.back()) == std::string_view::npos) return;
+  dpems::detail::fail_input(
+      where, "a last line that is complete",
+      "'" + shown(line) + "', without a line end and " +
+          (c.empty() ? std::string("with its last value missing")
+                     : "in a number that ends in '" + std::string(1, c.back()) + "'"),
+      std::string("the file looks cut off (an interrupted copy or download): complete ") +
+          (!c.empty() && c.back() == '.' ? "the number (" + shown(c) + "0)"
+                                         : std::string("the row")) +
+          " and end the line, or remove the line");
+}
+
+/// The number in cell `c` of the column `column`: finite, plain decimal. Throws InvalidInput.
+inline double parse_cell(const std::string& c, const std::string& column,
+                         const std::string& where) {
+  if (nan_or_inf(c))
+    dpems::detail::fail_input(where, "a finite number in column '" + shown(column) + "'",
+                              "'" + shown(c) + "'", "replace NaN/inf values");
+  if (!plain_decimal(c))
+    dpems::detail::fail_input(
+        where, "a number in column '" + shown(column) + "'", "'" + shown(c) + "'",
+        c.find_first_of(";\t") != std::string::npos
+            ? "separate the columns with commas (not semicolons or tabs) "
+              "and use '.' as the decimal point"
+        : c.empty() ? "fill in the empty cell: every row needs a number in every "
+                      "column"
+                    : "use plain decimal numbers such as 12.5 or 1e-3");
+  errno = 0;
+  const double v = std::strtod(c.c_str(), nullptr);
+  // ERANGE also flags results below the smallest normal double, which are kept (subnormal or 0);
+  // only an overflow to +-HUGE_VAL is out of range
+  if (!std::isfinite(v) || (errno == ERANGE && std::abs(v) == HUGE_VAL))
+    dpems::detail::fail_input(where, "a finite number in column '" + shown(column) + "'",
+                              "'" + shown(c) + "' (beyond the double range, about 1.8e308)",
+                              "replace out-of-range values");
+  return v;
+}
 }  // namespace detail
 
 /// Parses CSV text. `source` names it in messages (e.g. the file path).
@@ -237,71 +305,13 @@ inline CsvTable parse_csv(std::string_view text, const std::string& source) {
       have_header = true;
       continue;
     }
-    if (cells.size() != t.header.size())
-      dpems::detail::fail_input(
-          source + ":" + std::to_string(lineno),
-          std::to_string(t.header.size()) + " comma-separated values", std::to_string(cells.size()),
-          // (a trial's trailing commas and comment line were both blamed on decimal commas)
-          cells.size() > t.header.size() && cells.back().empty()
-              ? "every row needs one value per header column; this row ends in an empty cell (a "
-                "trailing comma, as spreadsheets export): remove the trailing commas"
-          : cells.size() > t.header.size() && !t.header.empty() && !t.header[0].empty() &&
-                  t.header[0][0] == '#'
-              ? "the first line ('" + detail::shown(t.header[0]) +
-                    "') is read as the header: remove the comment lines above the header line "
-                    "of column names"
-          : cells.size() > t.header.size()
-              ? "every row needs one value per header column; a decimal comma (13,9) splits a "
-                "number in two: use '.' as the decimal point"
-          : nl == std::string_view::npos
-              ? "every row needs one value per header column; this is the last line and it has "
-                "no line end: the file looks cut off (an interrupted copy or download)"
-              : "every row needs one value per header column");
-    // A file cut off mid-line (an interrupted copy) may end in a number like "12." or "1e", or
-    // after a comma ("168,": a trial's got only "use plain decimal numbers"): the last line
-    // without a line end and a number cut short or missing.
-    if (nl == std::string_view::npos &&
-        (cells.back().empty() ||
-         std::string_view(".eE+-").find(cells.back().back()) != std::string_view::npos))
-      dpems::detail::fail_input(
-          source + ":" + std::to_string(lineno), "a last line that is complete",
-          "'" + detail::shown(line) + "', without a line end and " +
-              (cells.back().empty()
-                   ? std::string("with its last value missing")
-                   : "in a number that ends in '" + std::string(1, cells.back().back()) + "'"),
-          std::string("the file looks cut off (an interrupted copy or download): complete ") +
-              (cells.back().back() == '.' ? "the number (" + detail::shown(cells.back()) + "0)"
-                                          : std::string("the row")) +
-              " and end the line, or remove the line");
+    const std::string where = source + ":" + std::to_string(lineno);
+    const bool last = nl == std::string_view::npos;
+    detail::check_row_width(cells, t.header, where, last);
+    if (last) detail::check_not_cut_off(cells, line, where);
     std::vector<double> row(cells.size());
-    for (std::size_t i = 0; i < cells.size(); ++i) {
-      const std::string& c = cells[i];
-      if (detail::nan_or_inf(c))
-        dpems::detail::fail_input(source + ":" + std::to_string(lineno),
-                                  "a finite number in column '" + detail::shown(t.header[i]) + "'",
-                                  "'" + detail::shown(c) + "'", "replace NaN/inf values");
-      if (!detail::plain_decimal(c))
-        dpems::detail::fail_input(source + ":" + std::to_string(lineno),
-                                  "a number in column '" + detail::shown(t.header[i]) + "'",
-                                  "'" + detail::shown(c) + "'",
-                                  c.find_first_of(";\t") != std::string::npos
-                                      ? "separate the columns with commas (not semicolons or "
-                                        "tabs) and use '.' as the decimal point"
-                                  : c.empty() ? "fill in the empty cell: every row needs a number "
-                                                "in every column"
-                                              : "use plain decimal numbers such as 12.5 or 1e-3");
-      errno = 0;
-      const double v = std::strtod(c.c_str(), nullptr);
-      // ERANGE also flags results below the smallest normal double, which are kept (subnormal
-      // or 0); only an overflow to +-HUGE_VAL is out of range
-      if (!std::isfinite(v) || (errno == ERANGE && std::abs(v) == HUGE_VAL))
-        dpems::detail::fail_input(
-            source + ":" + std::to_string(lineno),
-            "a finite number in column '" + detail::shown(t.header[i]) + "'",
-            "'" + detail::shown(c) + "' (beyond the double range, about 1.8e308)",
-            "replace out-of-range values");
-      row[i] = v;
-    }
+    for (std::size_t i = 0; i < cells.size(); ++i)
+      row[i] = detail::parse_cell(cells[i], t.header[i], where);
     t.rows.push_back(std::move(row));
     t.line.push_back(lineno);
   }
