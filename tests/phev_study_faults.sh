@@ -238,6 +238,11 @@ gnuplot-fails)
   run 2 bash -c 'ulimit -f 8 && exec "$@"' _ "$exe" "${small[@]}" --no-plots --out "$out"
   expect_msg "File too large. Hint: raise the file-size limit \(ulimit -f\)"
   expect_earlier "$out"
+  # into a new folder: there are no earlier results to call unchanged, and no folder is left
+  run 2 bash -c 'ulimit -f 8 && exec "$@"' _ "$exe" "${small[@]}" --no-plots --out "$work/out-new"
+  expect_msg "File too large. Hint: .*; this run wrote no results"
+  ! grep -q "earlier results" "$work/stderr" || fail "earlier results named where there were none"
+  [ ! -e "$work/out-new" ] || fail "the failed run left the folder it created"
   # no gnuplot at all: a warning, exit 0
   run 0 env PATH=/nonexistent "$exe" "${small[@]}" --out "$work/out2"
   expect_msg "warning: gnuplot not found"
@@ -575,6 +580,20 @@ hostile)
   [ "$rc" = 2 ] || { cat "$work/stderr"; fail "a run whose output folder was deleted exited $rc, not 2"; }
   expect_msg "expected the output folder $work/doomed to stay in place while the run writes its results, got it deleted during the run"
   [ ! -e "$work/doomed" ] || fail "the deleted output folder came back"
+  # a staged result removed during the swap (an rm -rf of the folder running beside it, which
+  # removes the files first): said so, not only "No such file or directory"
+  earlier "$work/raced"
+  PHEV_STUDY_TEST_SIGNAL=swap:STOP "$exe" "${small[@]}" --no-plots --out "$work/raced" \
+    >"$work/stdout" 2>"$work/stderr" &
+  pid=$!
+  wait_stopped "$pid" 100 0.1 || fail "the run did not stop at its swap"
+  rm -f "$work"/raced/.phev_study-staging-*/study_B.csv
+  kill -CONT "$pid"
+  rc=0 && wait "$pid" || rc=$?
+  [ "$rc" = 2 ] || { cat "$work/stderr"; fail "a run whose staged file was removed exited $rc, not 2"; }
+  expect_msg "study_B.csv into .*: No such file or directory. Hint: a file of this run was removed while it ran"
+  expect_msg "the earlier results in .*raced are unchanged"
+  expect_earlier "$work/raced"
   # a vehicle whose map folder this user may not search: said so (a trial's was "expected an
   # existing file ... copy the maps beside it"). Root searches any folder: run as nobody.
   as_user=()

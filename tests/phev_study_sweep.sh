@@ -384,6 +384,7 @@ EOF
   mkdir -p "$work/pipe" && mkfifo "$work/pipe/sweep.csv"
   run 2 "$exe" sweep "$sweep" --out "$work/pipe" --merge --no-plots --quiet
   expect_msg "sweep.csv: expected a file that --merge can replace, got a named pipe \(FIFO\), which it never replaces"
+  ! grep -q -- "--force" "$work/stderr" || fail "the message names --force, which sweep does not have"
   [ -p "$work/pipe/sweep.csv" ] || fail "the user's named pipe is gone"
   # a merged sweep.csv edited since is refused before any case is solved, and the hint does not
   # offer --force (sweep has none)

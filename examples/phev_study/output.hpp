@@ -260,9 +260,9 @@ inline std::string refusal_message(const std::string& path, const std::string& w
   const std::string which = by == "phev_study" ? "" : ", which " + by + " would replace";
   if (why.rfind(never_replaced, 0) == 0)
     return pre + ": expected a file that " + by + " can replace, got " +
-           why.substr(std::strlen(never_replaced)) +
-           ", which it never replaces, not even with --force. Hint: move it away, or choose "
-           "another --out";
+           why.substr(std::strlen(never_replaced)) + ", which it never replaces" +
+           (force_option ? ", not even with --force" : "") +
+           ". Hint: move it away, or choose another --out";
   if (why == "changed")
     return pre +
            ": expected a result file as an earlier run wrote it, got one changed since (its size "
@@ -467,7 +467,7 @@ class OutputDir {
       const int e = errno;
       if (e == ENOENT && folder_deleted()) throw OutputError(deleted_message(dir_.string()));
       throw OutputError("phev_study: cannot create " + (staging() / ".old").string() + ": " +
-                        err(e) + ". Hint: check free space; the earlier results are unchanged");
+                        err(e) + ". Hint: check free space; " + earlier_results());
     }
     // files to move aside: the previous set, and files --force lets this set overwrite
     std::vector<std::string> aside;
@@ -498,9 +498,17 @@ class OutputDir {
         restored =
             ::renameat(stagefd_, (".old/" + *it).c_str(), dirfd_, it->c_str()) == 0 && restored;
       keep_old_ = !restored;
-      throw OutputError("phev_study: " + what + ": " + err(e) + ". Hint: " +
+      if (e == ENOENT && folder_deleted()) throw OutputError(deleted_message(dir_.string()));
+      // (a trial's rm -rf of the output folder, running beside the swap, removed staged files
+      // first: "No such file or directory. Hint: the earlier results ... are unchanged")
+      const std::string removed =
+          e == ENOENT ? "a file of this run was removed while it ran (an rm of the output folder "
+                        "or its staging folder?): run again with an --out that is kept until "
+                        "the run ends; "
+                      : "";
+      throw OutputError("phev_study: " + what + ": " + err(e) + ". Hint: " + removed +
                         (restored
-                             ? "the earlier results in " + dir_.string() + " are unchanged"
+                             ? earlier_results()
                              : "the earlier results are kept in " + (staging() / ".old").string()));
     };
     for (const auto& n : aside) {
@@ -576,6 +584,11 @@ class OutputDir {
   }
 
  private:
+  /// What a failed write or swap leaves behind, for its message.
+  std::string earlier_results() const {
+    return owned_.empty() ? std::string("this run wrote no results")
+                          : "the earlier results in " + dir_.string() + " are unchanged";
+  }
   /// True when the output folder, or this run's staging folder in it, was deleted since the run
   /// opened them (its link count is 0: a write there fails with "No such file or directory").
   bool folder_deleted() const {
@@ -841,13 +854,13 @@ class OutputDir {
       ::unlinkat(stagefd_, name.c_str(), 0);
       // e was taken before the cleanup call, which may change errno
       if (e == ENOENT && folder_deleted()) throw OutputError(deleted_message(shown));
-      throw OutputError(
-          "phev_study: cannot write " + shown +
-          ": expected a writable output folder with free space, got: " + err(e) + ". Hint: " +
-          (e == EFBIG                   ? "raise the file-size limit (ulimit -f)"
-           : e == EMFILE || e == ENFILE ? "raise the open-file limit (ulimit -n)"
-                                        : "free space") +
-          " or choose another --out; the earlier results in " + dir_.string() + " are unchanged");
+      throw OutputError("phev_study: cannot write " + shown +
+                        ": expected a writable output folder with free space, got: " + err(e) +
+                        ". Hint: " +
+                        (e == EFBIG                   ? "raise the file-size limit (ulimit -f)"
+                         : e == EMFILE || e == ENFILE ? "raise the open-file limit (ulimit -n)"
+                                                      : "free space") +
+                        " or choose another --out; " + earlier_results());
     };
     const int fd = ::openat(stagefd_, name.c_str(),
                             O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC | O_NOFOLLOW, 0644);
