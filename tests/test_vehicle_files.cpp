@@ -247,9 +247,13 @@ TEST_CASE("sign and unit slips in a vehicle file are refused with the row or key
   // a number beyond a double, a number in quotes
   CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": 1e999"),
              Catch::Contains("expected a JSON document, got number overflow parsing '1e999'") &&
-                 Catch::Contains("fits a double"));
+                 Catch::Contains("every number must fit a double") &&
+                 !Catch::Contains("line and column"));
   CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": \"1800\""),
              Catch::Contains("got \"1800\". Hint: write the number without quotes"));
+  // a number with its unit, in quotes: the unit goes too (dropping the quotes alone fails again)
+  CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": \"1800 kg\""),
+             Catch::Contains("Hint: write the number alone, without quotes and without its unit"));
   // a NaN in quotes: no hint to drop the quotes, which would be invalid JSON
   CHECK_THAT(message_of("\"mass_kg\": 1800", "\"mass_kg\": \"NaN\""),
              Catch::Contains("got \"NaN\". Hint: JSON has no NaN or infinity") &&

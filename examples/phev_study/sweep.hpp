@@ -305,7 +305,7 @@ inline Sweep read_sweep(const std::string& path) {
     j = dpems::hev::detail::parse_json_unique_keys<ojson>(text, path);
   } catch (const ojson::exception& e) {
     fail(path, "a JSON document", dpems::hev::detail::json_error_text(e),
-         dpems::hev::detail::json_error_hint);
+         dpems::hev::detail::json_error_hint(e));
   }
   known_keys(j, path,
              {"format", "version", "name", "description", "vehicle", "cycles", "study", "settings",
@@ -335,7 +335,7 @@ inline Sweep read_sweep(const std::string& path) {
         dpems::hev::read_text_file(sw.vehicle_path, std::size_t{16} << 20), sw.vehicle_path);
   } catch (const json::exception& e) {
     fail(sw.vehicle_path, "a JSON vehicle file", dpems::hev::detail::json_error_text(e),
-         dpems::hev::detail::json_error_hint);
+         dpems::hev::detail::json_error_hint(e));
   }
   if (!j.contains("cycles") || !j["cycles"].is_array() || j["cycles"].empty())
     fail(path + ": /cycles", "a non-empty list of cycle files",

@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <limits>
@@ -110,10 +111,15 @@ inline std::string json_error_text(const std::exception& e) {
   }
   return o;
 }
-/// The hint of a JSON document that does not parse.
-inline constexpr const char* json_error_hint =
-    "check the syntax near the line and column shown (a missing comma or quote), and that every "
-    "number fits a double (about 1.8e308 at most)";
+/// The hint of a JSON document that does not parse (`e`, the parser's exception): a number
+/// beyond a double's range has no line and column in the parser's message (a trial's 1e999 was
+/// told to look near the ones shown).
+inline std::string json_error_hint(const std::exception& e) {
+  if (std::string(e.what()).find("number overflow") != std::string::npos)
+    return "every number must fit a double (about 1.8e308 at most): find that number in the "
+           "file and write it in range (a unit slip?)";
+  return "check the syntax near the line and column shown (a missing comma or quote)";
+}
 
 /// Parses JSON `text` (a file `path` names in messages) as `Json` (nlohmann::json or
 /// ordered_json), refusing a key that appears twice in one object: the parser would keep the
@@ -248,6 +254,12 @@ class Node {
     const std::string core = b == std::string::npos ? "" : t.substr(b);
     if (core == "nan" || core == "inf" || core == "infinity")
       return "JSON has no NaN or infinity, and the key needs a finite number: write one";
+    // "5 Ah": a number with its unit (the key's name has the unit)
+    char* end = nullptr;
+    (void)std::strtod(t.c_str(), &end);
+    if (end != t.c_str() && *end != '\0')
+      return "write the number alone, without quotes and without its unit (the key's name "
+             "gives the unit)";
     return "write the number without quotes";
   }
 
@@ -985,7 +997,7 @@ inline json vehicle_json(std::string_view text, const std::string& path) {
         path, "a JSON document", json_error_text(e),
         csv ? "a vehicle file is a JSON object, {...}; this file's first line reads as a CSV "
               "header: pass a cycle with --cycle, a vehicle file with --vehicle"
-            : json_error_hint);
+            : json_error_hint(e));
   }
   if (!j.is_object())
     dpems::detail::fail_input(path + ": /", "a JSON object (the vehicle's keys)", type_name(j),
