@@ -605,7 +605,7 @@ struct SocAndEngine {
 }  // namespace
 
 TEST_CASE(
-    "penalty: a discrete state that nothing depends on changes nothing; the level set's "
+    "penalty: a discrete state that nothing depends on changes nothing, the level set's "
     "edges do",
     "[final_state][session23]") {
   // A trial's hybrid with a 2-point engine state and no start cost: the penalty method gave
