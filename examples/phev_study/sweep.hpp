@@ -294,12 +294,10 @@ inline Sweep read_sweep(const std::string& path) {
   Sweep sw;
   sw.path = path;
   const std::string text = dpems::hev::read_text_file(path, std::size_t{16} << 20);
-  // (the parser's "unexpected end of input; expected '[', '{', or a literal" said little)
-  if (text.find_first_not_of(" \t\r\n") == std::string::npos)
-    fail(path, "a JSON document (the sweep's keys)",
-         text.empty() ? "an empty file" : "a file of white space only",
-         "check the path and the file's content (an interrupted copy or save?); start from "
-         "data/sweeps/capacity-x-final-drive.json");
+  if (const char* blank = dpems::hev::detail::blank_file(text))
+    fail(path, "a JSON document (the sweep's keys)", blank,
+         std::string(dpems::hev::detail::blank_file_hint) +
+             "; start from data/sweeps/capacity-x-final-drive.json");
   ojson j;
   try {
     j = dpems::hev::detail::parse_json_unique_keys<ojson>(text, path);

@@ -12,7 +12,6 @@
 /// the schema does not know are errors, so that a typo is never ignored.
 
 #include <algorithm>
-#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstddef>
@@ -248,11 +247,8 @@ class Node {
   /// infinity has no JSON form (a trial's "nan" was told to lose its quotes: invalid JSON).
   std::string quoted_hint() const {
     if (!j_->is_string()) return "write a number";
-    std::string t = j_->get<std::string>();
-    for (auto& ch : t) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-    const auto b = t.find_first_not_of("+- ");
-    const std::string core = b == std::string::npos ? "" : t.substr(b);
-    if (core == "nan" || core == "inf" || core == "infinity")
+    const std::string t = j_->get<std::string>();
+    if (nan_or_inf(trim(t)))
       return "JSON has no NaN or infinity, and the key needs a finite number: write one";
     // "5 Ah": a number with its unit (the key's name has the unit)
     char* end = nullptr;
@@ -972,6 +968,17 @@ inline ShiftRule read_shift_rule(const detail::Node& t, const std::vector<double
 }
 
 namespace detail {
+/// "an empty file" or "a file of white space only" when `text` is one (the parser's "unexpected
+/// end of input; expected '[', '{', or a literal" said little), else nullptr. Vehicle and sweep
+/// files.
+inline const char* blank_file(std::string_view text) noexcept {
+  if (text.find_first_not_of(" \t\r\n") != std::string_view::npos) return nullptr;
+  return text.empty() ? "an empty file" : "a file of white space only";
+}
+/// The hint for a blank_file, before the file to start from.
+inline constexpr const char* blank_file_hint =
+    "check the path and the file's content (an interrupted copy or save?)";
+
 /// The JSON object of a vehicle file: refuses UTF-16 or binary text, a syntax error (naming a
 /// CSV passed in its place) and a document that is not an object.
 inline json vehicle_json(std::string_view text, const std::string& path) {
@@ -980,11 +987,10 @@ inline json vehicle_json(std::string_view text, const std::string& path) {
     dpems::detail::fail_input(path, "a JSON document in UTF-8 or ASCII",
                               "a UTF-16 or binary file (NUL bytes or a UTF-16 byte order mark)",
                               "save the file as UTF-8");
-  if (text.find_first_not_of(" \t\r\n") == std::string_view::npos)
-    dpems::detail::fail_input(path, "a JSON document (the vehicle's keys)",
-                              text.empty() ? "an empty file" : "a file of white space only",
-                              "check the path and the file's content (an interrupted copy or "
-                              "save?); start from data/vehicles/reference-parallel-hev.json");
+  if (const char* blank = blank_file(text))
+    dpems::detail::fail_input(
+        path, "a JSON document (the vehicle's keys)", blank,
+        std::string(blank_file_hint) + "; start from data/vehicles/reference-parallel-hev.json");
   json j;
   try {
     j = parse_json_unique_keys<json>(text, path);
