@@ -102,9 +102,16 @@ dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::
   const std::size_t P = g.size();
   std::uniform_real_distribution<double> U(0.0, 1.0);
   std::vector<double> jn(P), ln(P);
+  // the level: about 40 % of the grid inside the level set; or in terraces, so that many
+  // controls tie on it exactly, within level_tie (1e-12) and just beyond it (rule 3's ties)
+  const bool terraces = U(rng) < 0.5;
   for (std::size_t q = 0; q < P; ++q) {
     jn[q] = 10 * U(rng);
-    ln[q] = U(rng) - 0.4;  // about 40 % of the grid inside the level set
+    ln[q] = U(rng) - 0.4;
+    if (terraces) {
+      const double r = U(rng);
+      ln[q] = std::floor(ln[q] * 4) / 4 + (r < 0.6 ? 0.0 : r < 0.8 ? 4e-13 : -3e-12);
+    }
   }
   const dpems::detail::FastGrid<N> fg(g);
   dpems::State<N> nlo, nhi;
@@ -116,6 +123,12 @@ dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::
     // next-stage bounds cut off a little of each axis
     nlo[d] = a.lo() + 0.05 * (a.hi() - a.lo());
     nhi[d] = a.hi() - 0.05 * (a.hi() - a.lo());
+    // an axis across zero: a bound of zero, of either sign (the vector kernels test the bounds
+    // by the sign of v - lo and hi - v, where a next state of -0 or +0 on it must pass)
+    if (a.lo() < 0 && a.hi() > 0) {
+      const double z = U(rng) < 0.5 ? 0.0 : -0.0;
+      (U(rng) < 0.5 ? nlo[d] : nhi[d]) = z;
+    }
     ax.next_lo[d] = nlo[d];
     ax.next_hi[d] = nhi[d];
     // a non-uniform axis takes the kernels' look-up
@@ -160,6 +173,12 @@ dpems::detail::SimdPathCounts compare(const dpems::Grid<N>& g, bool clamp, std::
           nx[d * L + t] = ad[std::min(
               ad.size() - 1, static_cast<std::size_t>(U(rng) * static_cast<double>(ad.size())))];
         }
+      // some exactly on the next stage's bounds, or a zero of either sign (see nlo above)
+      for (std::size_t d = 0; d < N; ++d) {
+        const double r = U(rng);
+        if (r < 0.03) nx[d * L + t] = r < 0.015 ? nlo[d] : nhi[d];
+        if (r > 0.97) nx[d * L + t] = r < 0.985 ? 0.0 : -0.0;
+      }
       cost[t] = U(rng);
       feas[t] = U(rng) < 0.85 ? 1.0 : 0.0;
       const double r = U(rng);

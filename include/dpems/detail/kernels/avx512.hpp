@@ -139,10 +139,16 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_level_update(Avx512Block& m,
                                                                  __m512d l, __m512d j, __m512d cv,
                                                                  __m512d tol) noexcept {
   const __m512d zero = _mm512_setzero_pd();
-  const __mmask8 r3 = static_cast<__mmask8>(m.rule3 & ok);  // (before this control)
   // rules 1 and 2 only where a lane is within the tolerance (tol >= 0: inside the level set
   // is within it too), which no lane of an unreachable block ever is
   const __mmask8 in_tol = _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ);
+  if (m.rule3 == 0) {  // every lane has a control within the tolerance: no rule 3 here
+    avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(in_tol, l, zero, _CMP_LE_OQ), j, cv);
+    avx512_update(m.bJt, m.aJt, in_tol, j, cv);
+    m.bL = _mm512_mask_min_pd(m.bL, ok, l, m.bL);
+    return;
+  }
+  const __mmask8 r3 = static_cast<__mmask8>(m.rule3 & ok);  // (before this control)
   if (in_tol != 0) {
     avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(in_tol, l, zero, _CMP_LE_OQ), j, cv);
     const __mmask8 got = avx512_update(m.bJt, m.aJt, in_tol, j, cv);
@@ -152,10 +158,16 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_level_update(Avx512Block& m,
   // rule 3 where no control is within the tolerance yet: a smaller level, or a tie (within
   // level_tie) at a lower cost, as the portable pass; skipped once every lane has one
   if (r3 != 0) {
+    // dl < -level_tie where dl + level_tie has its sign bit, dl <= level_tie where
+    // level_tie - dl has none (dl is not NaN: l is finite), as compares would say; the take:
+    // the first, or not the second's sign bit in the lanes where the cost is lower (one
+    // compare and one mask move instead of three compares and an or, as avx512_admit)
     const __m512d dl = _mm512_sub_pd(l, m.bLt);
-    const __mmask8 near = _mm512_mask_cmp_pd_mask(r3, dl, _mm512_set1_pd(level_tie), _CMP_LE_OQ);
-    const __mmask8 take = _mm512_mask_cmp_pd_mask(r3, dl, _mm512_set1_pd(-level_tie), _CMP_LT_OQ) |
-                          _mm512_mask_cmp_pd_mask(near, j, m.jL, _CMP_LT_OQ);
+    const __m512i strict = _mm512_castpd_si512(_mm512_add_pd(dl, _mm512_set1_pd(level_tie)));
+    const __m512i far = _mm512_castpd_si512(_mm512_sub_pd(_mm512_set1_pd(level_tie), dl));
+    const __mmask8 cheaper = _mm512_mask_cmp_pd_mask(r3, j, m.jL, _CMP_LT_OQ);
+    const __m512i t = _mm512_mask_ternarylogic_epi64(strict, cheaper, far, strict, 0xF3);
+    const __mmask8 take = static_cast<__mmask8>(r3 & _mm512_movepi64_mask(t));
     m.bLt = _mm512_mask_mov_pd(m.bLt, take, l);
     m.aL = _mm512_mask_mov_pd(m.aL, take, cv);
     m.jL = _mm512_mask_mov_pd(m.jL, take, j);
@@ -238,8 +250,10 @@ struct Avx512Consts {
       cell_hi[d] = _mm512_set1_pd(ax.max_cell[d] + 1.0);
       clamp_lo[d] = _mm512_set1_pd(ax.clamp_lo[d]);
       clamp_hi[d] = _mm512_set1_pd(ax.clamp_hi[d]);
-      next_lo[d] = _mm512_set1_pd(ax.next_lo[d]);
-      next_hi[d] = _mm512_set1_pd(ax.next_hi[d]);
+      // (a zero bound as -0 below and +0 above: then v - lo and hi - v are +0, not -0, where v
+      // is a zero of either sign on the bound; see avx512_admit)
+      next_lo[d] = _mm512_set1_pd(ax.next_lo[d] == 0.0 ? -0.0 : ax.next_lo[d]);
+      next_hi[d] = _mm512_set1_pd(ax.next_hi[d] == 0.0 ? 0.0 : ax.next_hi[d]);
       line_lo[d] = _mm512_set1_pd(ax.line_lo[d]);
       line_hi[d] = _mm512_set1_pd(ax.line_hi[d]);
     }
@@ -322,7 +336,7 @@ avx512_admit(const Avx512Consts<N>& kc, const double* __restrict slot, std::size
   const __m512d zero = _mm512_setzero_pd();
   const double* cost = slot + N * L;
   const double* feas = slot + (N + 1) * L;
-  const __mmask8 f = _mm512_mask_cmp_pd_mask(live, _mm512_loadu_pd(feas + t), zero, _CMP_NEQ_OQ);
+  const __m512d fv = _mm512_loadu_pd(feas + t);
   ct = _mm512_loadu_pd(cost + t);
   __m512d sum = ct;
   for (std::size_t d = 0; d < N; ++d) {
@@ -331,24 +345,34 @@ avx512_admit(const Avx512Consts<N>& kc, const double* __restrict slot, std::size
   }
   // The sum of the results is finite unless one of them is not (or it overflows): one
   // classification in the common case, the exact one per result only when it fails.
-  __mmask8 nf = _mm512_mask_fpclass_pd_mask(f, sum, nonfinite);
+  // (over the live lanes; only the feasible ones count, sorted out when one is not finite)
+  __mmask8 nf = _mm512_mask_fpclass_pd_mask(live, sum, nonfinite);
   if (nf != 0) [[unlikely]] {
+    const __mmask8 f = _mm512_mask_cmp_pd_mask(live, fv, zero, _CMP_NEQ_OQ);
     nf = _mm512_mask_fpclass_pd_mask(f, ct, nonfinite);
     for (std::size_t d = 0; d < N; ++d)
       nf = static_cast<__mmask8>(nf | _mm512_mask_fpclass_pd_mask(f, v[d], nonfinite));
     paths.nonfinite += static_cast<std::size_t>(__builtin_popcount(nf));
   }
-  __mmask8 ok = static_cast<__mmask8>(f & ~nf);
+  // The bounds: lo <= v <= hi where v - lo and hi - v have no sign bit, for every finite v
+  // (the others are out already): a difference is negative exactly where the compare fails,
+  // and +0 where v is on the bound (a zero bound signed for that, Avx512Consts). The flag
+  // (1.0 or 0.0) is 0 where flag - 0.5 is negative. The sign bits of all these or-ed together,
+  // then one move into a mask instead of 2N + 1 compares: the kernel is bound by the pipe that
+  // makes masks (docs/performance-log.md, "Session 24").
+  __m512i outside = _mm512_castpd_si512(_mm512_sub_pd(fv, _mm512_set1_pd(0.5)));
   for (std::size_t d = 0; d < N; ++d) {
-    // as std::min(std::max(v, lo), hi): NaN stays NaN and fails both bounds
+    // as std::min(std::max(v, lo), hi): NaN stays NaN (and is out already)
     if constexpr ((Clamp & clamp_grid) != 0)
       v[d] = _mm512_min_pd(kc.clamp_hi[d], _mm512_max_pd(kc.clamp_lo[d], v[d]));
-    ok = _mm512_mask_cmp_pd_mask(ok, v[d], kc.next_lo[d], _CMP_GE_OQ);
-    ok = _mm512_mask_cmp_pd_mask(ok, v[d], kc.next_hi[d], _CMP_LE_OQ);
+    outside = _mm512_ternarylogic_epi64(
+        outside, _mm512_castpd_si512(_mm512_sub_pd(v[d], kc.next_lo[d])),
+        _mm512_castpd_si512(_mm512_sub_pd(kc.next_hi[d], v[d])), 0xFE);  // (a | b | c)
     // the boundary-line method: between the lines with slack, then onto them
     if constexpr ((Clamp & clamp_lines) != 0)
       v[d] = _mm512_min_pd(kc.line_hi[d], _mm512_max_pd(kc.line_lo[d], v[d]));
   }
+  const __mmask8 ok = static_cast<__mmask8>(live & ~nf & ~_mm512_movepi64_mask(outside));
   if (okv) {
     const __m512d one = _mm512_set1_pd(1.0);
     _mm512_mask_storeu_pd(okv + t, live, _mm512_maskz_mov_pd(ok, one));
@@ -396,15 +420,17 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
   const __m512i first = _mm512_set1_epi64(__builtin_ctz(static_cast<unsigned>(ok)));
   const __m512i f0 = _mm512_permutexvar_epi64(first, cell[0]);
   const __m512i rel = _mm512_maskz_sub_epi64(ok, cell[0], f0);
-  __mmask8 outside = _mm512_mask_cmp_epu64_mask(ok, rel, _mm512_set1_epi64(14), _MM_CMPINT_NLE);
+  // (another row: a cell that differs from the first point's in another axis, or-ed into the
+  // offset above bit 3, so that one compare tests both)
+  __m512i key = rel;
   const std::int64_t c0 = _mm_cvtsi128_si64(_mm512_castsi512_si128(f0));
   std::int64_t row = 0;
   for (std::size_t d = 1; d < N; ++d) {
     const __m512i fd = _mm512_permutexvar_epi64(first, cell[d]);
-    outside = static_cast<__mmask8>(outside | _mm512_mask_cmpneq_epi64_mask(ok, cell[d], fd));
+    key = _mm512_or_si512(key, _mm512_slli_epi64(_mm512_xor_si512(cell[d], fd), 4));
     row += _mm_cvtsi128_si64(_mm512_castsi512_si128(fd)) * ax.stride[d];
   }
-  const bool window = outside == 0 && row + kc.span + c0 + 16 <= ax.table_size;
+  const bool fits = row + kc.span + c0 + 16 <= ax.table_size;  // (the window's loads)
   const __m512i rel1 = _mm512_add_epi64(rel, _mm512_set1_epi64(1));
   __m512i base = cell[0];
   __m512d j, l = zero;
@@ -414,14 +440,17 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
   // unaligned loads, no permutes
   constexpr Avx512Path consecutive = Avx512Path::consecutive, win = Avx512Path::window,
                        gather = Avx512Path::gather;
+  // (consecutive first, the common case: one compare; key is the lane's offset only where the
+  // lane is in the first one's row)
   const __m512i iota = _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0);
-  if (window && _mm512_mask_cmpneq_epi64_mask(ok, rel, iota) == 0) {
+  if (fits && _mm512_mask_cmpneq_epi64_mask(ok, key, iota) == 0) {
     ++paths.window;
     ++paths.consecutive;
     j = avx512_interp<N, consecutive>(jn, start, rel, rel1, ok, base, kc.row_start, w);
     if constexpr (Level)
       l = avx512_interp<N, consecutive>(ln, start, rel, rel1, ok, base, kc.row_start, w);
-  } else if (window) {
+  } else if (fits &&
+             _mm512_mask_cmp_epu64_mask(ok, key, _mm512_set1_epi64(14), _MM_CMPINT_NLE) == 0) {
     ++paths.window;
     j = avx512_interp<N, win>(jn, start, rel, rel1, ok, base, kc.row_start, w);
     if constexpr (Level) l = avx512_interp<N, win>(ln, start, rel, rel1, ok, base, kc.row_start, w);
