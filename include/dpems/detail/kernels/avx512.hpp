@@ -132,31 +132,36 @@ struct Avx512Block {
   __mmask8 rule3;
 };
 
+/// Rules 1 and 2 of the level set's update (avx512_level_update): the best cost strictly inside
+/// the level set and within the tolerance (lanes `in_tol`); returns the lanes that took this
+/// control under rule 2.
+DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE __mmask8 avx512_rules12(Avx512Block& m, __mmask8 in_tol,
+                                                                __m512d l, __m512d j,
+                                                                __m512d cv) noexcept {
+  avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(in_tol, l, _mm512_setzero_pd(), _CMP_LE_OQ), j,
+                cv);
+  return avx512_update(m.bJt, m.aJt, in_tol, j, cv);
+}
+
 /// The level set's update of the running minima `m` by one control (value j, level l, index
 /// cv) in the lanes `ok`: rules 1 and 2 where a lane is within the tolerance, the plain minimum
 /// of the level, and rule 3 in the lanes that have no control within the tolerance yet.
 DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_level_update(Avx512Block& m, __mmask8 ok,
                                                                  __m512d l, __m512d j, __m512d cv,
                                                                  __m512d tol) noexcept {
-  const __m512d zero = _mm512_setzero_pd();
   // rules 1 and 2 only where a lane is within the tolerance (tol >= 0: inside the level set
   // is within it too), which no lane of an unreachable block ever is
   const __mmask8 in_tol = _mm512_mask_cmp_pd_mask(ok, l, tol, _CMP_LE_OQ);
-  if (m.rule3 == 0) {  // every lane has a control within the tolerance: no rule 3 here
-    avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(in_tol, l, zero, _CMP_LE_OQ), j, cv);
-    avx512_update(m.bJt, m.aJt, in_tol, j, cv);
+  if (m.rule3 == 0) {  // every lane has a control within the tolerance: no rule 3, no tests
+    avx512_rules12(m, in_tol, l, j, cv);
     m.bL = _mm512_mask_min_pd(m.bL, ok, l, m.bL);
     return;
   }
   const __mmask8 r3 = static_cast<__mmask8>(m.rule3 & ok);  // (before this control)
-  if (in_tol != 0) {
-    avx512_update(m.bJ, m.aJ, _mm512_mask_cmp_pd_mask(in_tol, l, zero, _CMP_LE_OQ), j, cv);
-    const __mmask8 got = avx512_update(m.bJt, m.aJt, in_tol, j, cv);
-    m.rule3 = static_cast<__mmask8>(m.rule3 & ~got);
-  }
+  if (in_tol != 0) m.rule3 = static_cast<__mmask8>(m.rule3 & ~avx512_rules12(m, in_tol, l, j, cv));
   m.bL = _mm512_mask_min_pd(m.bL, ok, l, m.bL);  // (as std::min(bL, l))
   // rule 3 where no control is within the tolerance yet: a smaller level, or a tie (within
-  // level_tie) at a lower cost, as the portable pass; skipped once every lane has one
+  // level_tie) at a lower cost, as the portable pass
   if (r3 != 0) {
     // dl < -level_tie where dl + level_tie has its sign bit, dl <= level_tie where
     // level_tie - dl has none (dl is not NaN: l is finite), as compares would say; the take:
