@@ -83,13 +83,19 @@ void vector_pass2(bool clamp, const dpems::detail::SimdAxes<N>& ax, const double
                   const double* ln, Minima& m, double* okv, double* nfv,
                   dpems::detail::SimdPathCounts& counts) {
   const dpems::detail::SimdMinima mins{m.bJ, m.aJ, m.bJt, m.aJt, m.bL, m.aL, m.jL, m.bLt};
+  // the tables' differences along axis 0, as the engine makes them for the kernels
+  const auto size = static_cast<std::size_t>(ax.table_size);
+  const std::size_t n0 = N > 1 ? static_cast<std::size_t>(ax.stride[N > 1 ? 1 : 0]) : size;
+  std::vector<double> dj(size), dl(size);
+  dpems::detail::axis0_differences(jn, dj.data(), n0, size);
+  if (ln) dpems::detail::axis0_differences(ln, dl.data(), n0, size);
   const auto run = [&]<bool Clamp>() {
     if constexpr (I == Isa::avx512) {
-      dpems::detail::pass2_avx512<N, Level, Clamp, L>(ax, batch, controls, nb, len, jn, ln, 1e-3,
-                                                      mins, okv, nfv, counts);
+      dpems::detail::pass2_avx512<N, Level, Clamp, L>(
+          ax, batch, controls, nb, len, jn, ln, dj.data(), dl.data(), 1e-3, mins, okv, nfv, counts);
     } else {
-      dpems::detail::pass2_avx2<N, Level, Clamp, L>(ax, batch, controls, nb, len, jn, ln, 1e-3,
-                                                    mins, okv, nfv, counts);
+      dpems::detail::pass2_avx2<N, Level, Clamp, L>(ax, batch, controls, nb, len, jn, ln, dj.data(),
+                                                    dl.data(), 1e-3, mins, okv, nfv, counts);
     }
   };
   clamp ? run.template operator()<true>() : run.template operator()<false>();

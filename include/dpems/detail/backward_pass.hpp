@@ -65,8 +65,9 @@ class BackwardPass {
     Box<N> cur;
     Admission<N> admit;
     const double *jn, *ln;
-    const double* jv;  ///< the next cost-to-go as the vector kernels read it (see fold_lines)
-    bool vector;       ///< whether the vector kernel runs this stage (else the portable one)
+    const double* jv;       ///< the next cost-to-go as the vector kernels read it (see fold_lines)
+    const double *dj, *dl;  ///< jv's and ln's differences along axis 0 (axis0_differences)
+    bool vector;            ///< whether the vector kernel runs this stage (else the portable one)
   };
   /// One segment: row `row` of the contiguous axis, points [i0, i0 + len).
   struct Segment {
@@ -123,6 +124,11 @@ class BackwardPass {
     Jn_.assign(P(), 0.0);
     Jc_.assign(P(), 0.0);
     if (Method::level) Ln_.assign(P(), 0.0), Lc_.assign(P(), 0.0);
+    if (kernel_ != KernelUsed::portable) {
+      DJn_.assign(P(), 0.0);
+      DJc_.assign(P(), 0.0);
+      if (Method::level) DLn_.assign(P(), 0.0), DLc_.assign(P(), 0.0);
+    }
     if (form_ != ModelForm::plain) prepared_.resize(C());
     veto_.assign(C(), 0);
     pd_cache_.resize(caches_point_data<M>(opt_) ? segments_of(g_) : 0);
@@ -171,6 +177,10 @@ class BackwardPass {
       double L = 0.0;
       m_.terminal(x, tc, in, Jn_[q], Method::level ? Ln_[q] : L);
     }
+    if (!DJn_.empty()) {
+      axis0_differences(Jn_.data(), DJn_.data(), g_.extent(0), P());
+      if (Method::level) axis0_differences(Ln_.data(), DLn_.data(), g_.extent(0), P());
+    }
     record(K());
   }
 
@@ -185,6 +195,8 @@ class BackwardPass {
                 Jn_.data(),
                 Method::level ? Ln_.data() : nullptr,
                 Jn_.data(),
+                DJn_.data(),
+                Method::level ? DLn_.data() : nullptr,
                 kernel_ != KernelUsed::portable};
     if constexpr (form_of<M>() != ModelForm::plain) {
       if (form_ != ModelForm::plain)
@@ -208,6 +220,9 @@ class BackwardPass {
       if (v.vector) {
         v.vector = fold_lines(g_.axis(0), r_.boundary[k + 1], Jn_, Jfold_);
         v.jv = Jfold_.data();
+        DJfold_.resize(P());
+        axis0_differences(Jfold_.data(), DJfold_.data(), g_.extent(0), P());
+        v.dj = DJfold_.data();
       }
     }
     const auto job = [&](std::size_t task, unsigned worker) {
@@ -217,8 +232,11 @@ class BackwardPass {
     run_tasks(segments_of(g_), job);
     r_.diagnostics.admissible_arcs[k] = admissible_so_far() - before;
     report_bad(k);
+    if (!DJc_.empty()) split_row_differences();
     Jn_.swap(Jc_);
     if (Method::level) Ln_.swap(Lc_);
+    DJn_.swap(DJc_);
+    DLn_.swap(DLc_);
     record(k);
   }
 
@@ -304,6 +322,8 @@ class BackwardPass {
       if constexpr (F == ModelForm::point_split)
         if (fill_pd) seg.pd->set(t, point_data_of(p_.model, seg.x, v.st));
     }
+    // (the fused kernels read the flags past len too: there they make every control infeasible)
+    std::fill(s.inb + seg.len, s.inb + L, 0.0);
     return seg;
   }
 
@@ -450,10 +470,10 @@ class BackwardPass {
       if constexpr (N <= 4) {
         if constexpr (fused_form<F>())
           fused_avx512<N, Lv, Clamp>(ax, model_block<F>(v, seg, s), s.batch_controls, nb, seg.len,
-                                     v.jv, v.ln, tol, mins, paths);
+                                     v.jv, v.ln, v.dj, v.dl, tol, mins, paths);
         else
           pass2_avx512<N, Lv, Clamp, L>(ax, &s.batch[0][0], s.batch_controls, nb, seg.len, v.jv,
-                                        v.ln, tol, mins, nullptr, nullptr, paths);
+                                        v.ln, v.dj, v.dl, tol, mins, nullptr, nullptr, paths);
       }
 #endif
     } else {
@@ -461,10 +481,10 @@ class BackwardPass {
       if constexpr (N <= 4) {
         if constexpr (fused_form<F>())
           fused_avx2<N, Lv, Clamp>(ax, model_block<F>(v, seg, s), s.batch_controls, nb, seg.len,
-                                   v.jv, v.ln, tol, mins, paths);
+                                   v.jv, v.ln, v.dj, v.dl, tol, mins, paths);
         else
           pass2_avx2<N, Lv, Clamp, L>(ax, &s.batch[0][0], s.batch_controls, nb, seg.len, v.jv, v.ln,
-                                      tol, mins, nullptr, nullptr, paths);
+                                      v.dj, v.dl, tol, mins, nullptr, nullptr, paths);
       }
 #endif
     }
@@ -523,6 +543,30 @@ class BackwardPass {
       if (Method::level) Lc_[q] = ch.L;
       r_.control_map.set(v.k, q, ch.arg);
     }
+    if (DJc_.empty()) return;
+    // the differences for the vector kernels of the stage before, here in parallel: those of
+    // the segment's points but its last, which needs the next segment's first point when the
+    // row goes on (split_row_differences), and is never a cell's lower corner when it ends
+    const std::size_t q0 = seg.base + seg.i0, last = q0 + seg.len - 1;
+    for (std::size_t q = q0; q < last; ++q) DJc_[q] = Jc_[q + 1] - Jc_[q];
+    if constexpr (Method::level)
+      for (std::size_t q = q0; q < last; ++q) DLc_[q] = Lc_[q + 1] - Lc_[q];
+    if (seg.i0 + seg.len == g_.extent(0)) {
+      DJc_[last] = 0.0;
+      if constexpr (Method::level) DLc_[last] = 0.0;
+    }
+  }
+
+  /// The differences at the segments' last points where a row goes on into the next segment
+  /// (rows of more than L points), after every segment of the stage has written its tables.
+  void split_row_differences() {
+    const std::size_t n0 = g_.extent(0);
+    for (std::size_t q0 = 0; q0 < P(); q0 += n0)
+      for (std::size_t i = L; i < n0; i += L) {
+        const std::size_t q = q0 + i - 1;
+        DJc_[q] = Jc_[q + 1] - Jc_[q];
+        if constexpr (Method::level) DLc_[q] = Lc_[q + 1] - Lc_[q];
+      }
   }
 
   // ---- between stages -------------------------------------------------------------------
@@ -653,6 +697,8 @@ class BackwardPass {
   std::vector<Control<Mc>> cvals_;
   std::vector<double> Jn_, Ln_, Jc_, Lc_;
   std::vector<double> Jfold_;  ///< boundary lines: Jn_ with the lines folded in
+  /// The differences along axis 0 of Jn_, Ln_, Jc_, Lc_ and Jfold_ (vector kernels only).
+  std::vector<double> DJn_, DLn_, DJc_, DLc_, DJfold_;
   std::vector<Prep> prepared_;
   const Prep none_{};
   std::vector<unsigned char> veto_;

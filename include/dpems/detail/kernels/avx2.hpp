@@ -60,6 +60,7 @@ struct Avx2Consts {
   __m256d hi[N], bin_inv[N], bin_max[N];  ///< non-uniform axes (avx2_lookup)
   __m128i last_cell[N];                   ///< non-uniform axes: the last cell
   __m128i stride[N];                      ///< 32-bit strides (tables of < 2^31 points)
+  __m256d stride_pd[N];                   ///< the same as doubles (exact)
   __m128i row_offset[avx2_rows<N>];       ///< table offset of each corner row (bit d-1: axis d)
   std::int64_t row_start[avx2_rows<N>];   ///< the same as scalars
   std::int64_t span = 0;                  ///< the largest row offset
@@ -83,6 +84,7 @@ struct Avx2Consts {
       line_lo[d] = _mm256_set1_pd(ax.line_lo[d]);
       line_hi[d] = _mm256_set1_pd(ax.line_hi[d]);
       stride[d] = _mm_set1_epi32(static_cast<int>(ax.stride[d]));
+      stride_pd[d] = _mm256_set1_pd(static_cast<double>(ax.stride[d]));
     }
     for (std::size_t r = 0; r < avx2_rows<N>; ++r) {
       std::int64_t off = 0;
@@ -251,9 +253,12 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_pick(__m256d lo, __m256d hi, 
 }
 
 /// Multilinear interpolation of table `tb` at four points: their base offsets `base`, weights
-/// `w`, the lanes `ok`, read along `path` from `start` (see Avx2Path).
+/// `w`, the lanes `ok`, read along `path` from `start` (see Avx2Path); `dtb` the table's
+/// differences along axis 0 (SimdTables), which the consecutive path reads instead of the
+/// corners above.
 template <std::size_t N, Avx2Path path>
 DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_interp(const double* __restrict tb,
+                                                          const double* __restrict dtb,
                                                           std::int64_t start, const Avx2Window& win,
                                                           __m128i base, __m256d ok,
                                                           const Avx2Consts<N>& kc,
@@ -266,8 +271,10 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE __m256d avx2_interp(const double* __restri
     __m256d a0, a1;
     const double* p = tb + start + kc.row_start[r];
     if constexpr (path == Avx2Path::consecutive) {
-      a0 = _mm256_loadu_pd(p);
-      a1 = _mm256_loadu_pd(p + 1);
+      // (the difference as a1 - a0 would compute it: the same value, one subtraction less)
+      c[r] =
+          _mm256_fmadd_pd(w[0], _mm256_loadu_pd(dtb + start + kc.row_start[r]), _mm256_loadu_pd(p));
+      continue;
     } else if constexpr (path == Avx2Path::window) {
       const __m256d lo = _mm256_loadu_pd(p), hi = _mm256_loadu_pd(p + 4);
       a0 = avx2_pick(lo, hi, win.i0, win.up0);
@@ -373,8 +380,9 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_lookup(const SimdAxes<N>& ax,
 template <std::size_t N, bool Level, unsigned Clamp, std::size_t L, bool Uniform = false>
 DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
     const SimdAxes<N>& ax, const Avx2Consts<N>& kc, const double* __restrict slot, std::size_t t,
-    __m256d live, const double* __restrict jn, const double* __restrict ln, __m256d tol, __m256d cv,
-    Avx2Block& m, double* __restrict okv, double* __restrict nfv, SimdPathCounts& paths) noexcept {
+    __m256d live, const double* __restrict jn, const double* __restrict ln,
+    const double* __restrict dj, const double* __restrict dl, __m256d tol, __m256d cv, Avx2Block& m,
+    double* __restrict okv, double* __restrict nfv, SimdPathCounts& paths) noexcept {
   __m256d v[N], ct;
   const __m256d ok = avx2_admit<N, Clamp, L>(kc, slot, t, live, v, ct, okv, nfv, paths);
   const int okbits = _mm256_movemask_pd(ok);
@@ -384,37 +392,54 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
   if (okbits == 0) return;  // no point of the block reaches the next grid: nothing changes
   const __m256d zero = _mm256_setzero_pd();
 
-  // cells and weights, as in the AVX-512 kernel (those of masked lanes are never used)
-  __m128i cell[N];
+  // cells and weights, as in the AVX-512 kernel (those of masked lanes are never used). The
+  // cells stay doubles (whole numbers) until a path needs them as integers: the common,
+  // consecutive path then needs no conversions to and from integers (two instructions each on
+  // Zen) and no integer multiply. floor = truncation here, as the value is >= 0; + 0 makes a
+  // cell of -0 (a next state of -0 on a lower bound of +0) +0, so that its weight keeps the
+  // sign it had when the cell was an integer.
+  __m256d fc[N];
   __m256d w[N];
   for (std::size_t d = 0; d < N; ++d) {
     if (!Uniform && ax.points[d] != nullptr) {
-      avx2_lookup(ax, kc, d, ok, v[d], cell[d], w[d]);
+      __m128i c;
+      avx2_lookup(ax, kc, d, ok, v[d], c, w[d]);
+      fc[d] = _mm256_cvtepi32_pd(c);
       continue;
     }
     const __m256d tt = _mm256_min_pd(
         kc.cell_hi[d],
         _mm256_max_pd(zero, _mm256_mul_pd(_mm256_sub_pd(v[d], kc.lo[d]), kc.inv_step[d])));
-    cell[d] = _mm256_cvttpd_epi32(_mm256_min_pd(kc.max_cell[d], tt));
-    w[d] = _mm256_sub_pd(tt, _mm256_cvtepi32_pd(cell[d]));
+    fc[d] = _mm256_add_pd(_mm256_round_pd(_mm256_min_pd(kc.max_cell[d], tt),
+                                          _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC),
+                          zero);
+    w[d] = _mm256_sub_pd(tt, fc[d]);
   }
-  __m128i base = cell[0];
-  for (std::size_t d = 1; d < N; ++d)
-    base = _mm_add_epi32(base, _mm_mullo_epi32(cell[d], kc.stride[d]));
+  // the table offset of each lane's first corner, exact in a double (tables of < 2^31 points)
+  __m256d based = fc[0];
+  for (std::size_t d = 1; d < N; ++d) based = _mm256_fmadd_pd(fc[d], kc.stride_pd[d], based);
   // consecutive: every reachable lane i has its base at start + i; window: within 6 entries
   // above the first reachable lane's; both only where the loads stay inside the table
-  const __m128i first = _mm_set1_epi32(__builtin_ctz(static_cast<unsigned>(okbits)));
-  const __m128i rel = _mm_sub_epi32(base, _mm_set_epi32(3, 2, 1, 0));
-  // (every lane reachable, the common case: lane 0 by an immediate shuffle)
-  const __m128i f0 = okbits == 0xF ? _mm_shuffle_epi32(rel, 0) : avx2_broadcast_lane(rel, first);
-  const int same = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(rel, f0)));
-  std::int64_t start = _mm_cvtsi128_si32(f0);
+  const unsigned fl = static_cast<unsigned>(__builtin_ctz(static_cast<unsigned>(okbits)));
+  const __m256d rel = _mm256_sub_pd(based, _mm256_set_pd(3, 2, 1, 0));
+  // (every lane reachable, the common case: lane 0 by an immediate permute)
+  const __m256d f0 =
+      okbits == 0xF
+          ? _mm256_permute4x64_pd(rel, 0)
+          : _mm256_castps_pd(_mm256_permutevar8x32_ps(
+                _mm256_castpd_ps(rel), _mm256_set1_epi64x(static_cast<std::int64_t>(
+                                           (std::uint64_t{2 * fl + 1} << 32) | (2 * fl)))));
+  const int same = _mm256_movemask_pd(_mm256_cmp_pd(rel, f0, _CMP_EQ_OQ));
+  std::int64_t start = static_cast<std::int64_t>(_mm256_cvtsd_f64(f0));
   Avx2Path path = Avx2Path::gather;
   Avx2Window win{};
+  __m128i base = _mm_setzero_si128();
   if ((same & okbits) == okbits && start >= 0 && start <= kc.consecutive_end) {
     path = Avx2Path::consecutive;
     ++paths.consecutive;  // (a window block too: avx2_add_counts adds it there)
   } else {
+    base = _mm256_cvttpd_epi32(based);
+    const __m128i first = _mm_set1_epi32(static_cast<int>(fl));
     const __m128i b0 = avx2_broadcast_lane(base, first);
     const __m128i off = _mm_sub_epi32(base, b0);  // below the first: huge as unsigned
     const __m128i six = _mm_set1_epi32(6);
@@ -435,14 +460,14 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
                      gather = Avx2Path::gather;
   __m256d j, l = zero;
   if (path == consecutive) {
-    j = avx2_interp<N, consecutive>(jn, start, win, base, ok, kc, w);
-    if constexpr (Level) l = avx2_interp<N, consecutive>(ln, start, win, base, ok, kc, w);
+    j = avx2_interp<N, consecutive>(jn, dj, start, win, base, ok, kc, w);
+    if constexpr (Level) l = avx2_interp<N, consecutive>(ln, dl, start, win, base, ok, kc, w);
   } else if (path == window) {
-    j = avx2_interp<N, window>(jn, start, win, base, ok, kc, w);
-    if constexpr (Level) l = avx2_interp<N, window>(ln, start, win, base, ok, kc, w);
+    j = avx2_interp<N, window>(jn, dj, start, win, base, ok, kc, w);
+    if constexpr (Level) l = avx2_interp<N, window>(ln, dl, start, win, base, ok, kc, w);
   } else {
-    j = avx2_interp<N, gather>(jn, start, win, base, ok, kc, w);
-    if constexpr (Level) l = avx2_interp<N, gather>(ln, start, win, base, ok, kc, w);
+    j = avx2_interp<N, gather>(jn, dj, start, win, base, ok, kc, w);
+    if constexpr (Level) l = avx2_interp<N, gather>(ln, dl, start, win, base, ok, kc, w);
   }
   j = _mm256_add_pd(ct, j);
   // updates where a control is strictly better (the first minimum wins, as in the portable
@@ -450,7 +475,7 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
   if constexpr (Level) {
     avx2_level_update(m, ok, l, j, cv, tol);
   } else {
-    (void)ln;
+    (void)ln, (void)dl;
     (void)tol;
     avx2_update(m.bJ, m.aJ, ok, j, cv);
   }
@@ -473,8 +498,8 @@ template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
 [[gnu::noinline]] DPEMS_AVX2_TARGET void pass2_avx2(
     const SimdAxes<N>& ax, const double* __restrict batch, const double* __restrict controls,
     std::size_t nb, std::size_t len, const double* __restrict jn, const double* __restrict ln,
-    double ltol, const SimdMinima& mins, double* __restrict okv, double* __restrict nfv,
-    SimdPathCounts& paths) noexcept {
+    const double* __restrict dj, const double* __restrict dl, double ltol, const SimdMinima& mins,
+    double* __restrict okv, double* __restrict nfv, SimdPathCounts& paths) noexcept {
   static_assert(N >= 1 && N <= 4, "pass2_avx2: one to four states");
   static_assert(L % 4 == 0, "pass2_avx2: segments are whole vectors");
   const __m256d tol = _mm256_set1_pd(ltol);
@@ -484,7 +509,7 @@ template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
     const __m256d live = avx2_live(len, t);
     Avx2Block m = avx2_load_block<Level>(mins, t);
     for (std::size_t b = 0; b < nb; ++b)
-      avx2_block<N, Level, Clamp, L>(ax, kc, batch + b * (N + 2) * L, t, live, jn, ln, tol,
+      avx2_block<N, Level, Clamp, L>(ax, kc, batch + b * (N + 2) * L, t, live, jn, ln, dj, dl, tol,
                                      _mm256_set1_pd(controls[b]), m, okv, nfv, counts);
     avx2_store_block<Level>(mins, t, m);
   }
@@ -496,8 +521,9 @@ template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
 template <std::size_t N, bool Level, unsigned Clamp, bool Uniform, class Block>
 DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void fused_avx2_run(
     const SimdAxes<N>& ax, const Block& block, const double* __restrict controls, std::size_t nb,
-    std::size_t len, const double* __restrict jn, const double* __restrict ln, double ltol,
-    const SimdMinima& mins, SimdPathCounts& paths) {
+    std::size_t len, const double* __restrict jn, const double* __restrict ln,
+    const double* __restrict dj, const double* __restrict dl, double ltol, const SimdMinima& mins,
+    SimdPathCounts& paths) {
   // A point-split model runs for 8 points at once (two vectors; its per-control set-up,
   // broadcasts and flags, then serves 8 points, as in the AVX-512 kernel), a vector step for 4
   // (avx2_model_points); pass 2 for each 4 in turn. (The block reads B entries from t.)
@@ -509,10 +535,12 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void fused_avx2_run(
     alignas(32) double out[control_batch][(N + 2) * B];
     block.template run<B>(t, nb, out);
     for (std::size_t h = 0; h < B && t + h < len; h += 4) {
-      const __m256d live = avx2_live(len, t + h);
+      // every lane live: the block's feasibility flags are 0 past len (the caller's bounds
+      // flags are), so those lanes are never admitted (one and less per control)
+      const __m256d live = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
       Avx2Block blk = avx2_load_block<Level>(mins, t + h);
       for (std::size_t b = 0; b < nb; ++b)
-        avx2_block<N, Level, Clamp, B, Uniform>(ax, kc, out[b], h, live, jn, ln, tol,
+        avx2_block<N, Level, Clamp, B, Uniform>(ax, kc, out[b], h, live, jn, ln, dj, dl, tol,
                                                 _mm256_set1_pd(controls[b]), blk, nullptr, nullptr,
                                                 counts);
       avx2_store_block<Level>(mins, t + h, blk);
@@ -525,19 +553,20 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void fused_avx2_run(
 /// inlined here and so compiled for AVX2 in any build; pass 2 runs 4 points at a time. Grids of
 /// uniform axes only (the common case) run a copy without the per-control test for looked-up axes.
 template <std::size_t N, bool Level, unsigned Clamp, class Block>
-[[gnu::noinline]] DPEMS_AVX2_TARGET void fused_avx2(const SimdAxes<N>& ax, const Block& block,
-                                                    const double* __restrict controls,
-                                                    std::size_t nb, std::size_t len,
-                                                    const double* __restrict jn,
-                                                    const double* __restrict ln, double ltol,
-                                                    const SimdMinima& mins, SimdPathCounts& paths) {
+[[gnu::noinline]] DPEMS_AVX2_TARGET void fused_avx2(
+    const SimdAxes<N>& ax, const Block& block, const double* __restrict controls, std::size_t nb,
+    std::size_t len, const double* __restrict jn, const double* __restrict ln,
+    const double* __restrict dj, const double* __restrict dl, double ltol, const SimdMinima& mins,
+    SimdPathCounts& paths) {
   static_assert(N >= 1 && N <= 4, "fused_avx2: one to four states");
   bool uniform = true;
   for (std::size_t d = 0; d < N; ++d) uniform = uniform && ax.points[d] == nullptr;
   if (uniform)
-    fused_avx2_run<N, Level, Clamp, true>(ax, block, controls, nb, len, jn, ln, ltol, mins, paths);
+    fused_avx2_run<N, Level, Clamp, true>(ax, block, controls, nb, len, jn, ln, dj, dl, ltol, mins,
+                                          paths);
   else
-    fused_avx2_run<N, Level, Clamp, false>(ax, block, controls, nb, len, jn, ln, ltol, mins, paths);
+    fused_avx2_run<N, Level, Clamp, false>(ax, block, controls, nb, len, jn, ln, dj, dl, ltol, mins,
+                                           paths);
 }
 
 }  // namespace dpems::detail

@@ -69,16 +69,18 @@ inline constexpr std::size_t avx512_rows = std::size_t{1} << (N - 1);
 /// gathered at `base` for the lanes `m`; the corner rows `row_start[r]` apart; weights `w`.
 template <std::size_t N, Avx512Path P>
 DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE __m512d
-avx512_interp(const double* __restrict tb, std::int64_t start, __m512i rel, __m512i rel1,
-              __mmask8 m, __m512i base, const std::int64_t* row_start, const __m512d* w) noexcept {
+avx512_interp(const double* __restrict tb, const double* __restrict dtb, std::int64_t start,
+              __m512i rel, __m512i rel1, __mmask8 m, __m512i base, const std::int64_t* row_start,
+              const __m512d* w) noexcept {
   constexpr std::size_t R = avx512_rows<N>;
   __m512d c[R];
   for (std::size_t r = 0; r < R; ++r) {
     __m512d a0, a1;
     if constexpr (P == Avx512Path::consecutive) {
-      const double* p = tb + start + row_start[r];
-      a0 = _mm512_loadu_pd(p);
-      a1 = _mm512_loadu_pd(p + 1);
+      // (the difference as a1 - a0 would compute it: the same value, one subtraction less)
+      const std::int64_t o = start + row_start[r];
+      c[r] = _mm512_fmadd_pd(w[0], _mm512_loadu_pd(dtb + o), _mm512_loadu_pd(tb + o));
+      continue;
     } else if constexpr (P == Avx512Path::window) {
       const double* p = tb + start + row_start[r];
       const __m512d lo = _mm512_loadu_pd(p), hi = _mm512_loadu_pd(p + 8);
@@ -98,7 +100,7 @@ avx512_interp(const double* __restrict tb, std::int64_t start, __m512i rel, __m5
     for (std::size_t r = 0; r < R; r += 2 * h)
       c[r] = _mm512_fmadd_pd(w[d], _mm512_sub_pd(c[r + h], c[r]), c[r]);
   }
-  (void)start, (void)rel, (void)rel1, (void)m, (void)base;
+  (void)start, (void)rel, (void)rel1, (void)m, (void)base, (void)dtb;
   return c[0];
 }
 
@@ -393,8 +395,9 @@ avx512_admit(const Avx512Consts<N>& kc, const double* __restrict slot, std::size
 template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
 DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
     const SimdAxes<N>& ax, const Avx512Consts<N>& kc, const double* __restrict slot, std::size_t t,
-    __mmask8 live, const double* __restrict jn, const double* __restrict ln, __m512d tol,
-    __m512d cv, Avx512Block& m, __m512i& reach, double* __restrict okv, double* __restrict nfv,
+    __mmask8 live, const double* __restrict jn, const double* __restrict ln,
+    const double* __restrict dj, const double* __restrict dl, __m512d tol, __m512d cv,
+    Avx512Block& m, __m512i& reach, double* __restrict okv, double* __restrict nfv,
     SimdPathCounts& paths) noexcept {
   __m512d v[N], ct;
   const __mmask8 ok = avx512_admit<N, Clamp, L>(kc, slot, t, live, v, ct, reach, okv, nfv, paths);
@@ -451,21 +454,22 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
   if (fits && _mm512_mask_cmpneq_epi64_mask(ok, key, iota) == 0) {
     ++paths.window;
     ++paths.consecutive;
-    j = avx512_interp<N, consecutive>(jn, start, rel, rel1, ok, base, kc.row_start, w);
+    j = avx512_interp<N, consecutive>(jn, dj, start, rel, rel1, ok, base, kc.row_start, w);
     if constexpr (Level)
-      l = avx512_interp<N, consecutive>(ln, start, rel, rel1, ok, base, kc.row_start, w);
+      l = avx512_interp<N, consecutive>(ln, dl, start, rel, rel1, ok, base, kc.row_start, w);
   } else if (fits &&
              _mm512_mask_cmp_epu64_mask(ok, key, _mm512_set1_epi64(14), _MM_CMPINT_NLE) == 0) {
     ++paths.window;
-    j = avx512_interp<N, win>(jn, start, rel, rel1, ok, base, kc.row_start, w);
-    if constexpr (Level) l = avx512_interp<N, win>(ln, start, rel, rel1, ok, base, kc.row_start, w);
+    j = avx512_interp<N, win>(jn, dj, start, rel, rel1, ok, base, kc.row_start, w);
+    if constexpr (Level)
+      l = avx512_interp<N, win>(ln, dl, start, rel, rel1, ok, base, kc.row_start, w);
   } else {
     ++paths.gather;
     for (std::size_t d = 1; d < N; ++d)
       base = _mm512_add_epi64(base, _mm512_mullo_epi64(cell[d], _mm512_set1_epi64(ax.stride[d])));
-    j = avx512_interp<N, gather>(jn, start, rel, rel1, ok, base, kc.row_start, w);
+    j = avx512_interp<N, gather>(jn, dj, start, rel, rel1, ok, base, kc.row_start, w);
     if constexpr (Level)
-      l = avx512_interp<N, gather>(ln, start, rel, rel1, ok, base, kc.row_start, w);
+      l = avx512_interp<N, gather>(ln, dl, start, rel, rel1, ok, base, kc.row_start, w);
   }
   j = _mm512_add_pd(ct, j);
   // updates where a control is strictly better (the first minimum wins, as in the portable
@@ -473,7 +477,7 @@ DPEMS_AVX512_TARGET DPEMS_KERNEL_INLINE void avx512_block(
   if constexpr (Level) {
     avx512_level_update(m, ok, l, j, cv, tol);
   } else {
-    (void)ln;
+    (void)ln, (void)dl;
     (void)tol;
     avx512_update(m.bJ, m.aJ, ok, j, cv);
   }
@@ -489,8 +493,8 @@ template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
 [[gnu::noinline]] DPEMS_AVX512_TARGET void pass2_avx512(
     const SimdAxes<N>& ax, const double* __restrict batch, const double* __restrict controls,
     std::size_t nb, std::size_t len, const double* __restrict jn, const double* __restrict ln,
-    double ltol, const SimdMinima& mins, double* __restrict okv, double* __restrict nfv,
-    SimdPathCounts& paths) noexcept {
+    const double* __restrict dj, const double* __restrict dl, double ltol, const SimdMinima& mins,
+    double* __restrict okv, double* __restrict nfv, SimdPathCounts& paths) noexcept {
   static_assert(N >= 1 && N <= 4, "pass2_avx512: one to four states");
   static_assert(L % 8 == 0, "pass2_avx512: segments are whole vectors");
   const __m512d tol = _mm512_set1_pd(ltol);
@@ -501,8 +505,9 @@ template <std::size_t N, bool Level, unsigned Clamp, std::size_t L>
     const __mmask8 live = avx512_live(len, t);
     Avx512Block m = avx512_load_block<Level>(mins, t);
     for (std::size_t b = 0; b < nb; ++b)
-      avx512_block<N, Level, Clamp, L>(ax, kc, batch + b * (N + 2) * L, t, live, jn, ln, tol,
-                                       _mm512_set1_pd(controls[b]), m, reach, okv, nfv, counts);
+      avx512_block<N, Level, Clamp, L>(ax, kc, batch + b * (N + 2) * L, t, live, jn, ln, dj, dl,
+                                       tol, _mm512_set1_pd(controls[b]), m, reach, okv, nfv,
+                                       counts);
     avx512_store_block<Level>(mins, t, m);
   }
   avx512_add_counts(paths, counts, reach);

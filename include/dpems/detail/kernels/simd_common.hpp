@@ -174,6 +174,19 @@ SimdAxes<N> simd_axes_of(const Grid<N>& g, bool clamp, const std::array<AxisLook
   return a;
 }
 
+/// The differences along axis 0 of a table of `size` points in rows of `n0` (axis 0
+/// contiguous): d[q] = t[q + 1] - t[q], and 0 at a row's last point, which is never a cell's
+/// lower corner. The consecutive paths of the vector kernels read them instead of each corner's
+/// upper neighbour: the same subtraction as theirs (so the same interpolated value) made once
+/// per stage instead of once per control.
+inline void axis0_differences(const double* __restrict t, double* __restrict d, std::size_t n0,
+                              std::size_t size) noexcept {
+  for (std::size_t q0 = 0; q0 < size; q0 += n0) {
+    for (std::size_t i = 0; i + 1 < n0; ++i) d[q0 + i] = t[q0 + i + 1] - t[q0 + i];
+    d[q0 + n0 - 1] = 0.0;
+  }
+}
+
 /// Running minima of one segment (see the engine's Scratch): best cost strictly inside the
 /// level set (bJ), within the tolerance (bJt), smallest level (bL, its cost jL); argmins as
 /// control indices held in doubles.
