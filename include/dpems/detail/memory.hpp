@@ -83,7 +83,11 @@ MemoryEstimate estimate(const Problem<M>& p, const Options& opt) {
   e.reachability = ReachableMap::bytes_for(K, P);
   // current + next stage, the stage-0 copy in the result, the kept stages (and with the
   // boundary lines the next stage's table with the lines folded in, for the vector kernels)
-  const std::size_t tables = opt.final_state == FinalStateMethod::boundary_line ? 4 : 3;
+  std::size_t tables = opt.final_state == FinalStateMethod::boundary_line ? 4 : 3;
+  // the vector kernels' differences along axis 0 of the current and next tables (and of the
+  // folded one): counted wherever a vector kernel may run
+  if (N <= 4 && opt.kernel != Kernel::portable)
+    tables += opt.final_state == FinalStateMethod::boundary_line ? 3 : 2;
   // the kept stages: one block each for the cost and the level tables (StageTables), rounded
   // up to whole huge pages when large (detail/large_block.hpp)
   const std::size_t kept = block(Bytes::mul(kept_stages(opt, K), P, "kept cost-to-go tables"),

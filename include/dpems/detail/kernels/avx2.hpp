@@ -191,7 +191,7 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_level_update(Avx2Block& m, __m25
   // is within it too), which no lane of an unreachable block ever is
   const __m256d in_tol = _mm256_cmp_pd(l, tol, _CMP_LE_OQ);
   if (_mm256_movemask_pd(in_tol) != 0) {
-    avx2_update(m.bJ, m.aJ, _mm256_and_pd(in_tol, _mm256_cmp_pd(l, zero, _CMP_LE_OQ)), j, cv);
+    avx2_update(m.bJ, m.aJ, _mm256_cmp_pd(l, zero, _CMP_LE_OQ), j, cv);  // (within it: tol >= 0)
     const __m256d got = avx2_update(m.bJt, m.aJt, in_tol, j, cv);
     m.rule3 = _mm256_andnot_pd(got, r3);
   }
@@ -315,15 +315,17 @@ avx2_admit(const Avx2Consts<N>& kc, const double* __restrict slot, std::size_t t
     sum = _mm256_add_pd(sum, v[d]);
   }
   // one test of the sum in the common case, the exact one per result only when it fails
+  // (nf is all zeros unless that test fails: only then are its lanes taken out of f)
   __m256d nf = _mm256_and_pd(f, avx2_nonfinite(sum));
+  __m256d ok = f;
   if (_mm256_movemask_pd(nf) != 0) [[unlikely]] {
     nf = avx2_nonfinite(ct);
     for (std::size_t d = 0; d < N; ++d) nf = _mm256_or_pd(nf, avx2_nonfinite(v[d]));
     nf = _mm256_and_pd(nf, f);
     paths.nonfinite +=
         static_cast<std::size_t>(__builtin_popcount(static_cast<unsigned>(_mm256_movemask_pd(nf))));
+    ok = _mm256_andnot_pd(nf, f);
   }
-  __m256d ok = _mm256_andnot_pd(nf, f);
   for (std::size_t d = 0; d < N; ++d) {
     // as std::min(std::max(v, lo), hi): NaN stays NaN and fails both bounds
     if constexpr ((Clamp & clamp_grid) != 0)
@@ -420,15 +422,15 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
   for (std::size_t d = 1; d < N; ++d) based = _mm256_fmadd_pd(fc[d], kc.stride_pd[d], based);
   // consecutive: every reachable lane i has its base at start + i; window: within 6 entries
   // above the first reachable lane's; both only where the loads stay inside the table
-  const unsigned fl = static_cast<unsigned>(__builtin_ctz(static_cast<unsigned>(okbits)));
+  const auto fl = static_cast<std::uint64_t>(__builtin_ctz(static_cast<unsigned>(okbits)));
   const __m256d rel = _mm256_sub_pd(based, _mm256_set_pd(3, 2, 1, 0));
   // (every lane reachable, the common case: lane 0 by an immediate permute)
   const __m256d f0 =
       okbits == 0xF
           ? _mm256_permute4x64_pd(rel, 0)
           : _mm256_castps_pd(_mm256_permutevar8x32_ps(
-                _mm256_castpd_ps(rel), _mm256_set1_epi64x(static_cast<std::int64_t>(
-                                           (std::uint64_t{2 * fl + 1} << 32) | (2 * fl)))));
+                _mm256_castpd_ps(rel),
+                _mm256_set1_epi64x(static_cast<std::int64_t>(((2 * fl + 1) << 32) | (2 * fl)))));
   const int same = _mm256_movemask_pd(_mm256_cmp_pd(rel, f0, _CMP_EQ_OQ));
   std::int64_t start = static_cast<std::int64_t>(_mm256_cvtsd_f64(f0));
   Avx2Path path = Avx2Path::gather;
