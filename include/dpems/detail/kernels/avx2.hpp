@@ -377,6 +377,49 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_lookup(const SimdAxes<N>& ax,
   w = _mm256_div_pd(_mm256_sub_pd(x, p0), _mm256_sub_pd(p1, p0));
 }
 
+/// The path along which a block's tables are read (Avx2Path), from the table offsets `based` of
+/// the lanes' first corners (whole numbers in doubles) and the reachable lanes `okbits`:
+/// consecutive where every reachable lane i has its base at start + i, window where each lies
+/// within 6 entries above the first reachable lane's, both only where the loads stay inside the
+/// table; gathers otherwise. Sets `start` (the first reachable lane's base, or lane 0's less
+/// its index), and `win` and `base` where the path needs them.
+template <std::size_t N>
+DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE Avx2Path avx2_select_path(const Avx2Consts<N>& kc,
+                                                                __m256d based, int okbits,
+                                                                std::int64_t& start,
+                                                                Avx2Window& win, __m128i& base,
+                                                                SimdPathCounts& paths) noexcept {
+  const auto fl = static_cast<std::uint64_t>(__builtin_ctz(static_cast<unsigned>(okbits)));
+  const __m256d rel = _mm256_sub_pd(based, _mm256_set_pd(3, 2, 1, 0));
+  // (every lane reachable, the common case: lane 0 by an immediate permute)
+  const __m256d f0 =
+      okbits == 0xF
+          ? _mm256_permute4x64_pd(rel, 0)
+          : _mm256_castps_pd(_mm256_permutevar8x32_ps(
+                _mm256_castpd_ps(rel),
+                _mm256_set1_epi64x(static_cast<std::int64_t>(((2 * fl + 1) << 32) | (2 * fl)))));
+  const int same = _mm256_movemask_pd(_mm256_cmp_pd(rel, f0, _CMP_EQ_OQ));
+  start = static_cast<std::int64_t>(_mm256_cvtsd_f64(f0));
+  if ((same & okbits) == okbits && start >= 0 && start <= kc.consecutive_end) {
+    ++paths.consecutive;  // (a window block too: avx2_add_counts adds it there)
+    return Avx2Path::consecutive;
+  }
+  base = _mm256_cvttpd_epi32(based);
+  const __m128i first = _mm_set1_epi32(static_cast<int>(fl));
+  const __m128i b0 = avx2_broadcast_lane(base, first);
+  const __m128i off = _mm_sub_epi32(base, b0);  // below the first: huge as unsigned
+  const __m128i six = _mm_set1_epi32(6);
+  const int near = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(_mm_max_epu32(off, six), six)));
+  start = _mm_cvtsi128_si32(b0);
+  if ((near & okbits) == okbits && start <= kc.window_end) {
+    win = avx2_window(off);
+    ++paths.window;
+    return Avx2Path::window;
+  }
+  ++paths.gather;
+  return Avx2Path::gather;
+}
+
 /// One control for one block of 4 points (lanes `live`): admission (avx2_admit), cells,
 /// corners, blend, and the update of the running minima `m`, as `avx512_block` does for 8.
 template <std::size_t N, bool Level, unsigned Clamp, std::size_t L, bool Uniform = false>
@@ -420,42 +463,10 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void avx2_block(
   // the table offset of each lane's first corner, exact in a double (tables of < 2^31 points)
   __m256d based = fc[0];
   for (std::size_t d = 1; d < N; ++d) based = _mm256_fmadd_pd(fc[d], kc.stride_pd[d], based);
-  // consecutive: every reachable lane i has its base at start + i; window: within 6 entries
-  // above the first reachable lane's; both only where the loads stay inside the table
-  const auto fl = static_cast<std::uint64_t>(__builtin_ctz(static_cast<unsigned>(okbits)));
-  const __m256d rel = _mm256_sub_pd(based, _mm256_set_pd(3, 2, 1, 0));
-  // (every lane reachable, the common case: lane 0 by an immediate permute)
-  const __m256d f0 =
-      okbits == 0xF
-          ? _mm256_permute4x64_pd(rel, 0)
-          : _mm256_castps_pd(_mm256_permutevar8x32_ps(
-                _mm256_castpd_ps(rel),
-                _mm256_set1_epi64x(static_cast<std::int64_t>(((2 * fl + 1) << 32) | (2 * fl)))));
-  const int same = _mm256_movemask_pd(_mm256_cmp_pd(rel, f0, _CMP_EQ_OQ));
-  std::int64_t start = static_cast<std::int64_t>(_mm256_cvtsd_f64(f0));
-  Avx2Path path = Avx2Path::gather;
+  std::int64_t start = 0;
   Avx2Window win{};
   __m128i base = _mm_setzero_si128();
-  if ((same & okbits) == okbits && start >= 0 && start <= kc.consecutive_end) {
-    path = Avx2Path::consecutive;
-    ++paths.consecutive;  // (a window block too: avx2_add_counts adds it there)
-  } else {
-    base = _mm256_cvttpd_epi32(based);
-    const __m128i first = _mm_set1_epi32(static_cast<int>(fl));
-    const __m128i b0 = avx2_broadcast_lane(base, first);
-    const __m128i off = _mm_sub_epi32(base, b0);  // below the first: huge as unsigned
-    const __m128i six = _mm_set1_epi32(6);
-    const int near =
-        _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(_mm_max_epu32(off, six), six)));
-    start = _mm_cvtsi128_si32(b0);
-    if ((near & okbits) == okbits && start <= kc.window_end) {
-      path = Avx2Path::window;
-      win = avx2_window(off);
-      ++paths.window;
-    } else {
-      ++paths.gather;
-    }
-  }
+  const Avx2Path path = avx2_select_path(kc, based, okbits, start, win, base, paths);
   // one branch per path around both tables' reads (the path a template argument, as in the
   // AVX-512 kernel: with it a run-time value, each read tested it again)
   constexpr Avx2Path consecutive = Avx2Path::consecutive, window = Avx2Path::window,
