@@ -378,11 +378,12 @@ class BackwardPass {
     }
   }
 
-  /// The vector kernels: batches of 8 controls, pass 1 per control then pass 2 over the batch,
-  /// or (point split) both fused per block of points.
+  /// The vector kernels: batches of control_batch (8) controls, pass 1 per control then pass 2
+  /// over the batch, or (fused) batches of fused_batch (32), both passes per block of points.
   template <ModelForm F, Isa I>
   void simd_controls(const StageView& v, const Segment& seg, Work& s) {
     constexpr bool fused = fused_form<F>();
+    constexpr std::size_t batch_size = fused ? fused_batch : control_batch;
     SimdAxes<N> ax = simd_axes_;
     for (std::size_t d = 0; d < N; ++d)
       ax.next_lo[d] = v.admit.lo[d], ax.next_hi[d] = v.admit.hi[d];
@@ -410,7 +411,7 @@ class BackwardPass {
       s.evals += seg.active;
       if constexpr (F == ModelForm::point_split) s.batch_preps[nb] = &prepared_[c];
       s.batch_controls[nb++] = static_cast<double>(c);
-      if (nb == control_batch) {
+      if (nb == batch_size) {
         if constexpr (!fused) batch_model_pass<F>(v, seg, s);  // unfused: a full batch at once
         flush();
       }
@@ -504,7 +505,9 @@ class BackwardPass {
     if (paths.nonfinite != 0)
       for (std::size_t b = 0; b < nb; ++b) {
         const auto c = static_cast<std::size_t>(s.batch_controls[b]);
-        double* slot = s.batch[b];
+        // (fused: the model again, one control at a time, into the first slot; a fused batch
+        // has more controls than s.batch has slots)
+        double* slot = fused_form<F>() ? s.batch[0] : s.batch[b];
         if constexpr (fused_form<F>())
           model_pass<F>(v, seg, s, c, slot, slot + N * L, slot + (N + 1) * L);
         find_bad(seg, s, c, slot, slot + N * L, slot + (N + 1) * L);

@@ -53,9 +53,9 @@ struct Scratch {
   // feasibility, L apart each), the batch's control indices and prepared parts, and the
   // segment's axis-0 values padded to L
   alignas(64) double batch[control_batch][(N + 2) * L];
-  double batch_controls[control_batch];
+  double batch_controls[fused_batch];  // (either batch: fused_batch >= control_batch)
   alignas(64) double x0s[L];
-  const P* batch_preps[control_batch];
+  const P* batch_preps[fused_batch];
   alignas(64) double inb[L];  // 1.0 inside the stage's bounds (a double: see pass2)
   PointStore<PD, L> pd;
   std::size_t evals = 0, infeasible = 0;

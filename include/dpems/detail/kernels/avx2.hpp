@@ -545,7 +545,7 @@ DPEMS_AVX2_TARGET DPEMS_KERNEL_INLINE void fused_avx2_run(
   const Avx2Consts<N> kc(ax);
   SimdPathCounts counts;
   for (std::size_t t = 0; t < len; t += B) {
-    alignas(32) double out[control_batch][(N + 2) * B];
+    alignas(32) double out[fused_batch][(N + 2) * B];
     block.template run<B>(t, nb, out);
     for (std::size_t h = 0; h < B && t + h < len; h += 4) {
       // every lane live: the block's feasibility flags are 0 past len (the caller's bounds

@@ -43,7 +43,7 @@ template <std::size_t N, bool Level, unsigned Clamp, class Block>
     Avx512Block blk = avx512_load_block<Level>(mins, t);
     // the model for the block and every control of the batch first, so that its chains
     // (the square root) do not hold up the table loads of pass 2
-    alignas(64) double out[control_batch][(N + 2) * B];
+    alignas(64) double out[fused_batch][(N + 2) * B];
     block.template run<B>(t, nb, out);
     for (std::size_t b = 0; b < nb; ++b)
       avx512_block<N, Level, Clamp, B>(ax, kc, out[b], 0, live, jn, ln, dj, dl, tol,

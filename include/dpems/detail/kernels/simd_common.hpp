@@ -30,9 +30,17 @@
 
 namespace dpems::detail {
 
-/// Controls per batch of the vector kernels (their running minima stay in registers over a
-/// batch).
+/// Controls per batch of the unfused vector kernels (their running minima stay in registers
+/// over a batch): pass 1 writes a batch's results for a whole segment, (N + 2) rows of
+/// `segment_length` per control, which for 8 controls stay in the first-level cache.
 inline constexpr std::size_t control_batch = 8;
+
+/// Controls per batch of the fused kernels: the model's results are those of one block of
+/// points (a few kB for 32 controls), and a larger batch loads and stores the running minima
+/// less often. 32 against 8 ran the AVX-512 / AVX2 kernels of study C (BM_KernelC
+/// 201 x 101 x 81) 2-3 % / 2.5-3 % faster (docs/performance-log.md, "Session 26").
+inline constexpr std::size_t fused_batch = 32;
+static_assert(fused_batch >= control_batch, "the workspace's batch arrays hold either batch");
 
 /// The clamps of a vector pass 2 (its `Clamp` template argument, a combination): onto the grid
 /// before the bounds check (OutOfGrid::clamp), onto the boundary lines after it.
