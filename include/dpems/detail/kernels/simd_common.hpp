@@ -38,7 +38,8 @@ inline constexpr std::size_t control_batch = 8;
 /// Controls per batch of the fused kernels: the model's results are those of one block of
 /// points (a few kB for 32 controls), and a larger batch loads and stores the running minima
 /// less often. 32 against 8 ran the AVX-512 / AVX2 kernels of study C (BM_KernelC
-/// 201 x 101 x 81) 2-3 % / 2.5-3 % faster (docs/performance-log.md, "Session 26").
+/// 201 x 101 x 81) about 4 % / 4.5 % faster, vector steps 8-18 % (docs/performance-log.md,
+/// "Session 26").
 inline constexpr std::size_t fused_batch = 32;
 static_assert(fused_batch >= control_batch, "the workspace's batch arrays hold either batch");
 
