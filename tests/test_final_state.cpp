@@ -94,6 +94,65 @@ TEST_CASE("a point target the grid does not see from x0: the hint asks for a ban
   CHECK_THAT(s.message, !Catch::Matchers::Contains("make it wider"));
 }
 
+namespace {
+/// One stage: x + u at cost u^2, u in [-0.1, 0.1]; from x0 = 0.5 the least cost into [lo, hi] >
+/// 0.5 is (lo - 0.5)^2.
+struct Nudge {
+  static constexpr std::size_t state_dim = 1, control_dim = 1;
+  struct Exogenous {};
+  dpems::StepResult<1> step(const dpems::State<1>& x, const dpems::Control<1>& u, const Exogenous&,
+                            const dpems::Stage&) const {
+    return {{x[0] + u[0]}, u[0] * u[0], true};
+  }
+};
+dpems::Problem<Nudge> nudge(std::size_t points) {
+  return {.states = dpems::Grid<1>(Axis::uniform(0, 1, points)),
+          .controls = dpems::ControlGrid<1>(Axis::uniform(-0.1, 0.1, 21)),
+          .exogenous = std::vector<Nudge::Exogenous>(1),
+          .target = {{0.53}, {0.57}}};
+}
+}  // namespace
+
+TEST_CASE("an optimum outside a target the grid widened says so", "[final_state]") {
+  // 11 points: cells of 0.1, so [0.53, 0.57] becomes [0.5, 0.6], which x0 = 0.5 is in already:
+  // the optimum stays put at cost 0, outside the target as given (a trial's path ended 6.4 %
+  // below the true optimum under the bare message "optimal")
+  for (const FinalStateMethod m :
+       {FinalStateMethod::level_set, FinalStateMethod::penalty, FinalStateMethod::boundary_line}) {
+    const auto s = dpems::solve(nudge(11), {0.5}, {.final_state = m});
+    INFO(dpems::to_string(m) << ": " << s.message);
+    REQUIRE(s.status == dpems::Status::optimal);
+    CHECK(s.states.back()[0] < 0.53);
+    CHECK(s.total_cost < 1e-12);
+    CHECK_THAT(s.message, Catch::Matchers::StartsWith("optimal on this grid, but the trajectory"));
+    CHECK_THAT(s.message, Catch::Matchers::Contains("outside the target as given"));
+    CHECK_THAT(s.message, Catch::Matchers::Contains("[0.53, 0.57]"));
+    CHECK_THAT(s.message, Catch::Matchers::Contains("[0.5, 0.6]"));
+    CHECK_THAT(s.message, Catch::Matchers::Contains("26 points"));
+  }
+  // 26 points, as the message says: cells of 0.04, the target is not widened (up to rounding)
+  // and the path ends inside it (where the interpolated level lets it: the grid-gap note may
+  // say the grid is coarse); and on 101 points
+  const auto just = dpems::solve(nudge(26), {0.5});
+  INFO(just.message);
+  REQUIRE(just.status == dpems::Status::optimal);
+  CHECK_THAT(just.message, !Catch::Matchers::Contains("outside the target as given"));
+  CHECK(just.states.back()[0] >= 0.53 - 1e-9);
+  CHECK(just.states.back()[0] <= 0.57 + 1e-9);
+  const auto fine = dpems::solve(nudge(101), {0.5});
+  INFO(fine.message);
+  REQUIRE(fine.status == dpems::Status::optimal);
+  CHECK(fine.message == "optimal");
+  CHECK(fine.states.back()[0] >= 0.53 - 1e-9);
+  CHECK(fine.total_cost == Approx(9e-4).margin(1e-9));
+  // widened, but the path ends inside the target as given: the bare message
+  auto inside = nudge(11);
+  inside.target = {{0.46}, {0.54}};  // [0.45, 0.55] on this grid; x0 = 0.5 is inside both
+  const auto in = dpems::solve(inside, {0.5});
+  REQUIRE(in.status == dpems::Status::optimal);
+  CHECK(in.message == "optimal");
+}
+
 TEST_CASE("boundary line on the toy problems", "[final_state]") {
   dpems::Problem<OneStage> one{.states = dpems::Grid<1>(Axis::uniform(0, 1, 11)),
                                .controls = dpems::ControlGrid<1>(Axis::uniform(0, 1, 11)),

@@ -167,6 +167,7 @@ class ForwardPass {
     simulate_from(x0, s);
     if (reachable) {
       if (!note_clipped_path(s)) note_grid_gap(s);
+      note_widened_target(s);
       return s;
     }
     // The grid said "unreachable" (the interpolated level or cost at x0), but a simulated
@@ -456,6 +457,47 @@ class ForwardPass {
                 "true optimum (or below it, where the grid widened a narrow target to a cell). "
                 "Hint: refine the grid (targets and bounds several cells wide) until the two "
                 "agree";
+  }
+
+  /// An optimum that ends inside the band the grid used but outside the target as given, on an
+  /// axis where the target is narrower than the grid cell at its centre (target_band widened
+  /// it): optimal on this grid, and said so (a trial: SOC target [0.53, 0.57] on 11 points,
+  /// widened to [0.525, 0.575]; the path ended at 0.5267 with the bare message "optimal",
+  /// 6.4 % below the true optimum, which ends inside the target).
+  void note_widened_target(SolutionOf<M>& s) const {
+    if (s.status != Status::optimal || s.states.empty()) return;
+    const State<N>& x = s.states.back();
+    Box<N> given;  // the target within the grid box, as the grid would take it unwidened
+    for (std::size_t d = 0; d < N; ++d) {
+      given.lo[d] = std::max(p_.target.lo[d], p_.states.axis(d).lo());
+      given.hi[d] = std::min(p_.target.hi[d], p_.states.axis(d).hi());
+    }
+    if (target_level(x, given, p_.states) <= m_.s.tolerance) return;
+    const Box<N>& band = m_.s.band;
+    std::string where;
+    for (std::size_t d = 0; d < N; ++d) {
+      const bool widened = band.lo[d] < given.lo[d] || band.hi[d] > given.hi[d];
+      if (!widened || (x[d] >= given.lo[d] && x[d] <= given.hi[d])) continue;
+      const Axis& a = p_.states.axis(d);
+      const double width = given.hi[d] - given.lo[d];
+      where += (where.empty() ? "" : "; ") + std::string("in state ") + std::to_string(d) +
+               " the target [" + num(given.lo[d]) + ", " + num(given.hi[d]) +
+               "] is narrower than the grid cell at its centre, and the grid used that cell, [" +
+               num(band.lo[d]) + ", " + num(band.hi[d]) + "], instead";
+      // (a cell one target wide up to rounding is not widened; +inf for a point target)
+      const double points = std::ceil((a.hi() - a.lo()) / width * (1 - 1e-9)) + 1;
+      if (points < 1e9)
+        where +=
+            " (cells no wider than the target: " + std::to_string(static_cast<long long>(points)) +
+            " points on a uniform axis of this range)";
+    }
+    if (where.empty()) return;
+    s.message = (s.message == "optimal" ? std::string("optimal on this grid, but the trajectory")
+                                        : s.message + ". The trajectory also") +
+                " ends at " + state_str(x) + ", outside the target as given: " + where +
+                ". The cost is that of reaching the wider band and can be below what the target "
+                "as given costs. Hint: refine the grid there, or give the target a band at least "
+                "one cell wide";
   }
 
   /// A penalty below the path's own cost hid the path from the grid; the level set's marker in
